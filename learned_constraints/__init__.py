@@ -1,0 +1,32 @@
+"""learned-constraints: learn equality constraints h(q) = 0 from demonstrations, plan on them with OMPL.
+
+Typical use::
+
+    import learned_constraints as lc
+    model = lc.ECoMaNN(seed=0).fit(X)          # X: on-manifold points, shape (N, d)
+    constraint = lc.LearnedConstraint(model)   # an ompl.base.Constraint
+"""
+
+from .checkpoints import load
+from .exceptions import (
+    CheckpointError,
+    DimensionMismatch,
+    InvalidData,
+    InvalidOption,
+    LearnedConstraintsError,
+    NotFitted,
+    UnknownName,
+)
+from .learned_manifold import LearnedManifold
+
+__all__ = [
+    "CheckpointError",
+    "DimensionMismatch",
+    "InvalidData",
+    "InvalidOption",
+    "LearnedConstraintsError",
+    "LearnedManifold",
+    "NotFitted",
+    "UnknownName",
+    "load",
+]

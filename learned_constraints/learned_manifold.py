@@ -1,0 +1,120 @@
+"""The fitted-model interface shared by every learned constraint (ECoMaNN, VAE).
+
+A subclass supplies the constraint as a torch function ``_h_torch`` (N, d) -> (N, l); this class
+derives the numpy API of INTERFACE.md from it: ``h``, ``jacobian`` (torch autograd),
+``project`` (batched Gauss-Newton) and ``save``.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from .checkpoints import save_checkpoint
+from .exceptions import NotFitted
+from .projection import project_points
+from .validation import check_samples
+
+_CHUNK = 65536
+
+
+class LearnedManifold:
+    """Base class of fitted models: h(q) = 0 describes the learned manifold.
+
+    Subclasses implement ``_h_torch``, ``_checkpoint_meta``, ``_checkpoint_arrays`` and the
+    classmethod ``_from_checkpoint``, and set ``ambient_dim_`` and ``codim_`` when fitted.
+    """
+
+    checkpoint_kind = "abstract"
+
+    # -- subclass hooks -------------------------------------------------------------------
+    def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
+        """Q: points, shape (N, d), float64 -> h, shape (N, l)."""
+        raise NotImplementedError
+
+    def _checkpoint_meta(self) -> dict:
+        raise NotImplementedError
+
+    def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    # -- fitted attributes ----------------------------------------------------------------
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "codim_"):
+            raise NotFitted(f"This {type(self).__name__} is not fitted yet; call fit(X) first.")
+
+    @property
+    def ambient_dim(self) -> int:
+        """d, the dimension of the configuration space."""
+        self._check_fitted()
+        return self.ambient_dim_
+
+    @property
+    def codim(self) -> int:
+        """l, the number of constraints (co-dimension of the manifold)."""
+        self._check_fitted()
+        return self.codim_
+
+    # -- evaluation -----------------------------------------------------------------------
+    def _points(self, X: npt.ArrayLike) -> np.ndarray:
+        self._check_fitted()
+        return check_samples(X, ambient_dim=self.ambient_dim_)
+
+    def h(self, X: npt.ArrayLike) -> np.ndarray:
+        """The learned constraint. X: shape (N, d) -> shape (N, l)."""
+        X = self._points(X)
+        with torch.no_grad():
+            return np.concatenate(
+                [self._h_torch(torch.from_numpy(X[i : i + _CHUNK])).numpy() for i in range(0, len(X), _CHUNK)]
+            ) if len(X) else np.zeros((0, self.codim_))
+
+    def jacobian(self, X: npt.ArrayLike) -> np.ndarray:
+        """dh/dq by torch autograd. X: shape (N, d) -> shape (N, l, d)."""
+        return self.value_and_jacobian(X)[1]
+
+    def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """h and its autograd Jacobian in one pass. X: (N, d) -> ((N, l), (N, l, d))."""
+        X = self._points(X)
+        values, jacobians = [], []
+        for start in range(0, len(X), _CHUNK):
+            Q = torch.from_numpy(X[start : start + _CHUNK]).clone().requires_grad_(True)
+            H = self._h_torch(Q)
+            rows = [
+                torch.autograd.grad(H[:, k].sum(), Q, retain_graph=k + 1 < H.shape[1])[0]
+                for k in range(H.shape[1])
+            ]
+            values.append(H.detach().numpy())
+            jacobians.append(torch.stack(rows, dim=1).numpy())
+        if not values:
+            return np.zeros((0, self.codim_)), np.zeros((0, self.codim_, self.ambient_dim_))
+        return np.concatenate(values), np.concatenate(jacobians)
+
+    def project(
+        self, X: npt.ArrayLike, tol: float = 1e-5, max_iter: int = 200
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Project points onto the learned manifold by Gauss-Newton on the learned h and J.
+
+        Args:
+            X: Start points, shape (N, d).
+            tol: Converged when ||h|| <= tol.
+            max_iter: Iteration limit.
+
+        Returns:
+            ``(X_projected (N, d), converged (N,) bool)``.
+        """
+        X = self._points(X)
+        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter)
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the model to ``path`` atomically; ``lc.load(path)`` reads it back."""
+        self._check_fitted()
+        meta = {
+            "kind": self.checkpoint_kind,
+            "ambient_dim": int(self.ambient_dim_),
+            "codim": int(self.codim_),
+            **self._checkpoint_meta(),
+        }
+        save_checkpoint(path, meta, self._checkpoint_arrays())

@@ -1,0 +1,84 @@
+"""Input checks shared by every entry point: arrays of samples and single states."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from .exceptions import DimensionMismatch, InvalidData
+
+
+def check_samples(
+    X: npt.ArrayLike,
+    *,
+    min_samples: int = 1,
+    ambient_dim: int | None = None,
+    name: str = "X",
+) -> np.ndarray:
+    """Validate a set of points and return it as a C-contiguous float64 array.
+
+    Args:
+        X: Points, one per row, shape (N, d).
+        min_samples: Smallest acceptable N.
+        ambient_dim: If given, the required d.
+        name: How the message refers to the array.
+
+    Returns:
+        The points, shape (N, d), float64.
+
+    Raises:
+        InvalidData: Not 2-D, non-numeric, NaN or inf, fewer than ``min_samples`` rows.
+        DimensionMismatch: d differs from ``ambient_dim``.
+    """
+    try:
+        X = np.asarray(X, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise InvalidData(f"{name} must be a numeric array of shape (N, d): {error}.") from None
+    if X.ndim == 1 and ambient_dim is not None and X.shape[0] == ambient_dim:
+        raise InvalidData(
+            f"{name} has shape {X.shape}; expected (N, {ambient_dim}). "
+            f"For a single point use X.reshape(1, -1)."
+        )
+    if X.ndim != 2:
+        raise InvalidData(
+            f"{name} must be 2-D with shape (N, d), one point per row; got shape {X.shape}. "
+            "Reshape it, e.g. X.reshape(-1, d)."
+        )
+    if ambient_dim is not None and X.shape[1] != ambient_dim:
+        raise DimensionMismatch(
+            f"{name} has d={X.shape[1]} columns, but the model or problem has d={ambient_dim}. "
+            "Use data of the matching dimension, or a model trained on it."
+        )
+    if X.shape[0] < min_samples:
+        raise InvalidData(
+            f"{name} has {X.shape[0]} points; at least {min_samples} are needed. Provide more samples."
+        )
+    finite = np.isfinite(X)
+    if not finite.all():
+        bad_rows = np.flatnonzero(~finite.all(axis=1))
+        raise InvalidData(
+            f"{name} contains NaN or inf in {bad_rows.size} row(s) (first: row {bad_rows[0]}). "
+            "Remove or repair those rows."
+        )
+    return np.ascontiguousarray(X)
+
+
+def check_state(x: npt.ArrayLike, ambient_dim: int, name: str = "x") -> np.ndarray:
+    """Validate one configuration.
+
+    Args:
+        x: A configuration, shape (d,).
+        ambient_dim: The required d.
+
+    Returns:
+        The configuration, shape (d,), float64 (a copy).
+
+    Raises:
+        InvalidData: Wrong shape, NaN or inf.
+    """
+    x = np.array(x, dtype=np.float64)
+    if x.shape != (ambient_dim,):
+        raise InvalidData(f"{name} must have shape ({ambient_dim},); got {x.shape}.")
+    if not np.isfinite(x).all():
+        raise InvalidData(f"{name} contains NaN or inf: {x.tolist()}.")
+    return x

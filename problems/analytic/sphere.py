@@ -1,0 +1,52 @@
+"""Sphere ||q - c|| = r in R^d (l = 1)."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from learned_constraints.exceptions import InvalidOption
+
+from .base import AnalyticManifold
+
+
+class Sphere(AnalyticManifold):
+    """h(q) = ||q - center|| - radius, a signed distance (exact Jacobian, unit norm).
+
+    Args:
+        center: Centre, shape (d,).
+        radius: Radius (> 0).
+    """
+
+    def __init__(self, center: npt.ArrayLike = (0.0, 0.0, 0.0), radius: float = 1.0) -> None:
+        center = np.asarray(center, dtype=np.float64)
+        if center.ndim != 1 or not np.isfinite(center).all():
+            raise InvalidOption(f"Sphere center must be a finite vector, got {center!r}.")
+        if not radius > 0:
+            raise InvalidOption(f"Sphere radius must be > 0, got {radius}.")
+        super().__init__(center.size, 1, "sphere")
+        self.center = center
+        self.radius = float(radius)
+
+    def function(self, x: np.ndarray, out: np.ndarray) -> None:
+        out[0] = np.linalg.norm(x - self.center) - self.radius
+
+    def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
+        offset = x - self.center
+        norm = np.linalg.norm(offset)
+        if norm < 1e-12:  # the centre: every direction is a normal; pick the first axis.
+            out[:, :] = 0.0
+            out[0, 0] = 1.0
+        else:
+            out[0, :] = offset / norm
+
+    def h(self, X: np.ndarray) -> np.ndarray:
+        return (np.linalg.norm(X - self.center, axis=1) - self.radius)[:, None]
+
+    def jacobians(self, X: np.ndarray) -> np.ndarray:
+        offset = X - self.center
+        norm = np.linalg.norm(offset, axis=1, keepdims=True)
+        degenerate = norm[:, 0] < 1e-12
+        offset[degenerate] = np.eye(self.ambient_dim)[0]
+        norm[degenerate] = 1.0
+        return (offset / norm)[:, None, :]
