@@ -1,0 +1,59 @@
+"""Several constraints as one: their rows stacked (OMPL's ConstraintIntersection, which the Python
+bindings cannot build).
+
+The members may be any mix of analytic and learned ``ompl.base.Constraint`` objects of this
+project; each writes into its slice of ``out``. Batched evaluation uses the members'
+``value_and_jacobian(X)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import ompl.base as ob
+
+from learned_constraints.exceptions import DimensionMismatch, InvalidOption
+from learned_constraints.projection import project_points
+
+
+class StackedConstraint(ob.Constraint):
+    """h(q) = [h_1(q); ...; h_m(q)], shape (l_1 + ... + l_m,).
+
+    Args:
+        members: Constraints sharing the ambient dimension d; each provides OMPL's
+            ``function``/``jacobian`` and a batched ``value_and_jacobian(X)``.
+    """
+
+    def __init__(self, members: Sequence[ob.Constraint]) -> None:
+        if not members:
+            raise InvalidOption("StackedConstraint needs at least one member constraint.")
+        dims = {int(m.getAmbientDimension()) for m in members}
+        if len(dims) != 1:
+            raise DimensionMismatch(f"Stacked constraints must share the ambient dimension; got {sorted(dims)}.")
+        self.members = list(members)
+        codims = [int(m.getCoDimension()) for m in members]
+        self.ambient_dim = dims.pop()
+        self.codim = sum(codims)
+        super().__init__(self.ambient_dim, self.codim)
+        bounds = np.cumsum([0, *codims])
+        self._slices = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+
+    def function(self, x: np.ndarray, out: np.ndarray) -> None:
+        for member, rows in zip(self.members, self._slices):
+            member.function(x, out[rows])
+
+    def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
+        for member, rows in zip(self.members, self._slices):
+            member.jacobian(x, out[rows])
+
+    def value_and_jacobian(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """X: (N, d) -> (h (N, l), J (N, l, d))."""
+        parts = [member.value_and_jacobian(X) for member in self.members]
+        return np.concatenate([p[0] for p in parts], axis=1), np.concatenate([p[1] for p in parts], axis=1)
+
+    def project_points(
+        self, X: np.ndarray, tol: float = 1e-8, max_iter: int = 100
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Batched projection onto the intersection. X: (N, d) -> (X_projected (N, d), converged (N,))."""
+        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter)

@@ -1,0 +1,102 @@
+"""The goal of an SMP stage: the intersection of the current manifold with the next one.
+
+OMPL's RRT* and RRTConnect grow towards states drawn from a ``GoalSampleableRegion``; this one
+draws from a pool of points sampled on M_i ∩ M_{i+1} in advance (random points in the bounds,
+projected onto both constraints at once, kept if valid in both stages' free space), so every
+reached goal lies exactly on both manifolds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import ompl.base as ob
+
+from learned_constraints.exceptions import InvalidOption
+
+from .constraint_stack import StackedConstraint
+
+
+def sample_intersection(
+    current: ob.Constraint,
+    following: ob.Constraint,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    is_valid: Callable[[np.ndarray], bool],
+    n_samples: int,
+    rng: np.random.Generator,
+    max_rounds: int = 20,
+) -> np.ndarray:
+    """Valid points on both manifolds.
+
+    Args:
+        current: Constraint of M_i.
+        following: Constraint of M_{i+1}.
+        lower: Lower bounds, shape (d,).
+        upper: Upper bounds, shape (d,).
+        is_valid: Validity of one configuration (both stages' free space).
+        n_samples: How many points to return.
+        rng: Random source.
+
+    Returns:
+        Points, shape (n, d) with n <= n_samples (fewer only if the intersection is hard to hit).
+    """
+    stack = StackedConstraint([current, following])
+    found: list[np.ndarray] = []
+    count = 0
+    for _ in range(max_rounds):
+        X = rng.uniform(lower, upper, size=(4 * n_samples, len(lower)))
+        X, converged = stack.project_points(X)
+        inside = converged & np.all((X >= lower) & (X <= upper), axis=1)
+        for x in X[inside]:
+            if is_valid(x):
+                found.append(x)
+                count += 1
+                if count >= n_samples:
+                    return np.array(found)
+    return np.array(found).reshape(-1, len(lower))
+
+
+class IntersectionGoal(ob.GoalSampleableRegion):
+    """Reached when ||h_next(q)|| <= threshold; samples from a pool of intersection points.
+
+    Args:
+        space_information: The stage's constrained space information.
+        following: Constraint of the next manifold.
+        pool: Points on the intersection, shape (n, d), n >= 1.
+        threshold: Largest ||h_next|| that counts as on the next manifold.
+        rng: Random source for drawing from the pool.
+    """
+
+    def __init__(
+        self,
+        space_information: ob.SpaceInformation,
+        following: ob.Constraint,
+        pool: np.ndarray,
+        threshold: float,
+        rng: np.random.Generator,
+    ) -> None:
+        super().__init__(space_information)
+        if len(pool) == 0:
+            raise InvalidOption("IntersectionGoal needs at least one point on the intersection.")
+        self.setThreshold(float(threshold))
+        self.following = following
+        self.pool = np.ascontiguousarray(pool, dtype=np.float64)
+        self.rng = rng
+        self._dim = self.pool.shape[1]
+        self._value = np.zeros(int(following.getCoDimension()))
+
+    def distanceGoal(self, state) -> float:
+        x = np.fromiter((state[i] for i in range(self._dim)), dtype=np.float64, count=self._dim)
+        self.following.function(x, self._value)
+        return float(np.linalg.norm(self._value))
+
+    def sampleGoal(self, state) -> None:
+        state.copy(self.pool[self.rng.integers(len(self.pool))])
+
+    def maxSampleCount(self) -> int:
+        return int(len(self.pool))
+
+    def couldSample(self) -> bool:
+        return True

@@ -1,0 +1,71 @@
+"""Settings of the sequential manifold planner, apart from the algorithm."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from learned_constraints.exceptions import InvalidOption, unknown_name_error
+
+PLANNER_NAMES = ("rrtstar", "informedrrtstar", "rrtconnect")
+
+
+@dataclass(frozen=True)
+class SMPOptions:
+    """How SMP plans each stage.
+
+    Attributes:
+        planner: OMPL planner per stage: ``rrtstar`` (default, asymptotically optimal),
+            ``informedrrtstar``, or ``rrtconnect`` (fast, not optimising).
+        time_limit: Planning budget for the whole sequence [s]; split over the stage solves.
+        n_candidates: Transition points kept per stage; each is the start of one solve of the
+            next stage, and the cheapest chain wins.
+        candidate_separation: Kept transition points are at least this far apart [configuration units].
+        patience: A stage solve stops early when its cost improved by less than
+            ``improvement`` (relative) during the last ``patience`` seconds [s].
+        improvement: See ``patience``.
+        planner_range: Longest tree edge; ``None`` takes 5 % of the largest bound extent.
+        delta: Step of the discrete geodesic, also the collision-checking resolution along motions.
+        goal_bias: Probability that RRT* grows towards a sampled transition point.
+        n_goal_samples: Points sampled on each intersection M_i ∩ M_{i+1} as goal states.
+        simplify_time: Time for OMPL's path simplifier per kept stage path [s].
+        goal_tolerance: Distance at which the final goal counts as reached.
+        seed: Seed of OMPL's and this planner's random numbers.
+    """
+
+    planner: str = "rrtstar"
+    time_limit: float = 10.0
+    n_candidates: int = 3
+    candidate_separation: float = 0.25
+    patience: float = 0.3
+    improvement: float = 0.01
+    planner_range: float | None = None
+    delta: float = 0.05
+    goal_bias: float = 0.2
+    n_goal_samples: int = 256
+    simplify_time: float = 0.2
+    goal_tolerance: float = 1e-6
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNER_NAMES:
+            raise unknown_name_error("planner", self.planner, PLANNER_NAMES)
+        positive = {
+            "time_limit": self.time_limit,
+            "delta": self.delta,
+            "patience": self.patience,
+            "simplify_time": self.simplify_time,
+            "goal_tolerance": self.goal_tolerance,
+        }
+        for name, value in positive.items():
+            if not value > 0:
+                raise InvalidOption(f"{name} must be > 0, got {value}.")
+        if self.planner_range is not None and not self.planner_range > 0:
+            raise InvalidOption(f"planner_range must be > 0 or None, got {self.planner_range}.")
+        if self.n_candidates < 1:
+            raise InvalidOption(f"n_candidates must be >= 1, got {self.n_candidates}.")
+        if self.n_goal_samples < 1:
+            raise InvalidOption(f"n_goal_samples must be >= 1, got {self.n_goal_samples}.")
+        if not 0.0 <= self.goal_bias <= 1.0:
+            raise InvalidOption(f"goal_bias must be in [0, 1], got {self.goal_bias}.")
+        if self.candidate_separation < 0 or self.improvement < 0:
+            raise InvalidOption("candidate_separation and improvement must be >= 0.")

@@ -1,0 +1,383 @@
+"""Sequential Manifold Planning (SMP) as a chain of OMPL RRT* solves on ProjectedStateSpace.
+
+A task is a sequence of manifolds M_1 ... M_n. Stage i plans on M_i, from where stage i-1 ended,
+to the intersection M_i ∩ M_{i+1} (the last stage ends at the goal). Each stage solve keeps
+several transition points (the RRT* tree's goal vertices, best first by cost so far plus a
+straight-line lower bound of the rest); the next stage is solved from each, and the cheapest
+chain wins. Stage paths are simplified and interpolated on their manifold by OMPL and joined.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import ompl.base as ob
+import ompl.geometric as og
+import ompl.util as ou
+
+from learned_constraints.exceptions import DimensionMismatch, InvalidOption
+from problems.problem import Problem
+
+from .goal_regions import IntersectionGoal, sample_intersection
+from .ompl_setup import make_planner, path_to_array, polyline_length, projected_space, state_from_array, state_to_array
+from .options import SMPOptions
+
+
+@dataclass
+class StageResult:
+    """What one stage of the chosen plan did.
+
+    Attributes:
+        name: The stage's label.
+        solved: Whether it reached its goal (the next manifold, or the final goal).
+        time_s: Planning time of all of this stage's solves [s].
+        n_solves: RRT* solves run for this stage (one per kept candidate start).
+        path_length: Length of this stage's interpolated path in the chosen plan.
+        max_violation: Largest ground-truth ||h_i|| along it.
+        n_points: Interpolated states in it.
+    """
+
+    name: str
+    solved: bool
+    time_s: float
+    n_solves: int
+    path_length: float = float("nan")
+    max_violation: float = float("nan")
+    n_points: int = 0
+
+    def to_dict(self) -> dict:
+        return {k: (None if isinstance(v, float) and np.isnan(v) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass
+class PlanResult:
+    """A plan of the whole sequence.
+
+    Attributes:
+        solved: Every stage reached its goal.
+        time_s: Total planning time [s].
+        path_length: Length of the joined interpolated path.
+        max_violation: Largest ground-truth constraint error along the path, each point measured
+            on its own stage's manifold.
+        stages: One entry per manifold.
+        path: Configurations, shape (M, d).
+        stage_index: Stage of each configuration, shape (M,).
+        failed_stage: Name of the first stage that found no path, if any.
+    """
+
+    solved: bool
+    time_s: float
+    path_length: float
+    max_violation: float
+    stages: list[StageResult]
+    path: np.ndarray
+    stage_index: np.ndarray
+    failed_stage: str | None = None
+    n_collision_checks: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (INTERFACE.md's ``plan --json``)."""
+        finite = lambda v: None if v is None or not np.isfinite(v) else float(v)  # noqa: E731
+        return {
+            "solved": bool(self.solved),
+            "time_s": float(self.time_s),
+            "path_length": finite(self.path_length),
+            "max_violation": finite(self.max_violation),
+            "failed_stage": self.failed_stage,
+            "n_collision_checks": int(self.n_collision_checks),
+            "stages": [stage.to_dict() for stage in self.stages],
+            "path": self.path.tolist(),
+            "stage_index": self.stage_index.tolist(),
+            **self.extra,
+        }
+
+
+@dataclass
+class _Candidate:
+    """A partial plan ending at a transition point."""
+
+    end: np.ndarray  # (d,)
+    cost: float
+    segments: list[np.ndarray]  # one interpolated path (M_i, d) per finished stage
+
+
+def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint]) -> None:
+    d = problem.ambient_dim
+    if len(constraints) != problem.n_stages:
+        raise InvalidOption(f"Give one constraint per stage ({problem.n_stages}), got {len(constraints)}.")
+    for name, constraint in zip(problem.names_of_stages(), constraints):
+        if int(constraint.getAmbientDimension()) != d:
+            raise DimensionMismatch(
+                f"The constraint of stage '{name}' has d={constraint.getAmbientDimension()}, but problem "
+                f"'{problem.name}' has d={d}. Use a model trained on this problem's configurations."
+            )
+    for label, point in (("start", problem.start), ("goal", problem.goal)):
+        if np.any(point < problem.lower) or np.any(point > problem.upper):
+            raise InvalidOption(f"The {label} {np.round(point, 4).tolist()} lies outside the problem's bounds.")
+    start_error = float(problem.manifolds[0].error(problem.start[None])[0])
+    if start_error > problem.tolerance:
+        raise InvalidOption(
+            f"The start is off the first manifold ({problem.names_of_stages()[0]}): ||h|| = {start_error:.3g} "
+            f"> {problem.tolerance:g}. Project it onto the manifold first."
+        )
+    goal_error = float(problem.manifolds[-1].error(problem.goal[None])[0])
+    if goal_error > problem.tolerance:
+        raise InvalidOption(
+            f"The goal is off the last manifold ({problem.names_of_stages()[-1]}): ||h|| = {goal_error:.3g}."
+        )
+    if not problem.validity[0]().is_valid(problem.start):
+        raise InvalidOption("The start is in collision or outside the joint limits.")
+    if not problem.validity[-1]().is_valid(problem.goal):
+        raise InvalidOption("The goal is in collision or outside the joint limits.")
+
+
+def _onto(constraint: ob.Constraint, x: np.ndarray) -> np.ndarray:
+    """x moved onto ``constraint`` by its own projection (a learned manifold differs slightly from the truth)."""
+    y = np.array(x, dtype=np.float64)
+    if not bool(constraint.isSatisfied(y)):
+        constraint.project(y)
+    return y
+
+
+class _StopWhenConverged:
+    """Termination: the time budget is spent, or the cost stopped improving for ``patience`` seconds."""
+
+    def __init__(self, planner, budget: float, patience: float, improvement: float) -> None:
+        self.planner = planner
+        self.deadline = time.perf_counter() + budget
+        self.patience = patience
+        self.improvement = improvement
+        self.reference_cost = np.inf
+        self.reference_time = time.perf_counter()
+        self.optimizing = hasattr(planner, "bestCost")
+
+    def __call__(self) -> bool:
+        now = time.perf_counter()
+        if now >= self.deadline:
+            return True
+        if not self.optimizing:
+            return False
+        cost = self.planner.bestCost().value()
+        if not np.isfinite(cost):
+            return False
+        if cost < self.reference_cost * (1.0 - self.improvement):
+            self.reference_cost = cost
+            self.reference_time = now
+            return False
+        return now - self.reference_time >= self.patience
+
+
+class SequentialManifoldPlanner:
+    """Plans a :class:`Problem` stage by stage with OMPL.
+
+    Args:
+        problem: The task.
+        options: Planner settings; defaults to ``SMPOptions()``.
+        constraints: The constraint to plan on per stage; defaults to the problem's analytic
+            manifolds. Pass a learned constraint in place of one of them to plan on it.
+    """
+
+    def __init__(
+        self,
+        problem: Problem,
+        options: SMPOptions | None = None,
+        constraints: Sequence[ob.Constraint] | None = None,
+    ) -> None:
+        self.problem = problem
+        self.options = options or SMPOptions()
+        self.constraints = list(problem.manifolds if constraints is None else constraints)
+        _check_inputs(problem, self.constraints)
+        extent = float(np.max(problem.upper - problem.lower))
+        self.planner_range = self.options.planner_range or 0.05 * extent
+        self.rng = np.random.default_rng(self.options.seed)
+        self.n_collision_checks = 0
+
+    # -- one solve -------------------------------------------------------------------------
+    def _solve_stage(self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float) -> list[tuple[np.ndarray, float]]:
+        """Plan stage ``index`` from ``start``; returns (interpolated path (M, d), length) per kept end."""
+        problem, options = self.problem, self.options
+        d = problem.ambient_dim
+        constraint = self.constraints[index]
+        space, si = projected_space(constraint, problem.lower, problem.upper, options.delta)
+        setup = og.SimpleSetup(si)
+        checker = problem.validity[index]()
+        setup.setStateValidityChecker(checker)
+        setup.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+        setup.setStartState(state_from_array(si, start))
+        last = index == problem.n_stages - 1
+        if last:
+            goal_state = state_from_array(si, _onto(constraint, problem.goal))
+            setup.setGoalState(goal_state, options.goal_tolerance)
+        else:
+            following = self.constraints[index + 1]
+            goal = IntersectionGoal(si, following, pool, threshold=1e-6, rng=self.rng)
+            setup.setGoal(goal)
+        planner = make_planner(options.planner, si, self.planner_range, options.goal_bias)
+        setup.setPlanner(planner)
+        setup.setup()
+        stop = _StopWhenConverged(planner, budget, options.patience, options.improvement)
+        status = setup.solve(ob.PlannerTerminationCondition(stop))
+        self.n_collision_checks += checker.n_checks
+        if status != ob.PlannerStatus.EXACT_SOLUTION:
+            return []
+        if options.planner == "rrtconnect" or last:
+            ends = [setup.getSolutionPath()]
+        else:
+            ends = self._tree_paths(si, planner, following, d)
+        results = []
+        simplifier = og.PathSimplifier(si)
+        for path in ends:
+            simplifier.simplify(path, options.simplify_time)
+            path.interpolate()
+            points = path_to_array(path, d)
+            results.append((points, polyline_length(points)))
+        return results
+
+    def _tree_paths(self, si, planner, following: ob.Constraint, d: int) -> list[og.PathGeometric]:
+        """Paths from the root to the most promising transition points of an RRT* tree."""
+        data = ob.PlannerData(si)
+        planner.getPlannerData(data)
+        n = data.numVertices()
+        states = [data.getVertex(i).getState() for i in range(n)]
+        X = np.array([state_to_array(s, d) for s in states])
+        parent = np.full(n, -1)
+        for i in range(n):
+            for child in data.getEdges(i):
+                parent[child] = i
+        value = np.zeros(int(following.getCoDimension()))
+        reached = []
+        for i in range(n):
+            following.function(X[i], value)
+            if np.linalg.norm(value) <= 1e-6:
+                reached.append(i)
+        cost = np.full(n, np.nan)
+
+        def cost_to_come(i: int) -> float:
+            chain = []
+            while i >= 0 and np.isnan(cost[i]):
+                chain.append(i)
+                i = parent[i]
+            base = 0.0 if i < 0 else cost[i]
+            for j in reversed(chain):
+                p = parent[j]
+                base = base + (0.0 if p < 0 else float(np.linalg.norm(X[j] - X[p])))
+                cost[j] = base
+            return cost[chain[0]] if chain else base
+
+        scored = sorted(reached, key=lambda i: cost_to_come(i) + float(np.linalg.norm(X[i] - self.problem.goal)))
+        chosen = self._diverse(scored, X, 2 * self.options.n_candidates)
+        paths = []
+        for i in chosen:
+            chain = []
+            while i >= 0:
+                chain.append(i)
+                i = parent[i]
+            path = og.PathGeometric(si)
+            for j in reversed(chain):
+                path.append(states[j])
+            paths.append(path)
+        return paths
+
+    def _diverse(self, order: Sequence[int], X: np.ndarray, limit: int) -> list[int]:
+        kept: list[int] = []
+        for i in order:
+            if all(np.linalg.norm(X[i] - X[j]) >= self.options.candidate_separation for j in kept):
+                kept.append(i)
+            if len(kept) == limit:
+                break
+        return kept
+
+    # -- the chain ---------------------------------------------------------------------------
+    def _pool(self, index: int) -> np.ndarray:
+        problem = self.problem
+        here, there = problem.validity[index](), problem.validity[index + 1]()
+        pool = sample_intersection(
+            self.constraints[index],
+            self.constraints[index + 1],
+            problem.lower,
+            problem.upper,
+            lambda x: here.is_valid(x) and there.is_valid(x),
+            self.options.n_goal_samples,
+            self.rng,
+        )
+        self.n_collision_checks += here.n_checks + there.n_checks
+        return pool
+
+    def plan(self) -> PlanResult:
+        """Run SMP; a stage without a path gives ``solved=False`` and its name in ``failed_stage``."""
+        problem, options = self.problem, self.options
+        names = problem.names_of_stages()
+        t_start = time.perf_counter()
+        n_solves = 1 + options.n_candidates * (problem.n_stages - 1)
+        budget = options.time_limit / n_solves
+        start = _onto(self.constraints[0], problem.start)
+        frontier = [_Candidate(end=start, cost=0.0, segments=[])]
+        stage_reports: list[StageResult] = []
+        for index in range(problem.n_stages):
+            t_stage = time.perf_counter()
+            last = index == problem.n_stages - 1
+            pool = None if last else self._pool(index)
+            children: list[_Candidate] = []
+            if pool is None or len(pool):
+                for candidate in frontier:
+                    for points, length in self._solve_stage(index, candidate.end, pool, budget):
+                        children.append(_Candidate(points[-1], candidate.cost + length, [*candidate.segments, points]))
+            stage_reports.append(StageResult(names[index], bool(children), time.perf_counter() - t_stage, len(frontier)))
+            if not children:
+                return self._failure(stage_reports, names[index], time.perf_counter() - t_start)
+            children.sort(key=lambda c: c.cost + (0.0 if last else float(np.linalg.norm(c.end - problem.goal))))
+            ends = np.array([c.end for c in children])
+            frontier = [children[i] for i in self._diverse(range(len(children)), ends, options.n_candidates)]
+        best = frontier[0]
+        return self._success(best, stage_reports, time.perf_counter() - t_start)
+
+    def _failure(self, stages: list[StageResult], failed: str, elapsed: float) -> PlanResult:
+        names = self.problem.names_of_stages()
+        stages += [StageResult(name, False, 0.0, 0) for name in names[len(stages):]]
+        d = self.problem.ambient_dim
+        return PlanResult(False, elapsed, float("nan"), float("nan"), stages, np.zeros((0, d)),
+                          np.zeros(0, dtype=int), failed, self.n_collision_checks)
+
+    def _success(self, best: _Candidate, stages: list[StageResult], elapsed: float) -> PlanResult:
+        problem = self.problem
+        segments = list(best.segments)
+        # A learned first/last manifold may not pass exactly through the task's start/goal.
+        if np.linalg.norm(segments[0][0] - problem.start) > 0:
+            segments[0] = np.vstack([problem.start, segments[0]])
+        if np.linalg.norm(segments[-1][-1] - problem.goal) > 0:
+            segments[-1] = np.vstack([segments[-1], problem.goal])
+        for stage, manifold, points in zip(stages, problem.manifolds, segments):
+            stage.path_length = polyline_length(points)
+            stage.max_violation = float(manifold.error(points).max())
+            stage.n_points = len(points)
+        # Consecutive stages share their transition point: keep it once.
+        path = np.vstack([segments[0], *[s[1:] for s in segments[1:]]])
+        stage_index = np.concatenate([np.full(len(segments[0]), 0), *[np.full(len(s) - 1, i) for i, s in enumerate(segments) if i]])
+        return PlanResult(
+            solved=True,
+            time_s=elapsed,
+            path_length=polyline_length(path),
+            max_violation=max(stage.max_violation for stage in stages),
+            stages=stages,
+            path=path,
+            stage_index=stage_index,
+            n_collision_checks=self.n_collision_checks,
+        )
+
+
+def plan(
+    problem: Problem,
+    options: SMPOptions | None = None,
+    constraints: Sequence[ob.Constraint] | None = None,
+) -> PlanResult:
+    """Plan ``problem`` with SMP (see :class:`SequentialManifoldPlanner`).
+
+    Seeds OMPL's random numbers with ``options.seed`` when this is the process's first use of them.
+    """
+    options = options or SMPOptions()
+    ou.RNG.setSeed(int(options.seed))
+    return SequentialManifoldPlanner(problem, options, constraints).plan()
