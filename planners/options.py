@@ -16,12 +16,15 @@ class SMPOptions:
     Attributes:
         planner: OMPL planner per stage: ``rrtstar`` (default, asymptotically optimal),
             ``informedrrtstar``, or ``rrtconnect`` (fast, not optimising).
-        time_limit: Planning budget for the whole sequence [s]; split over the stage solves.
+        time_limit: Safety cap on the planning time of the whole sequence [s], split over the
+            stage solves. Solves normally stop earlier, by iteration counts, which keeps plans
+            reproducible by seed; a solve cut by this cap may differ between runs.
         n_candidates: Transition points kept per stage; each is the start of one solve of the
             next stage, and the cheapest chain wins.
         candidate_separation: Kept transition points are at least this far apart [configuration units].
+        max_iterations: RRT* iterations per stage solve at most.
         patience: A stage solve stops early when its cost improved by less than
-            ``improvement`` (relative) during the last ``patience`` seconds [s].
+            ``improvement`` (relative) during the last ``patience`` iterations.
         improvement: See ``patience``.
         planner_range: Longest tree edge; ``None`` takes 5 % of the largest bound extent.
         delta: Step of the discrete geodesic, also the collision-checking resolution along motions.
@@ -33,10 +36,11 @@ class SMPOptions:
     """
 
     planner: str = "rrtstar"
-    time_limit: float = 10.0
+    time_limit: float = 60.0
     n_candidates: int = 3
     candidate_separation: float = 0.25
-    patience: float = 0.3
+    max_iterations: int = 2000
+    patience: int = 300
     improvement: float = 0.01
     planner_range: float | None = None
     delta: float = 0.05
@@ -52,7 +56,6 @@ class SMPOptions:
         positive = {
             "time_limit": self.time_limit,
             "delta": self.delta,
-            "patience": self.patience,
             "simplify_time": self.simplify_time,
             "goal_tolerance": self.goal_tolerance,
         }
@@ -61,6 +64,8 @@ class SMPOptions:
                 raise InvalidOption(f"{name} must be > 0, got {value}.")
         if self.planner_range is not None and not self.planner_range > 0:
             raise InvalidOption(f"planner_range must be > 0 or None, got {self.planner_range}.")
+        if self.max_iterations < 1 or self.patience < 1:
+            raise InvalidOption("max_iterations and patience must be >= 1.")
         if self.n_candidates < 1:
             raise InvalidOption(f"n_candidates must be >= 1, got {self.n_candidates}.")
         if self.n_goal_samples < 1:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import ompl.base as ob
@@ -66,6 +66,8 @@ class PlanResult:
         path: Configurations, shape (M, d).
         stage_index: Stage of each configuration, shape (M,).
         failed_stage: Name of the first stage that found no path, if any.
+        n_collision_checks: Validity checks made, goal sampling included.
+        hit_time_cap: A solve was cut by the time cap (then the plan may vary between runs).
     """
 
     solved: bool
@@ -77,7 +79,7 @@ class PlanResult:
     stage_index: np.ndarray
     failed_stage: str | None = None
     n_collision_checks: int = 0
-    extra: dict = field(default_factory=dict)
+    hit_time_cap: bool = False
 
     def to_dict(self) -> dict:
         """JSON-ready form (INTERFACE.md's ``plan --json``)."""
@@ -92,7 +94,7 @@ class PlanResult:
             "stages": [stage.to_dict() for stage in self.stages],
             "path": self.path.tolist(),
             "stage_index": self.stage_index.tolist(),
-            **self.extra,
+            "hit_time_cap": bool(self.hit_time_cap),
         }
 
 
@@ -144,31 +146,41 @@ def _onto(constraint: ob.Constraint, x: np.ndarray) -> np.ndarray:
 
 
 class _StopWhenConverged:
-    """Termination: the time budget is spent, or the cost stopped improving for ``patience`` seconds."""
+    """Termination that depends on iterations, not on the clock, so that a seed fixes the plan.
 
-    def __init__(self, planner, budget: float, patience: float, improvement: float) -> None:
+    Stops after ``max_iterations``, or once the cost improved by less than ``improvement``
+    (relative) over the last ``patience`` iterations; the time budget is only a safety cap
+    (a plan cut by it may differ between runs).
+    """
+
+    def __init__(self, planner, max_iterations: int, patience: int, improvement: float, time_cap: float) -> None:
         self.planner = planner
-        self.deadline = time.perf_counter() + budget
+        self.max_iterations = max_iterations
         self.patience = patience
         self.improvement = improvement
+        self.deadline = time.perf_counter() + time_cap
         self.reference_cost = np.inf
-        self.reference_time = time.perf_counter()
+        self.reference_iteration = 0
         self.optimizing = hasattr(planner, "bestCost")
+        self.hit_time_cap = False
 
     def __call__(self) -> bool:
-        now = time.perf_counter()
-        if now >= self.deadline:
+        if time.perf_counter() >= self.deadline:
+            self.hit_time_cap = True
             return True
         if not self.optimizing:
             return False
+        iteration = self.planner.numIterations()
+        if iteration >= self.max_iterations:
+            return True
         cost = self.planner.bestCost().value()
         if not np.isfinite(cost):
             return False
         if cost < self.reference_cost * (1.0 - self.improvement):
             self.reference_cost = cost
-            self.reference_time = now
+            self.reference_iteration = iteration
             return False
-        return now - self.reference_time >= self.patience
+        return iteration - self.reference_iteration >= self.patience
 
 
 class SequentialManifoldPlanner:
@@ -195,6 +207,7 @@ class SequentialManifoldPlanner:
         self.planner_range = self.options.planner_range or 0.05 * extent
         self.rng = np.random.default_rng(self.options.seed)
         self.n_collision_checks = 0
+        self.hit_time_cap = False
 
     # -- one solve -------------------------------------------------------------------------
     def _solve_stage(self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float) -> list[tuple[np.ndarray, float]]:
@@ -219,8 +232,9 @@ class SequentialManifoldPlanner:
         planner = make_planner(options.planner, si, self.planner_range, options.goal_bias)
         setup.setPlanner(planner)
         setup.setup()
-        stop = _StopWhenConverged(planner, budget, options.patience, options.improvement)
+        stop = _StopWhenConverged(planner, options.max_iterations, options.patience, options.improvement, budget)
         status = setup.solve(ob.PlannerTerminationCondition(stop))
+        self.hit_time_cap |= stop.hit_time_cap
         self.n_collision_checks += checker.n_checks
         if status != ob.PlannerStatus.EXACT_SOLUTION:
             return []
@@ -340,7 +354,7 @@ class SequentialManifoldPlanner:
         stages += [StageResult(name, False, 0.0, 0) for name in names[len(stages):]]
         d = self.problem.ambient_dim
         return PlanResult(False, elapsed, float("nan"), float("nan"), stages, np.zeros((0, d)),
-                          np.zeros(0, dtype=int), failed, self.n_collision_checks)
+                          np.zeros(0, dtype=int), failed, self.n_collision_checks, self.hit_time_cap)
 
     def _success(self, best: _Candidate, stages: list[StageResult], elapsed: float) -> PlanResult:
         problem = self.problem
@@ -366,6 +380,7 @@ class SequentialManifoldPlanner:
             path=path,
             stage_index=stage_index,
             n_collision_checks=self.n_collision_checks,
+            hit_time_cap=self.hit_time_cap,
         )
 
 

@@ -38,6 +38,9 @@ class Problem:
         dataset: Name of the dataset (``learned-constraints dataset NAME``) that samples it.
         description: One line for humans.
         tolerance: Largest ||h|| at which start and goal count as on their manifolds.
+        stage_names: A label per stage (default: the manifolds' names).
+        plot: ``plot(problem, plan_result, png_path)`` draws a plan (robots render with MuJoCo);
+            ``None`` uses the 3-D matplotlib picture of point problems.
     """
 
     name: str
@@ -52,6 +55,7 @@ class Problem:
     description: str = ""
     tolerance: float = 1e-6
     stage_names: tuple[str, ...] = field(default=())
+    plot: Callable[["Problem", object, str], None] | None = None
 
     def __post_init__(self) -> None:
         d = len(self.lower)

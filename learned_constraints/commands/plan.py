@@ -1,0 +1,68 @@
+"""``learned-constraints plan PROBLEM``: sequential manifold planning on analytic or learned manifolds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan a problem with SMP (OMPL RRT* on each manifold)",
+        description="Plan PROBLEM with sequential manifold planning. Exit 0: solved; 1: no plan found; 2: bad input.",
+    )
+    parser.add_argument("problem", help="problem name, e.g. hourglass, hourglass-obstacles")
+    parser.add_argument("--constraint", default="analytic",
+                        help="'analytic' (default) or a model file: it replaces the problem's learnable manifold")
+    parser.add_argument("--planner", default="rrtstar", help="rrtstar (default), informedrrtstar, rrtconnect")
+    parser.add_argument("--time", type=float, default=60.0, help="time cap for the whole plan [s] (default 60)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--plot", metavar="PNG", help="write a picture of the plan")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import ompl.util as ou
+
+    from planners.learned_stages import constraints_with_model
+    from planners.options import SMPOptions
+    from planners.smp import plan
+    from problems.registry import get_problem
+
+    from ..atomic_files import check_writable_destination
+
+    ou.setLogLevel(ou.LOG_ERROR)
+    options = SMPOptions(planner=args.planner, time_limit=args.time, seed=args.seed)
+    problem = get_problem(args.problem)
+    if args.plot:
+        check_writable_destination(args.plot)
+    constraints = None if args.constraint == "analytic" else constraints_with_model(problem, args.constraint)
+    result = plan(problem, options, constraints)
+    if args.plot:
+        _plot(problem, result, constraints, args.plot)
+    if args.json:
+        payload = {"problem": problem.name, "constraint": args.constraint, "seed": args.seed, **result.to_dict()}
+        sys.stdout.write(json.dumps(payload) + "\n")
+    elif result.solved:
+        sys.stdout.write(
+            f"{problem.name}: solved in {result.time_s:.2f} s, path length {result.path_length:.3f}, "
+            f"max ground-truth violation {result.max_violation:.2e}\n"
+        )
+        for stage in result.stages:
+            sys.stdout.write(f"  {stage.name}: {stage.path_length:.3f} long, {stage.time_s:.2f} s, "
+                             f"{stage.n_solves} solve(s), max violation {stage.max_violation:.2e}\n")
+    else:
+        sys.stdout.write(f"{problem.name}: no plan found; stage '{result.failed_stage}' found no path.\n")
+    return 0 if result.solved else 1
+
+
+def _plot(problem, result, constraints, out: str) -> None:
+    if problem.plot is not None:
+        problem.plot(problem, result, out)
+        return
+    from planners.plotting import plot_plan_3d
+
+    plot_plan_3d(problem, result, out, constraints)

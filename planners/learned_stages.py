@@ -1,0 +1,41 @@
+"""Swapping a problem's analytic manifold for a learned model: the constraints SMP plans on."""
+
+from __future__ import annotations
+
+import os
+
+import ompl.base as ob
+
+from learned_constraints.exceptions import DimensionMismatch
+from problems.problem import Problem
+
+
+def constraints_with_model(problem: Problem, model) -> list[ob.Constraint]:
+    """The problem's stage constraints, with the learnable stage replaced by ``model``.
+
+    Args:
+        problem: The task.
+        model: A fitted learned model (``lc.ECoMaNN``, ``lc.VAE``, ...) or a path to one.
+
+    Raises:
+        DimensionMismatch: The model's d or l differs from the learnable stage's manifold.
+    """
+    from learned_constraints.checkpoints import load
+    from learned_constraints.constraint import LearnedConstraint
+
+    if isinstance(model, (str, os.PathLike)):
+        model = load(model)
+    target = problem.manifolds[problem.learnable]
+    if model.ambient_dim != problem.ambient_dim:
+        raise DimensionMismatch(
+            f"The model was trained with d={model.ambient_dim}, but problem '{problem.name}' has "
+            f"d={problem.ambient_dim}. Train on the '{problem.dataset}' dataset for this problem."
+        )
+    if model.codim != target.codim:
+        raise DimensionMismatch(
+            f"The model has l={model.codim} constraints, but stage '{problem.names_of_stages()[problem.learnable]}' "
+            f"of '{problem.name}' has l={target.codim}. Train with --codim {target.codim}."
+        )
+    constraints: list[ob.Constraint] = list(problem.manifolds)
+    constraints[problem.learnable] = LearnedConstraint(model)
+    return constraints

@@ -1,0 +1,12 @@
+<!-- The 3-DOF arm in an open room: floor only. Scene of the Plane dataset. -->
+<mujoco model="arm3_scene">
+  <compiler angle="radian"/>
+  <option timestep="0.01"/>
+  <visual><global offwidth="1280" offheight="960"/></visual>
+  <include file="arm3.xml"/>
+  <worldbody>
+    <light pos="0 0 3" dir="0 0 -1" diffuse="0.8 0.8 0.8"/>
+    <light pos="2 -2 3" dir="-1 1 -1" diffuse="0.4 0.4 0.4"/>
+    <geom name="floor" type="plane" size="3 3 0.1" rgba="0.9 0.9 0.9 1" contype="1" conaffinity="2"/>
+  </worldbody>
+</mujoco>
