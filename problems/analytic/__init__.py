@@ -3,7 +3,7 @@
 from .base import AnalyticManifold
 from .intersection import Intersection, UnitCircle3D
 from .paraboloid import Paraboloid
-from .plane import AffineSubspace, Plane, Point
+from .plane import AffineSubspace, Plane
 from .sphere import Sphere
 
-__all__ = ["AnalyticManifold", "AffineSubspace", "Intersection", "UnitCircle3D", "Paraboloid", "Plane", "Point", "Sphere"]
+__all__ = ["AnalyticManifold", "AffineSubspace", "Intersection", "UnitCircle3D", "Paraboloid", "Plane", "Sphere"]

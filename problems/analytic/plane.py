@@ -1,4 +1,4 @@
-"""Affine subspaces: hyperplanes n.q = c and, stacked, lines or points (l >= 1)."""
+"""Affine subspaces: hyperplanes n.q = c and, with several rows, lines and flats (1 <= l < d)."""
 
 from __future__ import annotations
 
@@ -49,8 +49,3 @@ def Plane(normal: npt.ArrayLike = (0.0, 0.0, 1.0), offset: float = 0.0) -> Affin
     """The hyperplane normal . q = offset."""
     return AffineSubspace(np.asarray(normal, dtype=np.float64)[None, :], [offset], name="plane")
 
-
-def Point(point: npt.ArrayLike) -> AffineSubspace:
-    """A single point, as a manifold of dimension 0 (l = d)."""
-    point = np.asarray(point, dtype=np.float64)
-    return AffineSubspace(np.eye(point.size), point, name="point")
