@@ -1,0 +1,349 @@
+"""ECoMaNN: an equality-constraint manifold neural network learned from on-manifold samples.
+
+``ECoMaNN(...).fit(X)`` normalises the samples, estimates local tangent and normal spaces (local
+PCA), orients the normal frames consistently (spanning-tree Procrustes alignment), augments the
+data with labelled off-manifold points along the normals, and trains a tanh MLP h with the norm-
+level, Jacobian-alignment and siamese losses, selecting the epoch by validation loss. The result
+behaves as a learned constraint: ``h``, ``jacobian``, ``project``, ``save`` (from
+:class:`LearnedManifold`) and ``mlp_layers`` for compiled evaluation.
+
+h is trained in normalised coordinates and rescaled to data units, so ||h(q)|| approximates the
+distance of q to the manifold [data units] near the data.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from .augmentation import augment
+from .checkpoints import register_model_kind
+from .data_files import data_hash
+from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss
+from .exceptions import InvalidData, InvalidOption
+from .learned_manifold import LearnedManifold
+from .local_pca import LocalPCA, check_codim, default_n_neighbors
+from .networks import TanhMLP
+from .normal_alignment import align_normal_bases
+from .training import TrainingOptions, train_module
+from .validation import check_samples
+
+AUGMENTATION_REACH = 1.0
+"""Default reach of the off-manifold copies, n_levels * epsilon, in normalised units (the data's
+RMS spread per axis is 1), before clipping n_levels to [MIN_LEVELS, MAX_LEVELS]."""
+MIN_LEVELS, MAX_LEVELS = 2, 9
+
+
+@register_model_kind("ecomann")
+class ECoMaNN(LearnedManifold):
+    """Learn an equality constraint h(q) = 0, h: R^d -> R^l, from samples of its zero set.
+
+    Args:
+        codim: l, the number of constraints; ``None`` estimates it from local PCA.
+        hidden_sizes: Widths of the tanh hidden layers.
+        n_neighbors: K for local PCA; ``None``: ``max(16, 4 d)`` (see
+            :func:`~learned_constraints.local_pca.default_n_neighbors`).
+        epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
+            spread of the data (sqrt of the mean tangent eigenvalue).
+        n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
+            clipped to [2, 9].
+        epochs: Maximum training epochs.
+        batch_size: Samples per mini-batch (each brings its augmented copies).
+        learning_rate: Adam step size.
+        optimizer: ``"adam"`` or ``"rmsprop"``.
+        validation_fraction: Share of the samples (with their copies) held out to pick the epoch.
+        patience: Early stopping after this many epochs without improvement; ``None`` never.
+        loss_weights: Term weights; ``None``: all 1.
+        progress: Show a progress bar on stderr.
+        seed: Seeds initialisation, augmentation, split and batch order.
+
+    Attributes (after ``fit``):
+        network_: The trained :class:`TanhMLP` on normalised inputs.
+        input_offset_: Subtracted from q before the network, shape (d,).
+        input_scale_: q is divided by it after the offset, and h multiplied by it [data units].
+        ambient_dim_: d.
+        codim_: l.
+        n_neighbors_: K used.
+        epsilon_: Level step used [data units].
+        n_levels_: Levels used.
+        history_: Per-epoch losses, list of dicts (``train_loss``, ``validation_loss``, terms).
+        best_epoch_: The epoch kept (0-based).
+        training_seconds_: Wall time of ``fit`` [s].
+        interrupted_: Training was stopped by Ctrl-C (the best epoch so far is kept).
+        data_hash_: SHA-256 of the training samples.
+        dataset_meta_: Metadata of the dataset file, if given to ``fit``.
+    """
+
+    def __init__(
+        self,
+        codim: int | None = None,
+        hidden_sizes: Sequence[int] = (36, 24, 18, 10),
+        n_neighbors: int | None = None,
+        epsilon: float | None = None,
+        n_levels: int | None = None,
+        epochs: int = 60,
+        batch_size: int = 32,
+        learning_rate: float = 3e-3,
+        optimizer: str = "adam",
+        validation_fraction: float = 0.15,
+        patience: int | None = 10,
+        loss_weights: ECoMaNNLossWeights | None = None,
+        progress: bool = True,
+        seed: int = 0,
+    ) -> None:
+        self.codim = codim
+        self.hidden_sizes = hidden_sizes
+        self.n_neighbors = n_neighbors
+        self.epsilon = epsilon
+        self.n_levels = n_levels
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.optimizer = optimizer
+        self.validation_fraction = validation_fraction
+        self.patience = patience
+        self.loss_weights = loss_weights
+        self.progress = progress
+        self.seed = seed
+
+    @property
+    def codim(self) -> int | None:
+        """l: the fitted number of constraints once fitted; before that the requested ``codim``.
+
+        The constructor argument and the fitted model's ``codim`` (INTERFACE.md) share a name; the
+        argument stays available, unchanged, as ``get_params()["codim"]``.
+        """
+        return self.codim_ if hasattr(self, "codim_") else self._requested_codim
+
+    @codim.setter
+    def codim(self, value: int | None) -> None:
+        self._requested_codim = value
+
+    def get_params(self) -> dict[str, Any]:
+        """The constructor arguments, JSON-friendly (loss weights as a dict)."""
+        weights = self.loss_weights
+        return {
+            "codim": self._requested_codim,
+            "hidden_sizes": [int(size) for size in self.hidden_sizes],
+            "n_neighbors": self.n_neighbors,
+            "epsilon": self.epsilon,
+            "n_levels": self.n_levels,
+            "epochs": self.epochs,
+            "batch_size": self.batch_size,
+            "learning_rate": self.learning_rate,
+            "optimizer": self.optimizer,
+            "validation_fraction": self.validation_fraction,
+            "patience": self.patience,
+            "loss_weights": None if weights is None else asdict(weights),
+            "progress": self.progress,
+            "seed": self.seed,
+        }
+
+    # -- fitting ----------------------------------------------------------------------------
+    def _check_options(self, n_points: int, ambient_dim: int) -> TrainingOptions:
+        check_codim(self._requested_codim, ambient_dim)
+        sizes = list(self.hidden_sizes)
+        if not sizes or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
+            raise InvalidOption(f"hidden_sizes must be a non-empty sequence of integers >= 1, got {self.hidden_sizes!r}.")
+        if self.epsilon is not None and not (isinstance(self.epsilon, (int, float)) and self.epsilon > 0):
+            raise InvalidOption(f"epsilon must be > 0 or None, got {self.epsilon!r}.")
+        if self.n_levels is not None and not (isinstance(self.n_levels, (int, np.integer)) and self.n_levels >= 1):
+            raise InvalidOption(f"n_levels must be an integer >= 1 or None, got {self.n_levels!r}.")
+        if self.loss_weights is not None and not isinstance(self.loss_weights, ECoMaNNLossWeights):
+            raise InvalidOption(f"loss_weights must be an ECoMaNNLossWeights or None, got {self.loss_weights!r}.")
+        if not isinstance(self.seed, (int, np.integer)):
+            raise InvalidOption(f"seed must be an integer, got {self.seed!r}.")
+        n_neighbors = default_n_neighbors(ambient_dim) if self.n_neighbors is None else self.n_neighbors
+        if isinstance(n_neighbors, (int, np.integer)) and n_points < n_neighbors + 1:
+            raise InvalidData(
+                f"X has {n_points} points, but ECoMaNN's local PCA with K={n_neighbors} neighbours needs at "
+                f"least {n_neighbors + 1}. Provide more samples or lower n_neighbors."
+            )
+        return TrainingOptions(
+            epochs=self.epochs,
+            batch_size=self.batch_size,
+            learning_rate=self.learning_rate,
+            optimizer=self.optimizer,
+            validation_fraction=self.validation_fraction,
+            patience=self.patience,
+            seed=int(self.seed),
+            progress=bool(self.progress),
+            description="ECoMaNN",
+        )
+
+    def fit(self, X: npt.ArrayLike, dataset_meta: dict[str, Any] | None = None) -> "ECoMaNN":
+        """Learn h from on-manifold samples.
+
+        Args:
+            X: Samples on the manifold, shape (N, d), d >= 2.
+            dataset_meta: Optional metadata of the file the samples came from (kept in the
+                checkpoint, used by ``evaluate`` to find the ground truth).
+
+        Returns:
+            self.
+
+        Raises:
+            InvalidData: X not 2-D, NaN/inf, d < 2, all points equal, or fewer than K + 1 points.
+            InvalidOption: An option out of range (e.g. codim >= d or < 1).
+        """
+        started = time.perf_counter()
+        X = check_samples(X)
+        n_points, ambient_dim = X.shape
+        if ambient_dim < 2:
+            raise InvalidData(f"X has d={ambient_dim}; learning a constraint needs d >= 2.")
+        training_options = self._check_options(n_points, ambient_dim)
+        offset = X.mean(axis=0)
+        scale = float(np.sqrt(((X - offset) ** 2).mean()))
+        if not scale > 0:
+            raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
+        normalised = (X - offset) / scale
+
+        pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
+        aligned, _ = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_)
+        epsilon = pca.tangent_scale_ if self.epsilon is None else self.epsilon / scale
+        if self.n_levels is None:
+            n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))
+        else:
+            n_levels = int(self.n_levels)
+        rng = np.random.default_rng(self.seed)
+        augmented = augment(normalised, aligned, epsilon, n_levels, rng)
+
+        generator = torch.Generator().manual_seed(int(self.seed))
+        network = TanhMLP(ambient_dim, list(self.hidden_sizes), pca.codim_, generator=generator)
+        _randomise_biases(network, generator)
+        data = {
+            "points": torch.from_numpy(augmented.points),
+            "valid": torch.from_numpy(augmented.valid.astype(np.float64)),
+            "tangent_bases": torch.from_numpy(pca.tangent_bases_),
+            "normal_bases": torch.from_numpy(aligned),
+        }
+        slots = {
+            "targets": torch.from_numpy(augmented.targets),
+            "mirror_slots": torch.from_numpy(augmented.mirror_slots),
+            "levels": torch.from_numpy(augmented.levels),
+            "directions": torch.from_numpy(augmented.directions),
+        }
+        weights = self.loss_weights or ECoMaNNLossWeights()
+        result = train_module(
+            network, lambda batch: ecomann_loss(network, batch, slots, epsilon, weights), data, training_options
+        )
+
+        self.network_ = network
+        self.input_offset_ = offset
+        self.input_scale_ = scale
+        self.ambient_dim_ = ambient_dim
+        self.codim_ = pca.codim_
+        self.n_neighbors_ = pca.n_neighbors_
+        self.codim_scores_ = pca.gap_scores_
+        self.epsilon_ = float(epsilon * scale)
+        self.n_levels_ = n_levels
+        self.augmentation_kept_fraction_ = augmented.kept_fraction
+        self.history_ = result.history
+        self.best_epoch_ = result.best_epoch
+        self.interrupted_ = result.interrupted
+        self.data_hash_ = data_hash(X)
+        self.n_samples_ = n_points
+        self.dataset_meta_ = dict(dataset_meta) if dataset_meta else {}
+        self.training_seconds_ = time.perf_counter() - started
+        return self
+
+    # -- the learned constraint ---------------------------------------------------------------
+    def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
+        offset = torch.from_numpy(self.input_offset_)
+        return self.input_scale_ * self.network_((Q - offset) / self.input_scale_)
+
+    def mlp_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The network with the input normalisation and output scale folded in.
+
+        h(q) = W_n tanh(... tanh(W_1 q + b_1) ...) + b_n exactly, for compiled evaluation.
+
+        Returns:
+            ``[(W (out, in), b (out,)), ...]``, float64 copies, first layer first.
+        """
+        self._check_fitted()
+        layers = self.network_.numpy_weights()
+        first_weight, first_bias = layers[0]
+        layers[0] = (
+            first_weight / self.input_scale_,
+            first_bias - first_weight @ self.input_offset_ / self.input_scale_,
+        )
+        last_weight, last_bias = layers[-1]
+        layers[-1] = (last_weight * self.input_scale_, last_bias * self.input_scale_)
+        return layers
+
+    # -- checkpoints ---------------------------------------------------------------------------
+    def _checkpoint_meta(self) -> dict:
+        return {
+            "hyperparameters": self.get_params(),
+            "normalisation": {"offset": self.input_offset_.tolist(), "scale": self.input_scale_},
+            "n_neighbors": self.n_neighbors_,
+            "epsilon": self.epsilon_,
+            "n_levels": self.n_levels_,
+            "n_samples": self.n_samples_,
+            "data_hash": self.data_hash_,
+            "dataset": self.dataset_meta_,
+            "best_epoch": self.best_epoch_,
+            "interrupted": self.interrupted_,
+            "training_seconds": self.training_seconds_,
+            "history": self.history_,
+        }
+
+    def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        arrays = {"input_offset": self.input_offset_}
+        for index, (weight, bias) in enumerate(self.network_.numpy_weights()):
+            arrays[f"layer{index}_weight"] = weight
+            arrays[f"layer{index}_bias"] = bias
+        return arrays
+
+    @classmethod
+    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "ECoMaNN":
+        params = dict(meta["hyperparameters"])
+        params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        if params.get("loss_weights") is not None:
+            params["loss_weights"] = ECoMaNNLossWeights(**params["loss_weights"])
+        model = cls(**params)
+        ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
+        network = TanhMLP(ambient_dim, params["hidden_sizes"], codim)
+        state = {}
+        for index in range(len(network.layers)):
+            state[f"layers.{index}.weight"] = torch.from_numpy(np.asarray(arrays[f"layer{index}_weight"], np.float64))
+            state[f"layers.{index}.bias"] = torch.from_numpy(np.asarray(arrays[f"layer{index}_bias"], np.float64))
+        network.load_state_dict(state)
+        offset = np.asarray(arrays["input_offset"], dtype=np.float64)
+        if offset.shape != (ambient_dim,):
+            raise ValueError(f"input_offset has shape {offset.shape}, expected ({ambient_dim},)")
+        model.network_ = network
+        model.input_offset_ = offset
+        model.input_scale_ = float(meta["normalisation"]["scale"])
+        model.ambient_dim_ = ambient_dim
+        model.codim_ = codim
+        model.n_neighbors_ = int(meta["n_neighbors"])
+        model.epsilon_ = float(meta["epsilon"])
+        model.n_levels_ = int(meta["n_levels"])
+        model.n_samples_ = int(meta["n_samples"])
+        model.data_hash_ = str(meta["data_hash"])
+        model.dataset_meta_ = dict(meta.get("dataset") or {})
+        model.best_epoch_ = int(meta["best_epoch"])
+        model.interrupted_ = bool(meta.get("interrupted", False))
+        model.training_seconds_ = float(meta["training_seconds"])
+        model.history_ = list(meta.get("history") or [])
+        return model
+
+
+def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:
+    """Draw the hidden biases uniformly in [-1, 1] (the output bias stays 0).
+
+    With the authors' zero biases a tanh MLP is an odd function, h(-q) = -h(q), at initialisation;
+    about the data centre ||h|| must be even, and gradient descent lingers on that plateau for
+    many epochs (measured: norm-level loss 7.4 after 5 epochs from zero biases, 0.2 from random
+    ones). Unit-norm weight rows and normalised inputs put these hyperplanes across the data.
+    """
+    with torch.no_grad():
+        for layer in network.layers[:-1]:
+            layer.bias.uniform_(-1.0, 1.0, generator=generator)

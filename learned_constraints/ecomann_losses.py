@@ -1,0 +1,143 @@
+"""The ECoMaNN training loss: norm levels, Jacobian subspace alignment and the siamese terms.
+
+Terms (each averaged over the slots that survived cleaning; distances are divided by epsilon
+so that every term is in "levels" and one set of weights fits every dataset):
+
+* ``norm_level``: (||h(q)|| - i epsilon)^2, 0 on the manifold.
+* ``null_space``: ||J V_T||_F^2 / ||J||_F^2, the part of the Jacobian's row space that lies in
+  the local tangent space V_T (0 iff the tangent space is inside J's null space). This replaces
+  the authors' four SVD-based terms: with P_T = V_T V_T^T it equals ||P_T P_R||^2 scaled by J's
+  singular values, needs no per-sample SVD and has smooth gradients where singular values meet.
+* ``row_space`` (l > 1 only): ||l G / tr(G) - I||_F^2 / l with G = (J V_N)(J V_N)^T: the rows of
+  J must span the whole normal space V_N, not a line in it.
+* ``reflection``: h(q - v) = -h(q + v) for the mirror copies.
+* ``same_level``: all copies at the same (level, direction) slot have the same h vector (the
+  variance across the batch's sources).
+* ``fraction``: h has the same direction h/||h|| at every level of a normal ray.
+
+The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
+total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+
+from .exceptions import InvalidOption
+from .networks import TanhMLP
+
+_TINY = 1e-12
+
+
+@dataclass(frozen=True)
+class ECoMaNNLossWeights:
+    """Weights of the loss terms (the authors use 1 for every term)."""
+
+    norm_level: float = 1.0
+    null_space: float = 1.0
+    row_space: float = 1.0
+    reflection: float = 1.0
+    same_level: float = 1.0
+    fraction: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not (isinstance(value, (int, float)) and value >= 0 and value == value):
+                raise InvalidOption(f"Loss weight '{name}' must be a number >= 0, got {value!r}.")
+
+
+def mlp_value_and_jacobian(network: TanhMLP, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Output and input Jacobian of a tanh MLP, forward mode, differentiable.
+
+    Args:
+        network: The MLP.
+        inputs: Shape (M, d).
+
+    Returns:
+        ``(outputs (M, l), jacobians (M, l, d))``.
+    """
+    layers = list(network.layers)
+    first = layers[0]
+    hidden = torch.tanh(first(inputs))
+    tangent = (1.0 - hidden**2)[:, :, None] * first.weight[None]  # (M, width, d)
+    for layer in layers[1:-1]:
+        hidden = torch.tanh(layer(hidden))
+        tangent = (1.0 - hidden**2)[:, :, None] * torch.einsum("ow,mwd->mod", layer.weight, tangent)
+    last = layers[-1]
+    return last(hidden), torch.einsum("ow,mwd->mod", last.weight, tangent)
+
+
+def _weighted_mean(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    return (values * weights).sum() / weights.sum().clamp_min(1.0)
+
+
+def ecomann_loss(
+    network: TanhMLP,
+    batch: dict[str, torch.Tensor],
+    slots: dict[str, torch.Tensor],
+    epsilon: float,
+    weights: ECoMaNNLossWeights,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """The weighted total loss on a mini-batch of sources and every term separately.
+
+    Args:
+        network: Maps normalised points (M, d) to h (M, l).
+        batch: ``points`` (B, P, d), ``valid`` (B, P) float 0/1, ``tangent_bases`` (B, d, d-l),
+            ``normal_bases`` (B, d, l), all in normalised coordinates.
+        slots: Shared slot layout: ``targets`` (P,) [normalised units], ``mirror_slots`` (P,) int,
+            ``levels`` (P,) int, ``directions`` (P,) int (see :mod:`.augmentation`).
+        epsilon: Level step [normalised units].
+        weights: Term weights.
+
+    Returns:
+        ``(total, terms)``: the scalar loss and a dict of the unweighted terms.
+    """
+    points, valid = batch["points"], batch["valid"]
+    n_sources, n_slots, ambient_dim = points.shape
+    outputs, jacobians = mlp_value_and_jacobian(network, points.reshape(-1, ambient_dim))
+    codim = outputs.shape[1]
+    outputs = outputs.reshape(n_sources, n_slots, codim) / epsilon  # in levels
+    jacobians = jacobians.reshape(n_sources, n_slots, codim, ambient_dim)
+    norms = torch.sqrt((outputs**2).sum(-1) + _TINY)
+    terms: dict[str, torch.Tensor] = {}
+    terms["norm_level"] = _weighted_mean((norms - slots["targets"] / epsilon) ** 2, valid)
+
+    jacobian_energy = (jacobians**2).sum((-1, -2)) + _TINY
+    tangent_part = torch.einsum("bpld,bdm->bplm", jacobians, batch["tangent_bases"])
+    terms["null_space"] = _weighted_mean((tangent_part**2).sum((-1, -2)) / jacobian_energy, valid)
+    if codim > 1:
+        normal_part = torch.einsum("bpld,bdk->bplk", jacobians, batch["normal_bases"])
+        gram = normal_part @ normal_part.transpose(-1, -2)
+        trace = torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1) + _TINY
+        identity = torch.eye(codim, dtype=gram.dtype)
+        deviation = codim * gram / trace[..., None, None] - identity
+        terms["row_space"] = _weighted_mean((deviation**2).sum((-1, -2)) / codim, valid)
+    else:
+        terms["row_space"] = outputs.new_zeros(())
+
+    off = slots["levels"] > 0
+    off_outputs, off_valid = outputs[:, off], valid[:, off]
+    if off_outputs.shape[1]:
+        mirror = slots["mirror_slots"][off]
+        pair_valid = off_valid * valid[:, mirror]
+        terms["reflection"] = _weighted_mean(((off_outputs + outputs[:, mirror]) ** 2).sum(-1), pair_valid)
+
+        slot_mean = (off_outputs * off_valid[..., None]).sum(0) / off_valid.sum(0).clamp_min(1.0)[:, None]
+        terms["same_level"] = _weighted_mean(((off_outputs - slot_mean) ** 2).sum(-1), off_valid)
+
+        n_levels = int(slots["levels"].max())
+        directions_per_level = off_outputs.shape[1] // n_levels
+        unit = (off_outputs / norms[:, off, None]).reshape(n_sources, n_levels, directions_per_level, codim)
+        ray_valid = off_valid.reshape(n_sources, n_levels, directions_per_level)
+        ray_mean = (unit * ray_valid[..., None]).sum(1, keepdim=True) / ray_valid.sum(1, keepdim=True).clamp_min(
+            1.0
+        )[..., None]
+        terms["fraction"] = _weighted_mean(((unit - ray_mean) ** 2).sum(-1), ray_valid)
+    else:
+        for name in ("reflection", "same_level", "fraction"):
+            terms[name] = outputs.new_zeros(())
+
+    total = sum(getattr(weights, name) * value for name, value in terms.items())
+    return total, terms

@@ -1,0 +1,128 @@
+"""Projection success of a learned constraint: the authors' protocol, with more probes.
+
+Probe points are drawn uniformly in the axis-aligned bounding box of the data (seeded), each is
+projected with the learned model (Gauss-Newton on the learned h and J), and a probe succeeds when
+its projection converged and the ground-truth violation ||h_true|| at the result is below a
+threshold (0.1, as the authors use). Also reported: the median ground-truth error of the
+successes and the paper's Table I statistic, the mean and standard deviation of ||learned h||
+over the data (which is 0 for a perfect model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from .exceptions import InvalidOption
+from .learned_manifold import LearnedManifold
+from .validation import check_samples
+
+
+class GroundTruth(Protocol):
+    """Anything with a batched true constraint ``h(X)``: (N, d) -> (N, l)."""
+
+    def h(self, X: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class ProjectionReport:
+    """Result of :func:`evaluate_projection`.
+
+    Attributes:
+        n_probes: Number of probe points.
+        converged_fraction: Share of probes whose learned projection converged.
+        success_fraction: Share that converged with ||h_true|| < threshold; ``None`` without
+            ground truth.
+        median_true_error: Median ||h_true|| over the successes; ``None`` without ground truth
+            or without successes.
+        learned_h_mean: Mean ||learned h|| over the data (Table I).
+        learned_h_std: Its standard deviation.
+        threshold: Success threshold on ||h_true||.
+        seed: Seed of the probes.
+    """
+
+    n_probes: int
+    converged_fraction: float
+    success_fraction: float | None
+    median_true_error: float | None
+    learned_h_mean: float
+    learned_h_std: float
+    threshold: float
+    seed: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a JSON-friendly dict."""
+        return asdict(self)
+
+
+def sample_bounding_box(X: np.ndarray, n_probes: int, seed: int) -> np.ndarray:
+    """Points uniformly distributed in the axis-aligned bounding box of X.
+
+    Args:
+        X: Data, shape (N, d).
+        n_probes: How many points.
+        seed: Random seed.
+
+    Returns:
+        Shape (n_probes, d).
+    """
+    rng = np.random.default_rng(seed)
+    return rng.uniform(X.min(axis=0), X.max(axis=0), size=(n_probes, X.shape[1]))
+
+
+def evaluate_projection(
+    model: LearnedManifold,
+    X: npt.ArrayLike,
+    ground_truth: GroundTruth | None = None,
+    n_probes: int = 1000,
+    seed: int = 0,
+    threshold: float = 0.1,
+    tol: float = 1e-5,
+    max_iter: int = 200,
+) -> ProjectionReport:
+    """Project random box points with the learned model and score them with the ground truth.
+
+    Args:
+        model: A fitted learned constraint.
+        X: The on-manifold data, shape (N, d): defines the box and the Table I statistic.
+        ground_truth: True constraint with ``h(X)``; ``None`` reports the learned statistics only.
+        n_probes: Probe points (>= 1).
+        seed: Seed of the probes.
+        threshold: Success when ||h_true|| < threshold at the projection.
+        tol: Projection tolerance on ||learned h||.
+        max_iter: Projection iteration limit.
+
+    Returns:
+        The :class:`ProjectionReport`.
+
+    Raises:
+        InvalidData: X malformed or of another dimension than the model.
+        InvalidOption: ``n_probes`` < 1 or ``threshold`` <= 0.
+    """
+    if not (isinstance(n_probes, (int, np.integer)) and n_probes >= 1):
+        raise InvalidOption(f"n_probes must be an integer >= 1, got {n_probes!r}.")
+    if not threshold > 0:
+        raise InvalidOption(f"threshold must be > 0, got {threshold!r}.")
+    X = check_samples(X, ambient_dim=model.ambient_dim)
+    learned_norms = np.linalg.norm(model.h(X), axis=1)
+    probes = sample_bounding_box(X, int(n_probes), seed)
+    projected, converged = model.project(probes, tol=tol, max_iter=max_iter)
+    success_fraction = median_error = None
+    if ground_truth is not None:
+        true_errors = np.linalg.norm(np.asarray(ground_truth.h(projected), dtype=np.float64).reshape(len(probes), -1), axis=1)
+        success = converged & (true_errors < threshold)
+        success_fraction = float(success.mean())
+        median_error = float(np.median(true_errors[success])) if success.any() else None
+    return ProjectionReport(
+        n_probes=int(n_probes),
+        converged_fraction=float(converged.mean()),
+        success_fraction=success_fraction,
+        median_true_error=median_error,
+        learned_h_mean=float(learned_norms.mean()),
+        learned_h_std=float(learned_norms.std()),
+        threshold=float(threshold),
+        seed=int(seed),
+    )

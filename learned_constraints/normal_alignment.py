@@ -1,0 +1,129 @@
+"""Consistent orientation of local normal bases across a sampled manifold.
+
+Local PCA gives each point a normal basis B_i (d, l) with an arbitrary sign (l = 1) or an arbitrary
+orthogonal transform of its columns (l > 1). The authors' orthogonal subspace alignment makes them
+consistent by walking a spanning tree of the samples and rotating each child's frame onto its
+parent's. We do the same with the exact optimum instead of gradient descent: the orthogonal R that
+minimises ||I - (B_i R)^T A_p||_F (A_p the parent's aligned frame) is the orthogonal polar factor
+of M = B_i^T A_p, R = U V^T from M = U S V^T (orthogonal Procrustes). It ranges over O(l), which
+covers both of the authors' candidate copies (B_i and B_i with its first column negated, each
+rotated within SO(l)); for l = 1 it is the sign of n_i . n_p.
+
+Tree: the minimum spanning tree of the symmetrised kNN graph (edge weights = distances), walked
+breadth-first from a root per connected component; all nodes of one tree depth are aligned in one
+batched step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+
+from .exceptions import InvalidData
+
+
+def spanning_tree_parents(neighbor_indices: np.ndarray, neighbor_distances: np.ndarray) -> np.ndarray:
+    """Parent of every point in a minimum spanning forest of the kNN graph, walked breadth-first.
+
+    Args:
+        neighbor_indices: The K nearest neighbours of each point, shape (N, K).
+        neighbor_distances: Their distances, shape (N, K).
+
+    Returns:
+        ``parents`` shape (N,): the parent index of each point, -1 for the root of each connected
+        component (the component's lowest index).
+    """
+    n_points, n_neighbors = neighbor_indices.shape
+    rows = np.repeat(np.arange(n_points), n_neighbors)
+    # Zero-length edges (duplicate points) would vanish from a sparse graph: give them a tiny weight.
+    weights = np.maximum(neighbor_distances.ravel(), 1e-300)
+    graph = coo_matrix((weights, (rows, neighbor_indices.ravel())), shape=(n_points, n_points)).tocsr()
+    graph = graph.maximum(graph.T)
+    tree = minimum_spanning_tree(graph)
+    tree = tree.maximum(tree.T)
+    _, labels = connected_components(tree, directed=False)
+    parents = np.full(n_points, -1, dtype=np.int64)
+    for component in np.unique(labels):
+        root = int(np.flatnonzero(labels == component)[0])
+        _, predecessors = breadth_first_order(tree, root, directed=False, return_predecessors=True)
+        members = labels == component
+        parents[members] = predecessors[members]
+    parents[parents < 0] = -1
+    return parents
+
+
+def tree_depths(parents: np.ndarray) -> np.ndarray:
+    """Depth of every node of a forest given by ``parents`` (roots have depth 0), shape (N,).
+
+    Pointer jumping: O(N log depth), no loop over nodes.
+    """
+    nodes = np.arange(parents.size)
+    jump = np.where(parents < 0, nodes, parents)
+    depths = (parents >= 0).astype(np.int64)  # distance from each node to jump[node]
+    while not np.array_equal(jump[jump], jump):
+        depths = depths + depths[jump]
+        jump = jump[jump]
+    return depths
+
+
+def procrustes_rotations(frames: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Orthogonal R minimising ||frames @ R - targets||_F for each pair (the polar factor).
+
+    Args:
+        frames: Orthonormal bases, shape (M, d, l).
+        targets: Orthonormal bases, shape (M, d, l).
+
+    Returns:
+        R, shape (M, l, l), each in O(l).
+    """
+    u, _, vt = np.linalg.svd(np.swapaxes(frames, 1, 2) @ targets)
+    return u @ vt
+
+
+def align_normal_bases(
+    normal_bases: npt.ArrayLike, neighbor_indices: np.ndarray, neighbor_distances: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rotate every normal basis onto its spanning-tree parent's, from the roots outwards.
+
+    Args:
+        normal_bases: PCA normal bases, shape (N, d, l), orthonormal columns.
+        neighbor_indices: kNN indices (self excluded), shape (N, K).
+        neighbor_distances: kNN distances, shape (N, K).
+
+    Returns:
+        ``(aligned (N, d, l), parents (N,))``: the aligned bases (each the input times an
+        orthogonal l x l matrix, so it spans the same normal space) and the tree used.
+
+    Raises:
+        InvalidData: Shapes that do not match.
+    """
+    bases = np.asarray(normal_bases, dtype=np.float64)
+    if bases.ndim != 3 or neighbor_indices.shape[0] != bases.shape[0]:
+        raise InvalidData(
+            f"normal_bases must have shape (N, d, l) with N = {neighbor_indices.shape[0]} rows of the "
+            f"neighbour table; got {bases.shape}."
+        )
+    parents = spanning_tree_parents(neighbor_indices, neighbor_distances)
+    depths = tree_depths(parents)
+    aligned = bases.copy()
+    order = np.argsort(depths, kind="stable")
+    boundaries = np.searchsorted(depths[order], np.arange(1, depths.max() + 2))
+    for start, stop in zip(boundaries[:-1], boundaries[1:]):
+        nodes = order[start:stop]
+        rotations = procrustes_rotations(bases[nodes], aligned[parents[nodes]])
+        aligned[nodes] = bases[nodes] @ rotations
+    return aligned, parents
+
+
+def alignment_agreement(aligned: np.ndarray, parents: np.ndarray) -> np.ndarray:
+    """How well each aligned frame matches its parent's: tr(A_i^T A_p) / l in [-1, 1], shape (N,).
+
+    Roots get 1. Values near 1 everywhere mean a consistent orientation.
+    """
+    agreement = np.ones(aligned.shape[0])
+    children = np.flatnonzero(parents >= 0)
+    products = np.einsum("ndl,ndl->n", aligned[children], aligned[parents[children]])
+    agreement[children] = products / aligned.shape[2]
+    return agreement

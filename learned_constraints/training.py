@@ -1,0 +1,228 @@
+"""A reusable mini-batch training loop with a validation split and automatic model selection.
+
+``train_module(module, loss, data, options)`` splits the rows of ``data`` (a dict of tensors that
+share their first dimension, one row per training unit) into a training and a validation part,
+runs mini-batch Adam or RMSprop, evaluates the validation loss after every epoch, keeps the
+parameters of the best epoch, stops early when the validation loss has not improved for
+``patience`` epochs, and restores the best parameters at the end. Ctrl-C stops training and also
+keeps the best parameters so far (the result says it was interrupted).
+
+Deterministic given ``options.seed``: the split and the batch order come from seeded generators,
+and torch runs on one thread while training (restored afterwards), which also keeps it from
+crowding a shared machine.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from .exceptions import InvalidData, InvalidOption
+
+Batch = dict[str, torch.Tensor]
+LossFunction = Callable[[Batch], "torch.Tensor | tuple[torch.Tensor, dict[str, torch.Tensor]]"]
+"""Maps a mini-batch (rows of every tensor of ``data``) to a scalar loss, optionally with a dict of
+named terms that are recorded in the history."""
+
+OPTIMIZERS = {"adam": torch.optim.Adam, "rmsprop": torch.optim.RMSprop}
+
+
+@dataclass(frozen=True)
+class TrainingOptions:
+    """Settings of :func:`train_module`.
+
+    Attributes:
+        epochs: Maximum number of passes over the training rows.
+        batch_size: Rows per mini-batch.
+        learning_rate: Optimiser step size.
+        optimizer: ``"adam"`` or ``"rmsprop"``.
+        weight_decay: L2 penalty of the optimiser.
+        validation_fraction: Share of the rows held out for model selection, in [0, 1). With 0
+            the training loss selects the epoch.
+        patience: Stop after this many epochs without a better validation loss; ``None`` never.
+        seed: Seeds the split and the batch order.
+        progress: Show a tqdm bar (one tick per epoch) on stderr.
+        description: Label of the progress bar.
+    """
+
+    epochs: int = 100
+    batch_size: int = 128
+    learning_rate: float = 1e-3
+    optimizer: str = "adam"
+    weight_decay: float = 0.0
+    validation_fraction: float = 0.15
+    patience: int | None = 10
+    seed: int = 0
+    progress: bool = True
+    description: str = "training"
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.epochs, int) and self.epochs >= 1):
+            raise InvalidOption(f"epochs must be an integer >= 1, got {self.epochs!r}.")
+        if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
+            raise InvalidOption(f"batch_size must be an integer >= 1, got {self.batch_size!r}.")
+        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
+            raise InvalidOption(f"learning_rate must be > 0, got {self.learning_rate!r}.")
+        if self.optimizer not in OPTIMIZERS:
+            raise InvalidOption(
+                f"Unknown optimizer '{self.optimizer}'. Available: {', '.join(sorted(OPTIMIZERS))}."
+            )
+        if not self.weight_decay >= 0:
+            raise InvalidOption(f"weight_decay must be >= 0, got {self.weight_decay!r}.")
+        if not 0 <= self.validation_fraction < 1:
+            raise InvalidOption(f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}.")
+        if self.patience is not None and not (isinstance(self.patience, int) and self.patience >= 1):
+            raise InvalidOption(f"patience must be an integer >= 1 or None, got {self.patience!r}.")
+
+
+@dataclass
+class TrainingResult:
+    """What :func:`train_module` did.
+
+    Attributes:
+        history: One dict per epoch: ``epoch``, ``train_loss``, ``validation_loss`` and the
+            validation value of each named term (``validation_<term>``).
+        best_epoch: The epoch (0-based) whose parameters were kept.
+        best_loss: Its selection loss (validation, or training without a validation split).
+        interrupted: Ctrl-C stopped training.
+        stopped_early: The patience rule stopped training.
+        seconds: Wall time [s].
+    """
+
+    history: list[dict[str, float]] = field(default_factory=list)
+    best_epoch: int = -1
+    best_loss: float = math.inf
+    interrupted: bool = False
+    stopped_early: bool = False
+    seconds: float = 0.0
+
+
+@contextlib.contextmanager
+def single_thread() -> Iterator[None]:
+    """Run torch on one thread inside the block (deterministic and polite on shared cores)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def split_rows(n_rows: int, validation_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random disjoint training and validation row indices.
+
+    Returns:
+        ``(train (N_train,), validation (N_val,))``; the validation part has at least one row when
+        ``validation_fraction`` > 0 and at least one row is left for training.
+    """
+    order = np.random.default_rng(seed).permutation(n_rows)
+    n_validation = int(round(validation_fraction * n_rows))
+    if validation_fraction > 0:
+        n_validation = min(max(n_validation, 1), n_rows - 1)
+    return np.sort(order[n_validation:]), np.sort(order[:n_validation])
+
+
+def _evaluate(loss: LossFunction, data: Batch, rows: np.ndarray, batch_size: int) -> tuple[float, dict[str, float]]:
+    total, terms, count = 0.0, {}, 0
+    with torch.no_grad():
+        for start in range(0, rows.size, batch_size):
+            index = torch.from_numpy(rows[start : start + batch_size])
+            value, parts = _call(loss, {name: tensor[index] for name, tensor in data.items()})
+            total += float(value) * index.numel()
+            for name, part in parts.items():
+                terms[name] = terms.get(name, 0.0) + float(part) * index.numel()
+            count += index.numel()
+    return total / count, {name: value / count for name, value in terms.items()}
+
+
+def _call(loss: LossFunction, batch: Batch) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    value = loss(batch)
+    if isinstance(value, tuple):
+        return value
+    return value, {}
+
+
+def train_module(
+    module: torch.nn.Module, loss: LossFunction, data: Batch, options: TrainingOptions | None = None
+) -> TrainingResult:
+    """Train ``module``'s parameters on ``loss`` and leave it at the best epoch's parameters.
+
+    Args:
+        module: The parameters to train (all of ``module.parameters()``).
+        loss: See :data:`LossFunction`. The validation loss is computed under ``torch.no_grad``;
+            a loss that needs autograd inside must enable it itself.
+        data: Tensors with one row per training unit, all of the same length N (>= 2 with a
+            validation split).
+        options: Settings; ``None`` uses the defaults.
+
+    Returns:
+        The :class:`TrainingResult`.
+
+    Raises:
+        InvalidData: ``data`` is empty, its tensors disagree in length, or it is too small to split.
+        InvalidOption: The training loss became NaN or inf (the best parameters so far are
+            restored first); a lower learning rate usually helps.
+    """
+    options = options or TrainingOptions()
+    lengths = {name: tensor.shape[0] for name, tensor in data.items()}
+    if not lengths or len(set(lengths.values())) != 1:
+        raise InvalidData(f"Training data must be tensors with one common first dimension; got lengths {lengths}.")
+    n_rows = next(iter(lengths.values()))
+    minimum = 2 if options.validation_fraction > 0 else 1
+    if n_rows < minimum:
+        raise InvalidData(f"Training needs at least {minimum} rows; got {n_rows}.")
+    train_rows, validation_rows = split_rows(n_rows, options.validation_fraction, options.seed)
+    selection_rows = validation_rows if validation_rows.size else train_rows
+    optimizer = OPTIMIZERS[options.optimizer](
+        module.parameters(), lr=options.learning_rate, weight_decay=options.weight_decay
+    )
+    generator = torch.Generator().manual_seed(options.seed)
+    result = TrainingResult()
+    best_state = {name: value.detach().clone() for name, value in module.state_dict().items()}
+    started = time.perf_counter()
+    bar = tqdm(total=options.epochs, desc=options.description, disable=not options.progress, leave=False)
+    try:
+        with single_thread():
+            for epoch in range(options.epochs):
+                order = train_rows[torch.randperm(train_rows.size, generator=generator).numpy()]
+                running, count = 0.0, 0
+                for start in range(0, order.size, options.batch_size):
+                    index = torch.from_numpy(order[start : start + options.batch_size])
+                    value, _ = _call(loss, {name: tensor[index] for name, tensor in data.items()})
+                    if not torch.isfinite(value):
+                        module.load_state_dict(best_state)
+                        raise InvalidOption(
+                            f"The training loss became {float(value)} in epoch {epoch}; the best "
+                            "parameters so far were restored. Lower the learning rate."
+                        )
+                    optimizer.zero_grad(set_to_none=True)
+                    value.backward()
+                    optimizer.step()
+                    running += float(value.detach()) * index.numel()
+                    count += index.numel()
+                selection, terms = _evaluate(loss, data, selection_rows, options.batch_size)
+                record = {"epoch": epoch, "train_loss": running / count, "validation_loss": selection}
+                record.update({f"validation_{name}": value for name, value in terms.items()})
+                result.history.append(record)
+                if selection < result.best_loss:
+                    result.best_loss, result.best_epoch = selection, epoch
+                    best_state = {name: value.detach().clone() for name, value in module.state_dict().items()}
+                bar.update(1)
+                bar.set_postfix(train=f"{record['train_loss']:.4g}", val=f"{selection:.4g}", best=result.best_epoch)
+                if options.patience is not None and epoch - result.best_epoch >= options.patience:
+                    result.stopped_early = True
+                    break
+    except KeyboardInterrupt:
+        result.interrupted = True
+    finally:
+        bar.close()
+    module.load_state_dict(best_state)
+    result.seconds = time.perf_counter() - started
+    return result
