@@ -70,9 +70,33 @@ class MujocoValidityChecker:
         return data.ncon == 0
 
     def are_valid(self, Q: npt.ArrayLike) -> np.ndarray:
-        """Q: configurations, shape (N, d) -> (N,) bool."""
+        """Q: configurations, shape (N, d) -> (N,) bool.
+
+        The batched path: one vectorised joint-limit test, then a tight ``mj_kinematics`` +
+        ``mj_collision`` loop over the rows inside the limits. On these small scenes it is faster
+        than ``mujoco.batch`` (whose ``mjSTAGE_POS`` also runs inertia and constraint set-up;
+        ``benchmarks/validity_speed.py`` measures both).
+        """
         Q = check_samples(Q, ambient_dim=self.ambient_dim, name="configurations")
-        return np.fromiter((self.is_valid(q) for q in Q), dtype=bool, count=len(Q))
+        self.n_checks += len(Q)
+        valid = np.all((Q >= self.lower) & (Q <= self.upper), axis=1)
+        model, data = self.model, self.data
+        kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
+        qpos = data.qpos
+        if self._contiguous:
+            target = qpos[: self.ambient_dim]
+            for row in np.flatnonzero(valid):
+                target[:] = Q[row]
+                kinematics(model, data)
+                collision(model, data)
+                valid[row] = data.ncon == 0
+        else:
+            for row in np.flatnonzero(valid):
+                qpos[self.qpos_indices] = Q[row]
+                kinematics(model, data)
+                collision(model, data)
+                valid[row] = data.ncon == 0
+        return valid
 
     def __call__(self, state) -> bool:
         """OMPL's state validity callback: reads the state's d coordinates."""
