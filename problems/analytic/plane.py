@@ -28,6 +28,8 @@ class AffineSubspace(AnalyticManifold):
             raise InvalidOption("The normals of an affine subspace must be linearly independent.")
         # Orthonormalise the rows so that ||h|| is the Euclidean distance to the subspace.
         Q, R = np.linalg.qr(A.T)
+        signs = np.sign(np.diag(R))  # keep each normal's orientation: R with a positive diagonal
+        Q, R = Q * signs, R * signs[:, None]
         super().__init__(A.shape[1], A.shape[0], name)
         self.normals = Q.T  # (l, d)
         self.offsets = np.linalg.solve(R.T, b)

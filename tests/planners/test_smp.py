@@ -1,0 +1,125 @@
+"""Sequential manifold planning on the hourglass, with real OMPL and MuJoCo."""
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from learned_constraints import DimensionMismatch, InvalidOption
+from planners import SMPOptions, plan
+from problems import Plane, Sphere, get_problem
+
+
+@pytest.fixture(scope="module")
+def hourglass_plan():
+    problem = get_problem("hourglass")
+    return problem, plan(problem, SMPOptions(seed=3))
+
+
+def test_hourglass_plan_stays_on_the_manifolds(hourglass_plan):
+    problem, result = hourglass_plan
+    assert result.solved and result.failed_stage is None
+    errors = np.min([m.error(result.path) for m in problem.manifolds], axis=0)
+    assert errors.max() < 1e-3
+    # Each point also lies on its own stage's manifold.
+    for index, manifold in enumerate(problem.manifolds):
+        assert manifold.error(result.path[result.stage_index == index]).max() < 1e-3
+    assert result.max_violation < 1e-3
+
+
+def test_hourglass_plan_is_dense_and_joins_start_to_goal(hourglass_plan):
+    problem, result = hourglass_plan
+    steps = np.linalg.norm(np.diff(result.path, axis=0), axis=1)
+    assert steps.max() <= 0.25
+    np.testing.assert_allclose(result.path[0], problem.start, atol=1e-12)
+    np.testing.assert_allclose(result.path[-1], problem.goal, atol=1e-9)
+    assert [s.solved for s in result.stages] == [True, True, True]
+    assert list(np.unique(result.stage_index)) == [0, 1, 2]
+
+
+def test_hourglass_path_is_near_the_shortest(hourglass_plan):
+    _, result = hourglass_plan
+    # The shortest path on the surfaces is 7.516 long; CBiRRT's median is 7.69.
+    assert 7.5 < result.path_length < 7.9
+    assert result.path_length == pytest.approx(sum(s.path_length for s in result.stages), rel=1e-9)
+
+
+def test_transition_points_lie_on_both_manifolds(hourglass_plan):
+    problem, result = hourglass_plan
+    for index in range(problem.n_stages - 1):
+        junction = result.path[result.stage_index == index][-1][None]
+        assert problem.manifolds[index].error(junction)[0] < 1e-4
+        assert problem.manifolds[index + 1].error(junction)[0] < 1e-6
+
+
+def test_obstacles_are_avoided():
+    problem = get_problem("hourglass-obstacles")
+    result = plan(problem, SMPOptions(seed=1))
+    assert result.solved
+    checker = problem.validity[0]()
+    assert checker.are_valid(result.path).all()
+    for box in problem.validity[0].obstacles:
+        assert not box.contains(result.path, margin=problem.validity[0].radius).any()
+
+
+def test_unreachable_next_manifold_reports_the_failed_stage():
+    base = get_problem("hourglass")
+    # The sphere never meets the plane z = 3, so the sphere stage cannot end.
+    problem = replace(
+        base,
+        name="disjoint",
+        manifolds=(base.manifolds[0], Sphere(), Plane((0.0, 0.0, 1.0), 3.0)),
+        goal=np.array([0.5, 0.5, 3.0]),
+    )
+    result = plan(problem, SMPOptions(seed=0, max_iterations=200))
+    assert not result.solved
+    assert result.failed_stage == "sphere"
+    assert result.to_dict()["path"] == []
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (dict(start=np.array([1.5, 1.5, 2.0])), "start is off the first manifold"),
+        (dict(start=np.array([2.5, 1.5, 2.75 + 3.125 - 1.125])), "outside the problem's bounds"),
+        (dict(goal=np.array([0.0, 0.0, 0.0])), "goal is off the last manifold"),
+    ],
+)
+def test_bad_problems_raise(change, match):
+    problem = replace(get_problem("hourglass"), **change)
+    with pytest.raises(InvalidOption, match=match):
+        plan(problem, SMPOptions(seed=0))
+
+
+def test_constraint_of_wrong_dimension_raises():
+    problem = get_problem("hourglass")
+    constraints = list(problem.manifolds)
+    constraints[1] = Sphere((0.0, 0.0, 0.0, 0.0), 1.0)
+    with pytest.raises(DimensionMismatch, match="has d=4, but problem 'hourglass' has d=3"):
+        plan(problem, SMPOptions(seed=0), constraints)
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        (dict(time_limit=0.0), "time_limit must be > 0"),
+        (dict(planner="prm"), "Unknown planner 'prm'"),
+        (dict(n_candidates=0), "n_candidates must be >= 1"),
+        (dict(goal_bias=1.5), "goal_bias must be in"),
+    ],
+)
+def test_bad_options_raise(options, match):
+    with pytest.raises(Exception, match=match):
+        SMPOptions(**options)
+
+
+def test_same_seed_gives_the_same_plan():
+    # OMPL seeds once per process, so each plan runs in a fresh interpreter.
+    command = [sys.executable, "-m", "learned_constraints", "plan", "hourglass", "--seed", "7", "--json"]
+    first, second = (json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout)
+                     for _ in range(2))
+    assert first["path"] == second["path"]
+    assert first["path_length"] == second["path_length"]

@@ -1,0 +1,55 @@
+"""``learned-constraints plan``: exit statuses, one-line errors, the JSON of INTERFACE.md, the picture."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "learned_constraints", *args], capture_output=True, text=True)
+
+
+def test_plan_json_has_the_interface_fields(tmp_path):
+    picture = tmp_path / "plan.png"
+    completed = run_cli("plan", "hourglass", "--seed", "1", "--json", "--plot", str(picture))
+    assert completed.returncode == 0, completed.stderr
+    result = json.loads(completed.stdout)
+    for key in ("solved", "time_s", "path_length", "max_violation", "stages", "path"):
+        assert key in result
+    assert result["solved"] is True
+    assert len(result["stages"]) == 3
+    assert len(result["path"][0]) == 3
+    assert result["max_violation"] < 1e-3
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["plan", "no-such-problem"], "Unknown problem 'no-such-problem'. Available: "),
+        (["plan", "hourglass", "--planner", "dijkstra"], "Unknown planner 'dijkstra'"),
+        (["plan", "hourglass", "--time", "-3"], "time_limit must be > 0"),
+        (["plan", "hourglass", "--time", "0"], "time_limit must be > 0"),
+        (["plan", "hourglass", "--seed", "1.5"], "invalid int value"),
+        (["plan", "hourglass", "--constraint", "/nonexistent/model.npz"], "does not exist"),
+        (["plan", "hourglass", "--plot", "/nonexistent/dir/plan.png"], "does not exist"),
+        (["no-such-command"], "invalid choice"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(args, message):
+    completed = run_cli(*args)
+    assert completed.returncode == 2
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1, completed.stderr
+    assert message in lines[0]
+    assert "Traceback" not in completed.stderr
+
+
+def test_model_file_that_is_not_ours_exits_2(tmp_path):
+    foreign = tmp_path / "model.npz"
+    foreign.write_bytes(b"this is not a model")
+    completed = run_cli("plan", "hourglass", "--constraint", str(foreign))
+    assert completed.returncode == 2
+    assert "Cannot read model file" in completed.stderr
