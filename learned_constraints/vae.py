@@ -1,0 +1,415 @@
+"""The variational autoencoder baseline, usable both as a generator and as an equality constraint.
+
+The paper's VAE (see ``shared/notes/method.md`` section 2) is an encoder/decoder pair of tanh
+MLPs trained with a reconstruction error plus beta times the KL divergence to N(0, I). Its decoder
+maps the latent space R^m onto an m-dimensional *decoded manifold* in R^d; this module turns that
+manifold into a constraint h(q) = 0 of co-dimension l = d - m (definition in :class:`VAE`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from .checkpoints import register_model_kind
+from .data_files import data_hash
+from .exceptions import InvalidOption, unknown_name_error
+from .learned_manifold import LearnedManifold
+from .networks import TanhMLP
+from .vae_training import VAETrainingOptions, train_vae
+
+
+@dataclass(frozen=True)
+class VAEPreset:
+    """The paper's settings for one dataset (W paper, Sec. Experiments).
+
+    Attributes:
+        hidden_sizes: Encoder hidden widths (the decoder uses them reversed).
+        latent_dim: m.
+        beta: Weight of the KL term.
+        epochs: Training epochs.
+    """
+
+    hidden_sizes: tuple[int, ...]
+    latent_dim: int
+    beta: float = 0.25
+    epochs: int = 200
+
+
+PRESETS: dict[str, VAEPreset] = {
+    "nav": VAEPreset((6, 4), 2),
+    "plane": VAEPreset((12, 9, 6), 2),
+    "sphere": VAEPreset((8, 6, 6, 4), 2),
+    "orient": VAEPreset((8, 6, 6, 4), 5),
+    "tilt": VAEPreset((8, 6, 6, 4), 3),
+    "handover": VAEPreset((8, 6, 6, 4), 7, epochs=500),
+}
+"""Per-dataset presets; ``VAE.from_preset(name)``. Nav's latent_dim equals its d = 2: that model
+is a generator of the region only (see :class:`VAE`)."""
+
+DEFAULT_HIDDEN_SIZES = (64, 64)
+GRAM_DAMPING = 1e-10
+"""Added to J^T J (m, m) so that a decoder with a degenerate Jacobian still gives finite steps."""
+MAX_LATENT_STEP = 1.0
+"""Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
+DEFAULT_EPOCHS = 200
+
+
+def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None) -> int:
+    if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)) or latent_dim < 1:
+        raise InvalidOption(
+            f"latent_dim must be an integer >= 1 (the dimension of the learned manifold), got {latent_dim!r}."
+        )
+    if ambient_dim is not None and latent_dim > ambient_dim:
+        raise InvalidOption(
+            f"latent_dim={latent_dim} exceeds the data's dimension d={ambient_dim}; "
+            f"use 1 <= latent_dim <= d - 1 for a constraint of co-dimension d - latent_dim."
+        )
+    return int(latent_dim)
+
+
+@register_model_kind("vae")
+class VAE(LearnedManifold):
+    """Variational autoencoder whose decoded manifold is an equality constraint of co-dimension d - m.
+
+    Inputs are standardised per dimension (mean and scale are learned and stored); the encoder
+    maps a standardised q to the mean and log-variance of z in R^m, the decoder maps z back.
+
+    **The constraint.** Let D(z) be the decoder in the original coordinates, J(z) = dD/dz (d, m)
+    and E(q) the encoder mean. For a configuration q:
+
+    1. Foot point: start at z_0 = E(q) and take ``refinement_steps`` Gauss-Newton steps on
+       ||q - D(z)||^2, z_{k+1} = z_k + c_k s_k with s_k = (J^T J + 1e-10 I)^{-1} J^T (q - D(z_k))
+       and the smooth shrink c_k = (1 + |s_k|^2)^{-1/2} (steps of at most one prior standard
+       deviation). Neither changes the fixed points (J^T r = 0). On and near the decoded manifold
+       this converges quadratically to the closest decoded point, so an imperfect encoder
+       (E(D(z)) != z) leaves no residual.
+    2. Residual r = q - D(z_K), which at the foot point is normal to the decoded manifold.
+    3. Normal directions: P = I - J (J^T J)^{-1} J^T, the orthogonal projector onto the normal
+       space at D(z_K), unique and smooth in z.
+
+       * l = 1: n = s P e_j / sqrt(P_jj), the unit normal oriented by the chart
+         (s = sign det[J, P e_j]); it is the same vector for every column j, so choosing
+         j = argmax P_jj (for accuracy) keeps h smooth. h(q) = n^T r, the signed distance to the
+         decoded manifold near it; its gradient on the manifold is exactly n (unit norm).
+       * l > 1: a fixed reference normal basis A (d, l) (the normal space at D(0), stored), and
+         h(q) = A^T P r. On the manifold dh/dq = A^T P, full rank l wherever the normal space at
+         the foot point makes angles < 90 degrees with the reference one (no global smooth
+         orthonormal frame is available in closed form for l > 1).
+
+    So h is smooth, zero exactly on the decoded manifold (to the Gauss-Newton convergence), and
+    has a full-rank Jacobian there. The Jacobian comes from torch autograd (base class);
+    :meth:`compiled_evaluator` gives the same value and Jacobian in numba, by forward-mode
+    differentiation of the same steps (it needs the decoder's Hessian in z).
+
+    With ``latent_dim == d`` (the paper's Nav setting) the model is a generator of a
+    full-dimensional region only: ``sample`` and ``reconstruct`` work, the constraint methods
+    raise :class:`InvalidOption`.
+
+    Args:
+        latent_dim: m, the dimension of the manifold (1 <= m <= d - 1 for a constraint).
+        hidden_sizes: Encoder hidden widths; the decoder uses them reversed. None: (64, 64).
+        beta: Weight of the KL divergence in the loss.
+        epochs: Training epochs; None: 200.
+        batch_size: Mini-batch size.
+        learning_rate: Adam step size.
+        validation_fraction: Share of the data held out to select the best epoch.
+        refinement_steps: Gauss-Newton steps from the encoder mean to the foot point.
+        seed: Seed of the initial weights, the split, the batches and the noise.
+        progress: Show a tqdm bar on stderr while fitting.
+    """
+
+    def __init__(
+        self,
+        latent_dim: int,
+        hidden_sizes: Sequence[int] | None = None,
+        beta: float = 0.25,
+        epochs: int | None = None,
+        batch_size: int = 128,
+        learning_rate: float = 3e-3,
+        validation_fraction: float = 0.15,
+        refinement_steps: int = 3,
+        seed: int = 0,
+        progress: bool = True,
+    ) -> None:
+        self.latent_dim = latent_dim
+        self.hidden_sizes = hidden_sizes
+        self.beta = beta
+        self.epochs = epochs
+        self.batch_size = batch_size
+        self.learning_rate = learning_rate
+        self.validation_fraction = validation_fraction
+        self.refinement_steps = refinement_steps
+        self.seed = seed
+        self.progress = progress
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides) -> "VAE":
+        """The paper's VAE for dataset ``name`` (nav, sphere, plane, orient, tilt, handover).
+
+        Args:
+            name: Preset name.
+            **overrides: Any other constructor argument (e.g. ``seed``, ``epochs``).
+
+        Raises:
+            UnknownName: No preset of that name; the message lists them.
+        """
+        if name not in PRESETS:
+            raise unknown_name_error("VAE preset", name, PRESETS)
+        preset = PRESETS[name]
+        settings = dict(
+            latent_dim=preset.latent_dim,
+            hidden_sizes=preset.hidden_sizes,
+            beta=preset.beta,
+            epochs=preset.epochs,
+        )
+        settings.update(overrides)
+        return cls(**settings)
+
+    # -- fitting --------------------------------------------------------------------------
+    def _training_options(self) -> VAETrainingOptions:
+        return VAETrainingOptions(
+            beta=self.beta,
+            epochs=DEFAULT_EPOCHS if self.epochs is None else self.epochs,
+            batch_size=self.batch_size,
+            learning_rate=self.learning_rate,
+            validation_fraction=self.validation_fraction,
+            progress=self.progress,
+        )
+
+    def fit(self, X: npt.ArrayLike) -> "VAE":
+        """Learn the VAE from on-manifold points.
+
+        Args:
+            X: Samples, shape (N, d), N >= 10.
+
+        Returns:
+            self.
+
+        Raises:
+            InvalidOption: latent_dim outside 1..d, or a bad training option.
+            InvalidData: Bad samples.
+        """
+        from .validation import check_samples
+
+        _check_latent_dim(self.latent_dim)
+        options = self._training_options()
+        if not isinstance(self.refinement_steps, (int, np.integer)) or self.refinement_steps < 0:
+            raise InvalidOption(f"refinement_steps must be an integer >= 0, got {self.refinement_steps!r}.")
+        hidden = DEFAULT_HIDDEN_SIZES if self.hidden_sizes is None else tuple(self.hidden_sizes)
+        if not all(isinstance(width, (int, np.integer)) and width >= 1 for width in hidden):
+            raise InvalidOption(f"hidden_sizes must be positive integers, got {self.hidden_sizes!r}.")
+        X = check_samples(X, min_samples=10)
+        d = X.shape[1]
+        m = _check_latent_dim(self.latent_dim, d)
+        self.ambient_dim_ = d
+        self.codim_ = d - m
+        self.mean_ = X.mean(axis=0)
+        spread = X.std(axis=0)
+        self.scale_ = np.where(spread > 1e-12 * max(spread.max(), 1e-300), spread, 1.0)
+        generator = torch.Generator().manual_seed(int(self.seed))
+        self.encoder_ = TanhMLP(d, hidden, 2 * m, generator=generator)
+        self.decoder_ = TanhMLP(m, tuple(reversed(hidden)), d, generator=generator)
+        history = train_vae(
+            self.encoder_, self.decoder_, (X - self.mean_) / self.scale_, options, generator
+        )
+        self.best_epoch_ = history.best_epoch
+        self.best_validation_loss_ = history.best_validation_loss
+        self.data_hash_ = data_hash(X)
+        self.reference_normals_ = self._normal_basis_at_origin() if self.codim_ > 1 else np.zeros((d, 0))
+        return self
+
+    def _normal_basis_at_origin(self) -> np.ndarray:
+        with torch.no_grad():
+            _, jacobian = self._decode_with_jacobian(torch.zeros(1, self.latent_dim, dtype=torch.float64))
+        left, _, _ = np.linalg.svd(jacobian[0].numpy())
+        return np.ascontiguousarray(left[:, self.latent_dim :])
+
+    # -- generation -----------------------------------------------------------------------
+    def encode(self, X: npt.ArrayLike) -> np.ndarray:
+        """Encoder mean. X: shape (N, d) -> z, shape (N, m)."""
+        X = self._points_any(X)
+        with torch.no_grad():
+            return self._encode_torch(torch.from_numpy(X)).numpy()
+
+    def decode(self, Z: npt.ArrayLike) -> np.ndarray:
+        """Decoder. Z: latent points, shape (N, m) -> configurations, shape (N, d)."""
+        from .validation import check_samples
+
+        self._check_fitted()
+        Z = check_samples(Z, ambient_dim=self.latent_dim, name="Z")
+        with torch.no_grad():
+            return self._decode_torch(torch.from_numpy(Z)).numpy()
+
+    def sample(self, n: int, random_state: int | np.random.Generator | None = None) -> np.ndarray:
+        """Generate configurations by decoding draws z ~ N(0, I) of the prior.
+
+        Args:
+            n: Number of samples.
+            random_state: Seed or generator; None draws fresh randomness.
+
+        Returns:
+            Generated configurations, shape (n, d).
+        """
+        self._check_fitted()
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise InvalidOption(f"n must be an integer >= 0, got {n!r}.")
+        latent = np.random.default_rng(random_state).standard_normal((int(n), self.latent_dim))
+        return self.decode(latent) if n else np.zeros((0, self.ambient_dim_))
+
+    def reconstruct(self, X: npt.ArrayLike) -> np.ndarray:
+        """Deterministic reconstruction D(E(q)) (decoder of the encoder mean). X: (N, d) -> (N, d)."""
+        X = self._points_any(X)
+        with torch.no_grad():
+            return self._decode_torch(self._encode_torch(torch.from_numpy(X))).numpy()
+
+    # -- torch pieces ---------------------------------------------------------------------
+    def _points_any(self, X: npt.ArrayLike) -> np.ndarray:
+        return LearnedManifold._points(self, X)
+
+    def _points(self, X: npt.ArrayLike) -> np.ndarray:
+        X = super()._points(X)
+        self._check_constraint()
+        return X
+
+    def _check_constraint(self) -> None:
+        if self.codim_ == 0:
+            raise InvalidOption(
+                f"This VAE has latent_dim = d = {self.ambient_dim_}: it generates a full-dimensional "
+                "region, not a manifold, so it has no equality constraint. Use sample()/reconstruct(), "
+                "or refit with latent_dim < d."
+            )
+
+    def _encode_torch(self, Q: torch.Tensor) -> torch.Tensor:
+        mean = torch.from_numpy(self.mean_)
+        scale = torch.from_numpy(self.scale_)
+        return self.encoder_((Q - mean) / scale)[:, : self.latent_dim]
+
+    def _decode_torch(self, Z: torch.Tensor) -> torch.Tensor:
+        return torch.from_numpy(self.mean_) + torch.from_numpy(self.scale_) * self.decoder_(Z)
+
+    def _decode_with_jacobian(self, Z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """D(z) (N, d) and dD/dz (N, d, m) in original coordinates, by forward-mode through the MLP."""
+        hidden = Z
+        tangent = torch.eye(Z.shape[1], dtype=Z.dtype).expand(Z.shape[0], -1, -1)
+        layers = self.decoder_.layers
+        for layer in layers[:-1]:
+            hidden = torch.tanh(layer(hidden))
+            tangent = (1.0 - hidden**2)[:, :, None] * torch.matmul(layer.weight, tangent)
+        output = layers[-1](hidden)
+        tangent = torch.matmul(layers[-1].weight, tangent)
+        scale = torch.from_numpy(self.scale_)
+        return torch.from_numpy(self.mean_) + scale * output, scale[None, :, None] * tangent
+
+    def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
+        identity_m = torch.eye(self.latent_dim, dtype=Q.dtype)
+        latent = self._encode_torch(Q)
+        for _ in range(int(self.refinement_steps)):
+            decoded, jacobian = self._decode_with_jacobian(latent)
+            gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * identity_m
+            step = torch.linalg.solve(gram, jacobian.transpose(1, 2) @ (Q - decoded)[:, :, None])[:, :, 0]
+            squash = 1.0 / torch.sqrt(1.0 + (step**2).sum(dim=1, keepdim=True) / MAX_LATENT_STEP**2)
+            latent = latent + squash * step
+        decoded, jacobian = self._decode_with_jacobian(latent)
+        residual = Q - decoded  # (N, d)
+        gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * identity_m
+        tangent_part = jacobian @ torch.linalg.solve(gram, jacobian.transpose(1, 2))
+        normal_projector = torch.eye(Q.shape[1], dtype=Q.dtype) - tangent_part  # (N, d, d)
+        if self.codim_ == 1:
+            diagonal = torch.diagonal(normal_projector, dim1=1, dim2=2)
+            column = diagonal.detach().argmax(dim=1)
+            rows = torch.arange(Q.shape[0])
+            normal = normal_projector[rows, :, column]  # (N, d) = P e_j
+            with torch.no_grad():
+                sign = torch.sign(torch.linalg.det(torch.cat([jacobian, normal[:, :, None]], dim=2)))
+                sign[sign == 0] = 1.0
+            normal = sign[:, None] * normal / torch.sqrt(diagonal[rows, column])[:, None]
+            return (normal * residual).sum(dim=1, keepdim=True)
+        reference = torch.from_numpy(self.reference_normals_)  # (d, l)
+        return (normal_projector @ residual[:, :, None])[:, :, 0] @ reference
+
+    # -- compiled evaluation --------------------------------------------------------------
+    def compiled_evaluator(self):
+        """A numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` equal to ``h`` and ``jacobian``.
+
+        It differentiates the same computation as :meth:`h` in forward mode (the decoder's
+        Hessian in z is propagated through the network), with the weights baked in.
+        """
+        self._check_fitted()
+        self._check_constraint()
+        from .vae_compiled import build_vae_evaluator
+
+        return build_vae_evaluator(
+            encoder=self.encoder_.numpy_weights(),
+            decoder=self.decoder_.numpy_weights(),
+            mean=self.mean_,
+            scale=self.scale_,
+            latent_dim=self.latent_dim,
+            refinement_steps=int(self.refinement_steps),
+            reference_normals=self.reference_normals_,
+            damping=GRAM_DAMPING,
+            max_step=MAX_LATENT_STEP,
+        )
+
+    # -- checkpoints ----------------------------------------------------------------------
+    def _checkpoint_meta(self) -> dict:
+        return {
+            "latent_dim": int(self.latent_dim),
+            "hidden_sizes": [int(width) for width in (self.encoder_.layers[i].out_features for i in range(len(self.encoder_.layers) - 1))],
+            "beta": float(self.beta),
+            "epochs": None if self.epochs is None else int(self.epochs),
+            "batch_size": int(self.batch_size),
+            "learning_rate": float(self.learning_rate),
+            "validation_fraction": float(self.validation_fraction),
+            "refinement_steps": int(self.refinement_steps),
+            "seed": int(self.seed),
+            "best_epoch": int(self.best_epoch_),
+            "best_validation_loss": float(self.best_validation_loss_),
+            "data_hash": self.data_hash_,
+        }
+
+    def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
+        arrays = {"mean": self.mean_, "scale": self.scale_, "reference_normals": self.reference_normals_}
+        for part, network in (("encoder", self.encoder_), ("decoder", self.decoder_)):
+            for index, (weight, bias) in enumerate(network.numpy_weights()):
+                arrays[f"{part}/{index}/weight"] = weight
+                arrays[f"{part}/{index}/bias"] = bias
+        return arrays
+
+    @classmethod
+    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "VAE":
+        model = cls(
+            latent_dim=int(meta["latent_dim"]),
+            hidden_sizes=tuple(meta["hidden_sizes"]),
+            beta=meta["beta"],
+            epochs=meta["epochs"],
+            batch_size=meta["batch_size"],
+            learning_rate=meta["learning_rate"],
+            validation_fraction=meta["validation_fraction"],
+            refinement_steps=int(meta["refinement_steps"]),
+            seed=meta["seed"],
+            progress=False,
+        )
+        d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])
+        hidden = model.hidden_sizes
+        model.ambient_dim_, model.codim_ = d, int(meta["codim"])
+        if model.codim_ != d - m:
+            raise ValueError(f"codim {model.codim_} != ambient_dim {d} - latent_dim {m}")
+        model.mean_ = np.asarray(arrays["mean"], dtype=np.float64)
+        model.scale_ = np.asarray(arrays["scale"], dtype=np.float64)
+        model.reference_normals_ = np.asarray(arrays["reference_normals"], dtype=np.float64)
+        model.encoder_ = TanhMLP(d, hidden, 2 * m)
+        model.decoder_ = TanhMLP(m, tuple(reversed(hidden)), d)
+        for part, network in (("encoder", model.encoder_), ("decoder", model.decoder_)):
+            with torch.no_grad():
+                for index, layer in enumerate(network.layers):
+                    layer.weight.copy_(torch.from_numpy(arrays[f"{part}/{index}/weight"]))
+                    layer.bias.copy_(torch.from_numpy(arrays[f"{part}/{index}/bias"]))
+        model.best_epoch_ = int(meta["best_epoch"])
+        model.best_validation_loss_ = float(meta["best_validation_loss"])
+        model.data_hash_ = meta["data_hash"]
+        return model
