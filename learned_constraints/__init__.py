@@ -8,6 +8,7 @@ Typical use::
 """
 
 from .checkpoints import load
+from .constraint import LearnedConstraint, constrained_state_space
 from .exceptions import (
     CheckpointError,
     DimensionMismatch,
@@ -24,9 +25,11 @@ __all__ = [
     "DimensionMismatch",
     "InvalidData",
     "InvalidOption",
+    "LearnedConstraint",
     "LearnedConstraintsError",
     "LearnedManifold",
     "NotFitted",
     "UnknownName",
+    "constrained_state_space",
     "load",
 ]

@@ -1,0 +1,393 @@
+"""Numba-compiled constraint callbacks: a tanh MLP's value and Jacobian at one point, and Newton.
+
+OMPL calls a constraint about 10^5 times per solve, one point at a time, so the cost of a call is
+what matters (``shared/notes/performance.md``). This module turns the layers of a tanh MLP
+(tanh on the hidden layers, linear output) into a jitted ``evaluate(x, h_out, J_out)`` computing
+h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
+such evaluator into the three kernels a :class:`~learned_constraints.LearnedConstraint` calls:
+``function`` and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of
+the preceding ``function`` call), and ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
+call.
+
+How the weights are baked in (measured on the 3-36-24-18-10-1 network, one call from Python,
+including numba's dispatch):
+
+============================================  ==========  ==============
+variant                                        per call    compile time
+============================================  ==========  ==============
+one generic kernel, weights passed as arrays  3.6 us      1.2 s (cacheable)
+generic kernel, weights frozen in a closure   3.1 us      0.5 s
+per-layer loops with literal sizes (chosen)   1.6 us      0.7 s
+recursive per-layer closures                  1.9 us      2.0 s
+fully unrolled, weights as float literals     2.2 us      7.3 s
+============================================  ==========  ==============
+
+So each network gets its own generated source: one loop nest per layer with the layer sizes as
+literals and the weights as frozen constant arrays; tanh is written as ``1 - 2 / (exp(2 z) + 1)``
+(0.3 us cheaper than ``np.tanh``, same value to 1e-16). Kernels are compiled once per network and
+reused (keyed by a hash of the weights).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numba import types
+
+from .exceptions import DimensionMismatch, InvalidData
+
+OK = 0
+"""Kernel status: success (``project``: converged)."""
+NOT_CONVERGED = 1
+"""Kernel status of ``project``: the iteration limit was reached or no step could reduce h."""
+NONFINITE_INPUT = 2
+"""Kernel status: the state contains NaN or inf."""
+NONFINITE_OUTPUT = 3
+"""Kernel status: the model returned NaN or inf at a finite state."""
+WRONG_SHAPE = 4
+"""Kernel status: the state or output buffer does not have the constraint's shape."""
+
+_DAMPING = 1e-12  # Tikhonov term of the l x l solve, relative to the largest entry of J J^T.
+_MAX_CACHED_KERNELS = 16
+
+Layers = Sequence[tuple[np.ndarray, np.ndarray]]
+"""A tanh MLP as ``[(W_1 (n_1, d), b_1 (n_1,)), ..., (W_L (l, n_{L-1}), b_L (l,))]``."""
+
+
+@dataclass(frozen=True)
+class CompiledEvaluator:
+    """A jitted constraint evaluator for one point.
+
+    Attributes:
+        ambient_dim: d.
+        codim: l.
+        evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d))`` writing h(x) and
+            dh/dx in place (C-contiguous float64 buffers).
+    """
+
+    ambient_dim: int
+    codim: int
+    evaluate: Callable
+
+
+@dataclass(frozen=True)
+class ConstraintKernels:
+    """The jitted callbacks of a compiled constraint; each returns a status code (``OK``, ...).
+
+    ``cache_x`` (d,), ``cache_h`` (l,) and ``cache_J`` (l, d) are the caller's C-contiguous
+    buffers holding the last point evaluated; fill ``cache_x`` with NaN to start empty.
+
+    Attributes:
+        function: ``function(x (d,), out (l,), cache_x, cache_h, cache_J) -> status``.
+        jacobian: ``jacobian(x (d,), out (l, d), cache_x, cache_h, cache_J) -> status``.
+        project: ``project(x (d,), tolerance, max_iterations, cache_x, cache_h, cache_J) -> status``,
+            Newton's method exactly as OMPL's ``Constraint::project`` runs it (at most
+            ``max_iterations`` steps while ||h||^2 > tolerance^2; OK iff ||h||^2 < tolerance^2),
+            modifying ``x`` in place. A step that would make x or h non-finite is undone and the
+            loop stops (NOT_CONVERGED).
+    """
+
+    function: Callable
+    jacobian: Callable
+    project: Callable
+
+
+def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Validate the layers of a tanh MLP and return them as C-contiguous float64 copies.
+
+    Args:
+        layers: See :data:`Layers`.
+
+    Returns:
+        ``[(W (out, in), b (out,)), ...]``.
+
+    Raises:
+        InvalidData: No layers, a weight that is not 2-D, a bias of the wrong length, NaN or inf.
+        DimensionMismatch: A layer's input size differs from the previous layer's output size.
+    """
+    checked = []
+    if len(layers) == 0:
+        raise InvalidData("A tanh MLP needs at least one layer (W, b); got none.")
+    for index, (weight, bias) in enumerate(layers):
+        weight = np.ascontiguousarray(weight, dtype=np.float64)
+        bias = np.ascontiguousarray(bias, dtype=np.float64)
+        if weight.ndim != 2 or bias.shape != (weight.shape[0],):
+            raise InvalidData(
+                f"Layer {index}: expected W of shape (out, in) and b of shape (out,); got W {weight.shape}, "
+                f"b {bias.shape}."
+            )
+        if checked and weight.shape[1] != checked[-1][0].shape[0]:
+            raise DimensionMismatch(
+                f"Layer {index} takes {weight.shape[1]} inputs, but layer {index - 1} has "
+                f"{checked[-1][0].shape[0]} outputs."
+            )
+        if not (np.isfinite(weight).all() and np.isfinite(bias).all()):
+            raise InvalidData(f"Layer {index} contains NaN or inf weights; the model is broken, retrain it.")
+        checked.append((weight.copy(), bias.copy()))
+    return checked
+
+
+def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
+    """Source of ``evaluate(x, h_out, J_out)`` for these layer sizes; weights are globals W0, b0, ..."""
+    n_layers = len(layers)
+    codim = layers[-1][0].shape[0]
+    lines = ["def evaluate(x, h_out, J_out):"]
+    previous = "x"
+    for k, (weight, _) in enumerate(layers):
+        n_out, n_in = weight.shape
+        last = k == n_layers - 1
+        if not last:
+            lines.append(f"    a{k} = np.empty({n_out})")
+        lines += [
+            f"    for i in range({n_out}):",
+            f"        z = b{k}[i]",
+            f"        for j in range({n_in}):",
+            f"            z += W{k}[i, j] * {previous}[j]",
+            "        h_out[i] = z" if last else f"        a{k}[i] = 1.0 - 2.0 / (np.exp(2.0 * z) + 1.0)",
+        ]
+        previous = f"a{k}"
+    # Reverse mode for all l outputs at once: G = dh/d(input of layer k), shape (l, n_in).
+    lines += [f"    G = np.zeros(({codim}, {codim}))", f"    for r in range({codim}):", "        G[r, r] = 1.0"]
+    for k in range(n_layers - 1, -1, -1):
+        n_out, n_in = layers[k][0].shape
+        target = "J_out" if k == 0 else "H"
+        if k > 0:
+            lines.append(f"    H = np.empty(({codim}, {n_in}))")
+        lines += [
+            f"    for r in range({codim}):",
+            f"        for j in range({n_in}):",
+            "            s = 0.0",
+            f"            for i in range({n_out}):",
+            f"                s += G[r, i] * W{k}[i, j]",
+        ]
+        if k > 0:
+            lines += [f"            a = a{k - 1}[j]", "            H[r, j] = s * (1.0 - a * a)", "    G = H"]
+        else:
+            lines.append(f"            {target}[r, j] = s")
+    return "\n".join(lines) + "\n"
+
+
+def compile_tanh_mlp(layers: Layers) -> CompiledEvaluator:
+    """Compile a tanh MLP into a jitted one-point value-and-Jacobian evaluator.
+
+    h(x) = W_L tanh(... tanh(W_1 x + b_1) ...) + b_L.
+
+    Args:
+        layers: See :data:`Layers`.
+
+    Returns:
+        The evaluator; d = W_1's input size, l = W_L's output size.
+
+    Raises:
+        InvalidData, DimensionMismatch: See :func:`check_mlp_layers`.
+    """
+    layers = check_mlp_layers(layers)
+    namespace: dict = {"np": np}
+    for k, (weight, bias) in enumerate(layers):
+        namespace[f"W{k}"] = weight
+        namespace[f"b{k}"] = bias
+    exec(compile(_mlp_source(layers), "<compiled tanh MLP>", "exec"), namespace)
+    evaluate = numba.njit(cache=False)(namespace["evaluate"])
+    return CompiledEvaluator(ambient_dim=layers[0][0].shape[1], codim=layers[-1][0].shape[0], evaluate=evaluate)
+
+
+def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
+    """Build the jitted ``function``/``jacobian``/``project`` callbacks around an evaluator.
+
+    Compiles eagerly (about 1-2 s), so no compilation happens during a solve.
+
+    Args:
+        evaluator: The constraint at one point.
+
+    Returns:
+        The kernels (see :class:`ConstraintKernels`).
+    """
+    evaluate = evaluator.evaluate
+    d = int(evaluator.ambient_dim)
+    l = int(evaluator.codim)
+    tiny = np.finfo(np.float64).tiny
+
+    @numba.njit
+    def load(x, cache_x, cache_h, cache_J):
+        """Evaluate at x unless it is the cached point; returns a status."""
+        same = True
+        for i in range(d):
+            if x[i] != cache_x[i]:  # NaN in the cache (empty) never compares equal
+                same = False
+                break
+        if same:
+            return OK
+        for i in range(d):
+            value = x[i]
+            if not np.isfinite(value):
+                cache_x[0] = np.nan
+                return NONFINITE_INPUT
+            cache_x[i] = value
+        evaluate(cache_x, cache_h, cache_J)
+        for r in range(l):
+            if not np.isfinite(cache_h[r]):
+                cache_x[0] = np.nan
+                return NONFINITE_OUTPUT
+        return OK
+
+    @numba.njit
+    def min_norm_step(cache_h, cache_J, step, gram, weights):
+        """step = J^T (J J^T + damping I)^-1 h via Cholesky; False if J is (numerically) zero."""
+        largest = 0.0
+        for r in range(l):
+            for c in range(r + 1):
+                s = 0.0
+                for j in range(d):
+                    s += cache_J[r, j] * cache_J[c, j]
+                gram[r, c] = s
+                if abs(s) > largest:
+                    largest = abs(s)
+        if not largest > tiny:
+            return False
+        for r in range(l):
+            gram[r, r] += _DAMPING * largest
+        for c in range(l):  # Cholesky, lower triangle in place
+            s = gram[c, c]
+            for k in range(c):
+                s -= gram[c, k] * gram[c, k]
+            if not s > 0.0:
+                return False
+            pivot = np.sqrt(s)
+            gram[c, c] = pivot
+            for r in range(c + 1, l):
+                t = gram[r, c]
+                for k in range(c):
+                    t -= gram[r, k] * gram[c, k]
+                gram[r, c] = t / pivot
+        for r in range(l):  # forward substitution L y = h
+            s = cache_h[r]
+            for k in range(r):
+                s -= gram[r, k] * weights[k]
+            weights[r] = s / gram[r, r]
+        for r in range(l - 1, -1, -1):  # back substitution L^T w = y
+            s = weights[r]
+            for k in range(r + 1, l):
+                s -= gram[k, r] * weights[k]
+            weights[r] = s / gram[r, r]
+        for j in range(d):
+            s = 0.0
+            for r in range(l):
+                s += cache_J[r, j] * weights[r]
+            step[j] = s
+        return True
+
+    state_in = types.Array(types.float64, 1, "A", readonly=True)
+    state_inout = types.Array(types.float64, 1, "A")
+    out_1d = types.Array(types.float64, 1, "A")
+    out_2d = types.Array(types.float64, 2, "A")
+    cache_1d = types.Array(types.float64, 1, "C")
+    cache_2d = types.Array(types.float64, 2, "C")
+
+    @numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)])
+    def function(x, out, cache_x, cache_h, cache_J):
+        if x.shape[0] != d or out.shape[0] != l:
+            return WRONG_SHAPE
+        status = load(x, cache_x, cache_h, cache_J)
+        if status != OK:
+            return status
+        for r in range(l):
+            out[r] = cache_h[r]
+        return OK
+
+    @numba.njit([types.int64(state_in, out_2d, cache_1d, cache_1d, cache_2d)])
+    def jacobian(x, out, cache_x, cache_h, cache_J):
+        if x.shape[0] != d or out.shape[0] != l or out.shape[1] != d:
+            return WRONG_SHAPE
+        status = load(x, cache_x, cache_h, cache_J)
+        if status != OK:
+            return status
+        for r in range(l):
+            for j in range(d):
+                out[r, j] = cache_J[r, j]
+        return OK
+
+    @numba.njit([types.int64(state_inout, types.float64, types.int64, cache_1d, cache_1d, cache_2d)])
+    def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
+        if x.shape[0] != d:
+            return WRONG_SHAPE
+        status = load(x, cache_x, cache_h, cache_J)
+        if status != OK:
+            return status
+        squared_tolerance = tolerance * tolerance
+        norm = 0.0
+        for r in range(l):
+            norm += cache_h[r] * cache_h[r]
+        step = np.empty(d)
+        previous = np.empty(d)
+        gram = np.empty((l, l))
+        weights = np.empty(l)
+        iteration = 0
+        while norm > squared_tolerance and iteration < max_iterations:
+            iteration += 1
+            if not min_norm_step(cache_h, cache_J, step, gram, weights):
+                break
+            finite = True
+            for j in range(d):
+                previous[j] = cache_x[j]
+                cache_x[j] -= step[j]
+                finite = finite and np.isfinite(cache_x[j])
+            if finite:
+                evaluate(cache_x, cache_h, cache_J)
+                for r in range(l):
+                    finite = finite and np.isfinite(cache_h[r])
+            if not finite:  # undo the step and keep the cache consistent
+                for j in range(d):
+                    cache_x[j] = previous[j]
+                evaluate(cache_x, cache_h, cache_J)
+                break
+            norm = 0.0
+            for r in range(l):
+                norm += cache_h[r] * cache_h[r]
+        for j in range(d):
+            x[j] = cache_x[j]
+        return OK if norm < squared_tolerance else NOT_CONVERGED
+
+    return ConstraintKernels(function=function, jacobian=jacobian, project=project)
+
+
+_kernel_cache: OrderedDict[object, tuple[CompiledEvaluator, ConstraintKernels]] = OrderedDict()
+
+
+def _remember(key: object, build: Callable[[], CompiledEvaluator]) -> tuple[CompiledEvaluator, ConstraintKernels]:
+    if key in _kernel_cache:
+        _kernel_cache.move_to_end(key)
+        return _kernel_cache[key]
+    evaluator = build()
+    entry = (evaluator, compile_constraint_kernels(evaluator))
+    _kernel_cache[key] = entry
+    while len(_kernel_cache) > _MAX_CACHED_KERNELS:
+        _kernel_cache.popitem(last=False)
+    return entry
+
+
+def mlp_kernels(layers: Layers) -> tuple[CompiledEvaluator, ConstraintKernels]:
+    """Compiled evaluator and kernels of a tanh MLP, reused for identical weights.
+
+    Raises:
+        InvalidData, DimensionMismatch: See :func:`check_mlp_layers`.
+    """
+    layers = check_mlp_layers(layers)
+    digest = hashlib.sha256()
+    for weight, bias in layers:
+        digest.update(np.asarray(weight.shape, dtype=np.int64).tobytes())
+        digest.update(weight.tobytes())
+        digest.update(bias.tobytes())
+    return _remember(("mlp", digest.hexdigest()), lambda: compile_tanh_mlp(layers))
+
+
+def evaluator_kernels(
+    evaluate: Callable, ambient_dim: int, codim: int
+) -> tuple[CompiledEvaluator, ConstraintKernels]:
+    """Kernels around a model's own jitted ``evaluate(x, h_out, J_out)``, reused per function."""
+    evaluator = CompiledEvaluator(ambient_dim=int(ambient_dim), codim=int(codim), evaluate=evaluate)
+    return _remember(("evaluator", id(evaluate)), lambda: evaluator)

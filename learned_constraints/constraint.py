@@ -1,0 +1,366 @@
+"""LearnedConstraint: a fitted model as an ``ompl.base.Constraint``, fast enough to plan with.
+
+Any OMPL user can hand it to ``ProjectedStateSpace``, ``AtlasStateSpace`` or
+``TangentBundleStateSpace`` exactly like a hand-written constraint::
+
+    constraint = lc.LearnedConstraint(lc.load("sphere.npz"))
+    space, si = lc.constrained_state_space([-2] * 3, [2] * 3, constraint, kind="projected")
+
+What each space needs (``shared/notes/ompl-python.md``):
+
+* ``"projected"``: ``ob.ProjectedStateSpace`` + ``ob.ConstrainedSpaceInformation``. OMPL calls
+  this class's ``project(x)``, which runs the whole Newton loop in one callback.
+* ``"atlas"``: ``ob.AtlasStateSpace`` + ``ob.ConstrainedSpaceInformation``. Call
+  ``space.anchorChart(state)`` on the start and the goal (``anchors=`` does it), and give the
+  planner ``planner.setRange(space.getRho_s())``. OMPL calls ``function``/``jacobian`` only.
+* ``"tangent_bundle"``: ``ob.TangentBundleStateSpace`` + ``ob.TangentBundleSpaceInformation``
+  (with ``ConstrainedSpaceInformation`` its paths leave the manifold), anchored charts and
+  ``setRange(space.getRho_s())`` as for Atlas.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+import ompl.base as ob
+
+from . import compiled_mlp
+from .compiled_mlp import NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
+from .exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
+from .projection import gauss_newton_step
+
+EVALUATIONS = ("compiled", "autograd")
+"""How ``function``/``jacobian``/``project`` evaluate the model."""
+
+SPACE_KINDS = ("projected", "atlas", "tangent_bundle")
+"""The constrained state spaces :func:`constrained_state_space` builds."""
+
+
+class _AutogradKernels:
+    """The callbacks of :class:`ConstraintKernels <learned_constraints.compiled_mlp.ConstraintKernels>`
+    with the model's torch path (``model.value_and_jacobian``) and the same status codes."""
+
+    def __init__(self, model, ambient_dim: int, codim: int) -> None:
+        self.model = model
+        self.ambient_dim = ambient_dim
+        self.codim = codim
+
+    def _load(self, x, cache_x, cache_h, cache_J) -> int:
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self.ambient_dim,):
+            return WRONG_SHAPE
+        if np.array_equal(x, cache_x):
+            return OK
+        if not np.isfinite(x).all():
+            cache_x[0] = np.nan
+            return NONFINITE_INPUT
+        values, jacobians = self.model.value_and_jacobian(x[None, :])
+        if not np.isfinite(values).all():
+            cache_x[0] = np.nan
+            return NONFINITE_OUTPUT
+        cache_x[:] = x
+        cache_h[:] = values[0]
+        cache_J[:, :] = jacobians[0]
+        return OK
+
+    def function(self, x, out, cache_x, cache_h, cache_J) -> int:
+        if out.shape != (self.codim,):
+            return WRONG_SHAPE
+        status = self._load(x, cache_x, cache_h, cache_J)
+        if status == OK:
+            out[:] = cache_h
+        return status
+
+    def jacobian(self, x, out, cache_x, cache_h, cache_J) -> int:
+        if out.shape != (self.codim, self.ambient_dim):
+            return WRONG_SHAPE
+        status = self._load(x, cache_x, cache_h, cache_J)
+        if status == OK:
+            out[:, :] = cache_J
+        return status
+
+    def project(self, x, tolerance, max_iterations, cache_x, cache_h, cache_J) -> int:
+        status = self._load(x, cache_x, cache_h, cache_J)
+        if status != OK:
+            return status
+        squared_tolerance = tolerance * tolerance
+        norm = float(cache_h @ cache_h)
+        for _ in range(max_iterations):
+            if not norm > squared_tolerance:
+                break
+            trial = cache_x - gauss_newton_step(cache_h[None, :], cache_J[None])[0]
+            previous = cache_x.copy()
+            if not np.isfinite(trial).all() or self._load(trial, cache_x, cache_h, cache_J) != OK:
+                self._load(previous, cache_x, cache_h, cache_J)
+                break
+            norm = float(cache_h @ cache_h)
+        x[:] = cache_x
+        return OK if norm < squared_tolerance else NOT_CONVERGED
+
+
+def _model_dimensions(model) -> tuple[int, int]:
+    try:
+        return int(model.ambient_dim), int(model.codim)
+    except AttributeError:
+        raise InvalidOption(
+            f"LearnedConstraint needs a fitted model with ambient_dim and codim (e.g. lc.ECoMaNN(...).fit(X) "
+            f"or lc.load(path)); got {type(model).__name__}."
+        ) from None
+
+
+class LearnedConstraint(ob.Constraint):
+    """A learned h(q) = 0 as an OMPL constraint (ambient dimension d, co-dimension l).
+
+    ``function(x, out)`` writes h(x), shape (l,), and ``jacobian(x, out)`` writes dh/dx, shape
+    (l, d); both evaluate value and Jacobian together and cache them for the last x (OMPL's
+    Newton asks for J at the x of the preceding ``function`` call). ``project(x)`` (with
+    ``project_override=True``) runs OMPL's Newton iteration ``x <- x - J^+ h`` in one callback:
+    at most ``getMaxIterations()`` steps while ||h||^2 > ``getTolerance()``^2, x modified in
+    place, ``True`` iff converged. Every boolean returned is a Python ``bool``.
+
+    Evaluation paths:
+
+    * ``"compiled"`` (default): numba kernels. A model with ``mlp_layers()`` (ECoMaNN) is
+      compiled from its layers; a model with ``compiled_evaluator()`` (VAE) is wrapped as it is;
+      any other model falls back to ``"autograd"`` with a warning. Compilation takes a few seconds,
+      once per network and process.
+    * ``"autograd"``: the model's torch ``value_and_jacobian`` (100x slower per call).
+
+    Args:
+        model: A fitted model with ``ambient_dim``, ``codim`` and ``value_and_jacobian(X)``.
+        evaluation: ``"compiled"`` or ``"autograd"``.
+        tolerance: OMPL's projection tolerance on ||h|| [units of h].
+        max_iterations: OMPL's Newton iteration limit.
+        project_override: Run Newton in one callback (``True``), or leave ``project`` to OMPL's
+            C++ Newton calling ``function``/``jacobian`` once per step (``False``).
+
+    Raises:
+        InvalidOption: Unknown ``evaluation``, a tolerance that is not > 0, max_iterations < 1,
+            a model without dimensions.
+        NotFitted: The model is not fitted.
+        InvalidData, DimensionMismatch: Broken layers from ``mlp_layers()``.
+
+    Callbacks raise :class:`InvalidData` for a state with NaN or inf (and for a model returning
+    NaN), and :class:`DimensionMismatch` for a state of the wrong size; inside ``solve`` the
+    exception propagates out of it.
+    """
+
+    def __init__(
+        self,
+        model,
+        evaluation: str = "compiled",
+        tolerance: float = ob.CONSTRAINT_PROJECTION_TOLERANCE,
+        max_iterations: int = ob.CONSTRAINT_PROJECTION_MAX_ITERATIONS,
+        project_override: bool = True,
+    ) -> None:
+        if evaluation not in EVALUATIONS:
+            raise unknown_name_error("evaluation", evaluation, EVALUATIONS)
+        if not (np.isfinite(tolerance) and tolerance > 0):
+            raise InvalidOption(f"tolerance must be a finite number > 0, got {tolerance}.")
+        if int(max_iterations) != max_iterations or max_iterations < 1:
+            raise InvalidOption(f"max_iterations must be an integer >= 1, got {max_iterations}.")
+        ambient_dim, codim = _model_dimensions(model)
+        super().__init__(ambient_dim, codim, float(tolerance))
+        self.setMaxIterations(int(max_iterations))
+        self.model = model
+        self.ambient_dim = ambient_dim
+        self.codim = codim
+        self.project_override = bool(project_override)
+        self.evaluation = evaluation
+        if evaluation == "compiled":
+            self._kernels = self._compiled_kernels(model, ambient_dim, codim)
+            if self._kernels is None:
+                self.evaluation = "autograd"
+        if self.evaluation == "autograd":
+            self._kernels = _AutogradKernels(model, ambient_dim, codim)
+        self._cache_x = np.full(ambient_dim, np.nan)
+        self._cache_h = np.zeros(codim)
+        self._cache_J = np.zeros((codim, ambient_dim))
+
+    @staticmethod
+    def _compiled_kernels(model, ambient_dim: int, codim: int):
+        if hasattr(model, "mlp_layers"):
+            evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers())
+            if (evaluator.ambient_dim, evaluator.codim) != (ambient_dim, codim):
+                raise DimensionMismatch(
+                    f"{type(model).__name__}.mlp_layers() maps d={evaluator.ambient_dim} to l={evaluator.codim}, "
+                    f"but the model reports d={ambient_dim}, l={codim}. The model is inconsistent; retrain it."
+                )
+            return kernels
+        if hasattr(model, "compiled_evaluator"):
+            return compiled_mlp.evaluator_kernels(model.compiled_evaluator(), ambient_dim, codim)[1]
+        warnings.warn(
+            f"{type(model).__name__} has neither mlp_layers() nor compiled_evaluator(); LearnedConstraint "
+            "falls back to evaluation='autograd' (about 100x slower per call).",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return None
+
+    # -- OMPL callbacks --------------------------------------------------------------------
+    def function(self, x: np.ndarray, out: np.ndarray) -> None:
+        """h(x). x: state, shape (d,); out: written in place, shape (l,)."""
+        status = self._kernels.function(x, out, self._cache_x, self._cache_h, self._cache_J)
+        if status:
+            self._raise(status, x, out)
+
+    def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
+        """dh/dx. x: state, shape (d,); out: written in place, shape (l, d) (any memory order)."""
+        status = self._kernels.jacobian(x, out, self._cache_x, self._cache_h, self._cache_J)
+        if status:
+            self._raise(status, x, out)
+
+    @property
+    def project(self):
+        """``project(x) -> bool``: Newton onto h = 0 in place (x: shape (d,), float64, writable).
+
+        With ``project_override=False`` this is OMPL's own ``Constraint.project``.
+        """
+        if self.project_override:
+            return self._project
+        return ob.Constraint.project.__get__(self)
+
+    def _project(self, x) -> bool:
+        if not isinstance(x, np.ndarray):  # an OMPL state: OMPL maps it to an array and calls back
+            return bool(ob.Constraint.project(self, x))
+        status = self._kernels.project(
+            x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
+        )
+        if status > NOT_CONVERGED:
+            self._raise(status, x, None)
+        return status == OK
+
+    def _raise(self, status: int, x, out) -> None:
+        values = np.asarray(x, dtype=np.float64).ravel().tolist()
+        if status == NONFINITE_INPUT:
+            raise InvalidData(
+                f"LearnedConstraint got a state with NaN or inf: {values}. Check the start and goal states, "
+                "the sampler and the validity checker for invalid configurations."
+            )
+        if status == NONFINITE_OUTPUT:
+            raise InvalidData(
+                f"The model returned NaN or inf at the finite state {values}; the model is broken "
+                "(NaN weights?). Retrain it."
+            )
+        if status == WRONG_SHAPE:
+            expected = "" if out is None else f" and an output buffer of shape {self._out_shape(out)}"
+            got = "" if out is None else f" and an output of shape {np.shape(out)}"
+            raise DimensionMismatch(
+                f"Model was trained with d={self.ambient_dim} (l={self.codim}), but got a state of shape "
+                f"{np.shape(x)}{got}; expected ({self.ambient_dim},){expected}. Use a state space of "
+                "dimension d (lc.constrained_state_space checks it)."
+            )
+        raise InvalidData(f"Constraint evaluation failed with status {status} at {values}.")
+
+    def _out_shape(self, out) -> tuple[int, ...]:
+        return (self.codim,) if np.ndim(out) == 1 else (self.codim, self.ambient_dim)
+
+    # -- batched evaluation (delegated to the model) ----------------------------------------
+    def h(self, X: npt.ArrayLike) -> np.ndarray:
+        """The learned constraint. X: shape (N, d) -> shape (N, l)."""
+        return self.model.h(X)
+
+    def jacobians(self, X: npt.ArrayLike) -> np.ndarray:
+        """dh/dq. X: shape (N, d) -> shape (N, l, d)."""
+        return self.model.jacobian(X)
+
+    def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """X: shape (N, d) -> (h (N, l), J (N, l, d))."""
+        return self.model.value_and_jacobian(X)
+
+    def check_ambient_dim(self, ambient_dim: int) -> None:
+        """Raise :class:`DimensionMismatch` unless a state space of dimension ``ambient_dim`` fits."""
+        if int(ambient_dim) != self.ambient_dim:
+            raise DimensionMismatch(
+                f"Model was trained with d={self.ambient_dim} but the state space has d={int(ambient_dim)}. "
+                f"Use bounds of dimension {self.ambient_dim}, or load the model trained for this problem."
+            )
+
+    def __repr__(self) -> str:
+        return (
+            f"LearnedConstraint({type(self.model).__name__}, d={self.ambient_dim}, l={self.codim}, "
+            f"evaluation={self.evaluation!r}, project_override={self.project_override})"
+        )
+
+
+def constrained_state_space(
+    bounds_lower: npt.ArrayLike,
+    bounds_upper: npt.ArrayLike,
+    constraint: ob.Constraint,
+    kind: str = "projected",
+    anchors: Sequence[npt.ArrayLike] = (),
+) -> tuple[ob.ConstrainedStateSpace, ob.SpaceInformation]:
+    """A constrained state space of ``constraint`` in a box, with the space information it needs.
+
+    Args:
+        bounds_lower: Lower bounds of the ambient box, shape (d,).
+        bounds_upper: Upper bounds, shape (d,).
+        constraint: Any ``ob.Constraint`` of ambient dimension d (e.g. a :class:`LearnedConstraint`).
+        kind: ``"projected"`` (ProjectedStateSpace + ConstrainedSpaceInformation), ``"atlas"``
+            (AtlasStateSpace + ConstrainedSpaceInformation) or ``"tangent_bundle"``
+            (TangentBundleStateSpace + TangentBundleSpaceInformation).
+        anchors: Configurations on the manifold, each shape (d,), to anchor Atlas/TangentBundle
+            charts at (pass the start and the goal; ignored for ``"projected"``). Atlas and TB
+            planners also want ``planner.setRange(space.getRho_s())``.
+
+    Returns:
+        ``(space, space_information)``.
+
+    Raises:
+        DimensionMismatch: The bounds' d differs from the constraint's (or an anchor's size does).
+        InvalidData: Bounds not finite or lower >= upper; an anchor with NaN, or off the manifold
+            (||h|| > the constraint's tolerance).
+        UnknownName: Unknown ``kind``.
+    """
+    if kind not in SPACE_KINDS:
+        raise unknown_name_error("constrained state space kind", kind, SPACE_KINDS)
+    lower = np.atleast_1d(np.asarray(bounds_lower, dtype=np.float64))
+    upper = np.atleast_1d(np.asarray(bounds_upper, dtype=np.float64))
+    if lower.ndim != 1 or lower.shape != upper.shape:
+        raise InvalidData(f"bounds must be two vectors of shape (d,); got {lower.shape} and {upper.shape}.")
+    if not (np.isfinite(lower).all() and np.isfinite(upper).all() and (lower < upper).all()):
+        raise InvalidData("bounds must be finite with every lower bound below its upper bound.")
+    ambient_dim = lower.size
+    if isinstance(constraint, LearnedConstraint):
+        constraint.check_ambient_dim(ambient_dim)
+    elif int(constraint.getAmbientDimension()) != ambient_dim:
+        raise DimensionMismatch(
+            f"The constraint has d={constraint.getAmbientDimension()} but the state space has d={ambient_dim}. "
+            "Use bounds of the constraint's dimension."
+        )
+    ambient = ob.RealVectorStateSpace(ambient_dim)
+    bounds = ob.RealVectorBounds(ambient_dim)
+    for i in range(ambient_dim):
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]))
+    ambient.setBounds(bounds)
+    if kind == "projected":
+        space = ob.ProjectedStateSpace(ambient, constraint)
+        return space, ob.ConstrainedSpaceInformation(space)
+    if kind == "atlas":
+        space = ob.AtlasStateSpace(ambient, constraint)
+        space_information = ob.ConstrainedSpaceInformation(space)
+    else:
+        space = ob.TangentBundleStateSpace(ambient, constraint)
+        space_information = ob.TangentBundleSpaceInformation(space)
+    values = np.empty(int(constraint.getCoDimension()))
+    for index, anchor in enumerate(anchors):
+        point = np.asarray(anchor, dtype=np.float64)
+        if point.shape != (ambient_dim,):
+            raise DimensionMismatch(f"anchors[{index}] has shape {point.shape}; expected ({ambient_dim},).")
+        if not np.isfinite(point).all():
+            raise InvalidData(f"anchors[{index}] contains NaN or inf: {point.tolist()}.")
+        constraint.function(point, values)
+        violation = float(np.linalg.norm(values))
+        if violation > constraint.getTolerance():
+            raise InvalidData(
+                f"anchors[{index}] = {point.tolist()} is off the manifold (||h|| = {violation:.3g} > tolerance "
+                f"{constraint.getTolerance():.3g}). Project it first, e.g. constraint.project(x)."
+            )
+        state = space_information.allocState()
+        state.copy(point.tolist())
+        space.anchorChart(state)
+    return space, space_information
