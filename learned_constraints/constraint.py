@@ -49,7 +49,7 @@ class _AutogradKernels:
         self.codim = codim
 
     def _load(self, x, cache_x, cache_h, cache_J) -> int:
-        x = np.asarray(x, dtype=np.float64)
+        x = np.array(x, dtype=np.float64)  # a writable copy: OMPL's x is a read-only view
         if x.shape != (self.ambient_dim,):
             return WRONG_SHAPE
         if np.array_equal(x, cache_x):

@@ -1,0 +1,157 @@
+"""The numba kernels: value and Jacobian equal torch autograd, the cache, Newton, status codes."""
+
+import numpy as np
+import pytest
+import torch
+
+from learned_constraints import DimensionMismatch, InvalidData
+from learned_constraints.compiled_mlp import (
+    NONFINITE_INPUT,
+    NOT_CONVERGED,
+    OK,
+    WRONG_SHAPE,
+    check_mlp_layers,
+    compile_tanh_mlp,
+    mlp_kernels,
+)
+
+
+def random_layers(sizes, seed):
+    """A random tanh MLP whose zero set passes through the origin."""
+    rng = np.random.default_rng(seed)
+    layers = [
+        (rng.standard_normal((n_out, n_in)) / np.sqrt(n_in), 0.3 * rng.standard_normal(n_out))
+        for n_in, n_out in zip(sizes[:-1], sizes[1:])
+    ]
+    h_at_origin = torch_value_and_jacobian(layers, np.zeros(sizes[0]))[0]
+    layers[-1] = (layers[-1][0], layers[-1][1] - h_at_origin)
+    return layers
+
+
+def torch_value_and_jacobian(layers, x):
+    def network(q):
+        for weight, bias in layers[:-1]:
+            q = torch.tanh(torch.from_numpy(weight) @ q + torch.from_numpy(bias))
+        return torch.from_numpy(layers[-1][0]) @ q + torch.from_numpy(layers[-1][1])
+
+    q = torch.tensor(x)
+    return network(q).detach().numpy(), torch.autograd.functional.jacobian(network, q).numpy()
+
+
+def empty_cache(d, l):
+    return np.full(d, np.nan), np.zeros(l), np.zeros((l, d))
+
+
+def readonly(x):
+    x = np.array(x, dtype=np.float64)
+    x.flags.writeable = False
+    return x
+
+
+@pytest.fixture(scope="module", params=[(3, 9, 7, 1), (5, 8, 6, 2)], ids=["l=1", "l=2"])
+def network(request):
+    layers = random_layers(request.param, seed=len(request.param) + request.param[0])
+    evaluator, kernels = mlp_kernels(layers)
+    return layers, evaluator, kernels
+
+
+def test_evaluate_equals_torch_autograd(network):
+    layers, evaluator, _ = network
+    rng = np.random.default_rng(1)
+    d, l = evaluator.ambient_dim, evaluator.codim
+    for x in 3.0 * rng.standard_normal((20, d)):
+        h, J = np.empty(l), np.empty((l, d))
+        evaluator.evaluate(x, h, J)
+        h_ref, J_ref = torch_value_and_jacobian(layers, x)
+        np.testing.assert_allclose(h, h_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
+
+
+def test_kernels_write_ompl_buffers_in_place_and_cache(network):
+    layers, evaluator, kernels = network
+    d, l = evaluator.ambient_dim, evaluator.codim
+    cache = empty_cache(d, l)
+    rng = np.random.default_rng(2)
+    x1, x2 = readonly(rng.standard_normal(d)), readonly(rng.standard_normal(d))
+    out = np.full(l, np.nan)
+    jacobian_out = np.full((l, d), np.nan, order="F")  # OMPL's Jacobian buffer is column-major
+    assert kernels.function(x1, out, *cache) == OK
+    assert kernels.jacobian(x1, jacobian_out, *cache) == OK  # served from the cache
+    h_ref, J_ref = torch_value_and_jacobian(layers, x1)
+    np.testing.assert_allclose(out, h_ref, atol=1e-12)
+    np.testing.assert_allclose(jacobian_out, J_ref, atol=1e-12)
+    # A Jacobian at another point than the cached one must be recomputed, not served stale.
+    assert kernels.jacobian(x2, jacobian_out, *cache) == OK
+    np.testing.assert_allclose(jacobian_out, torch_value_and_jacobian(layers, x2)[1], atol=1e-12)
+    # A row slice of a bigger F-ordered buffer (how a stacking constraint passes it) works too.
+    stacked = np.zeros((l + 1, d), order="F")
+    assert kernels.jacobian(x1, stacked[1:], *cache) == OK
+    np.testing.assert_allclose(stacked[1:], J_ref, atol=1e-12)
+    np.testing.assert_array_equal(stacked[0], 0.0)
+
+
+def test_project_reaches_zero_set_and_first_step_is_min_norm(network):
+    layers, evaluator, kernels = network
+    d, l = evaluator.ambient_dim, evaluator.codim
+    rng = np.random.default_rng(3)
+    converged = 0
+    for _ in range(20):
+        x = 0.5 * rng.standard_normal(d)
+        status = kernels.project(x, 1e-10, 100, *empty_cache(d, l))
+        assert status in (OK, NOT_CONVERGED)
+        if status == OK:
+            converged += 1
+            assert np.linalg.norm(torch_value_and_jacobian(layers, x)[0]) < 1e-10
+    assert converged >= 15
+    x0 = rng.standard_normal(d)
+    h, J = torch_value_and_jacobian(layers, x0)
+    x = x0.copy()
+    kernels.project(x, 1e-300, 1, *empty_cache(d, l))
+    np.testing.assert_allclose(x, x0 - np.linalg.pinv(J) @ h, atol=1e-9)
+
+
+def test_status_codes_for_nan_and_wrong_shapes(network):
+    _, evaluator, kernels = network
+    d, l = evaluator.ambient_dim, evaluator.codim
+    cache = empty_cache(d, l)
+    bad = np.zeros(d)
+    bad[-1] = np.nan
+    assert kernels.function(readonly(bad), np.zeros(l), *cache) == NONFINITE_INPUT
+    assert kernels.project(bad.copy(), 1e-6, 10, *cache) == NONFINITE_INPUT
+    assert kernels.function(readonly(np.zeros(d + 1)), np.zeros(l), *cache) == WRONG_SHAPE
+    assert kernels.jacobian(readonly(np.zeros(d)), np.zeros((l, d + 1)), *cache) == WRONG_SHAPE
+    assert kernels.project(np.zeros(d - 1), 1e-6, 10, *cache) == WRONG_SHAPE
+
+
+def test_project_without_a_usable_step_stops_and_keeps_x():
+    layers = random_layers((2, 4, 1), seed=0)
+    layers[0] = (np.zeros((4, 2)), np.zeros(4))  # h is the constant b_2 + 0: J = 0 everywhere
+    layers[1] = (layers[1][0], np.array([0.5]))
+    _, kernels = mlp_kernels(layers)
+    x = np.array([0.2, -0.1])
+    assert kernels.project(x, 1e-6, 50, *empty_cache(2, 1)) == NOT_CONVERGED
+    np.testing.assert_array_equal(x, [0.2, -0.1])
+
+
+def test_kernels_are_reused_for_identical_weights():
+    layers = random_layers((3, 9, 7, 1), seed=7)
+    first = mlp_kernels(layers)
+    second = mlp_kernels([(w.copy(), b.copy()) for w, b in layers])
+    assert first[1] is second[1]
+
+
+@pytest.mark.parametrize(
+    "layers, error, match",
+    [
+        ([], InvalidData, "at least one layer"),
+        ([(np.zeros(3), np.zeros(3))], InvalidData, r"expected W of shape \(out, in\)"),
+        ([(np.zeros((4, 3)), np.zeros(3))], InvalidData, "b of shape"),
+        ([(np.zeros((4, 3)), np.zeros(4)), (np.zeros((1, 5)), np.zeros(1))], DimensionMismatch, "takes 5 inputs"),
+        ([(np.full((1, 3), np.nan), np.zeros(1))], InvalidData, "NaN or inf weights"),
+    ],
+)
+def test_bad_layers_raise(layers, error, match):
+    with pytest.raises(error, match=match):
+        check_mlp_layers(layers)
+    with pytest.raises(error, match=match):
+        compile_tanh_mlp(layers)
