@@ -1,0 +1,43 @@
+"""``learned-constraints export MODEL --format cpp --out DIR``: a trained model for C++ OMPL users."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+FORMATS = ("cpp",)
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "export",
+        help="write a model as a self-contained C++ ompl::base::Constraint header",
+        description="Write DIR/<CLASS>.h, a header-only ompl::base::Constraint with the network's weights "
+        "baked in (needs only OMPL and Eigen), and DIR/README.md with a CMake snippet. "
+        "Models that are one tanh MLP (ECoMaNN) can be exported; VAEs cannot yet.",
+    )
+    parser.add_argument("model", metavar="MODEL", help="a model file written by `learned-constraints train`")
+    parser.add_argument("--format", choices=FORMATS, default="cpp", help="output format (default: cpp)")
+    parser.add_argument(
+        "--out", required=True, metavar="DIR", help="output folder; created if missing, must be empty if it exists"
+    )
+    parser.add_argument(
+        "--class-name",
+        default=None,
+        metavar="NAME",
+        help="C++ class name in namespace learned_constraints (default: Learned<Dataset>Constraint)",
+    )
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..checkpoints import load
+    from ..cpp_export import export_cpp
+
+    model = load(args.model)
+    header = export_cpp(model, args.out, class_name=args.class_name)
+    sys.stdout.write(
+        f"wrote {header} and {header.parent / 'README.md'} (class learned_constraints::{header.stem}, "
+        f"d={model.ambient_dim}, l={model.codim})\n"
+    )
+    return 0
