@@ -20,6 +20,7 @@ The constraints (p: position of the site ``ee`` [m], z: its z-axis, a unit vecto
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import numpy.typing as npt
 
@@ -42,6 +43,20 @@ def upright_jacobian(z: np.ndarray, z_jacobian: np.ndarray) -> np.ndarray:
     return 2.0 * z_jacobian[..., :2, :] / denominator - 2.0 * z[..., :2, None] * z_jacobian[..., 2:3, :] / denominator**2
 
 
+def _upright_one(xmat: np.ndarray, jacr: np.ndarray | None, out_values, out_jacobian) -> None:
+    """Scalar upright residual (and its (2, d) Jacobian) from a flat site_xmat and jacr (3, d)."""
+    zx, zy, zz = xmat[2], xmat[5], xmat[8]
+    denominator = max(1.0 + zz, 1e-12)
+    if out_values is not None:
+        out_values[0] = 2.0 * zx / denominator
+        out_values[1] = 2.0 * zy / denominator
+    if out_jacobian is not None:
+        minus_skew = np.array([[0.0, zz, -zy], [-zz, 0.0, zx], [zy, -zx, 0.0]])
+        z_jacobian = minus_skew @ jacr  # (3, d): column i is w_i x z
+        scale = 2.0 / denominator
+        out_jacobian[:, :] = scale * z_jacobian[:2] - (scale / denominator) * np.array([[zx], [zy]]) * z_jacobian[2]
+
+
 class RobotManifold(AnalyticManifold):
     """Base class: h from the poses of the sites of a :class:`Kinematics`.
 
@@ -57,6 +72,8 @@ class RobotManifold(AnalyticManifold):
     def __init__(self, kinematics: Kinematics, codim: int, name: str) -> None:
         super().__init__(kinematics.ambient_dim, codim, name)
         self.kinematics = kinematics
+        self._values_one = np.empty(codim)
+        self._jacobian_one = np.empty((codim, kinematics.ambient_dim))
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         raise NotImplementedError
@@ -64,19 +81,61 @@ class RobotManifold(AnalyticManifold):
     def _jacobians(self, kin: SiteKinematics) -> np.ndarray:
         raise NotImplementedError
 
-    def _one(self, x: np.ndarray, jacobians: bool) -> SiteKinematics:
-        n_sites = len(self.kinematics.site_ids)
+    # One state, for OMPL: subclasses override function/jacobian with scalar code on MjData.
+    def _posed(self, x: np.ndarray, jacobians: bool = False) -> mujoco.MjData:
+        """The kinematics' MjData at x (site poses; with ``jacobians`` also cdof for mj_jacSite)."""
+        kinematics = self.kinematics
+        data = kinematics._data
+        data.qpos[: self.ambient_dim] = x
+        mujoco.mj_kinematics(kinematics.model, data)
         if jacobians:
-            parts = [self.kinematics.pose_and_jacobian(x, s) for s in range(n_sites)]
-            return SiteKinematics(*(np.stack([part[i] for part in parts])[None] for i in range(4)))
-        parts = [self.kinematics.pose(x, s) for s in range(n_sites)]
-        return SiteKinematics(*(np.stack([part[i] for part in parts])[None] for i in range(2)))
+            mujoco.mj_comPos(kinematics.model, data)
+        return data
+
+    def _site_jacobian(self, data: mujoco.MjData, site: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(jacp (3, d), jacr (3, d)) of site number ``site`` of a posed MjData (views, reused)."""
+        kinematics = self.kinematics
+        mujoco.mj_jacSite(kinematics.model, data, kinematics._jacp, kinematics._jacr, int(kinematics.site_ids[site]))
+        d = self.ambient_dim
+        return kinematics._jacp[:, :d], kinematics._jacr[:, :d]
+
+    def _evaluate_one(self, data: mujoco.MjData, values: np.ndarray | None, jacobian: np.ndarray | None) -> None:
+        """Fill h (l,) and/or J (l, d) from a posed MjData (``_posed(x, jacobians=J is not None)``)."""
+        raise NotImplementedError
 
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
-        out[:] = self._values(self._one(x, jacobians=False))[0]
+        self._evaluate_one(self._posed(x), out, None)
 
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
-        out[:, :] = self._jacobians(self._one(x, jacobians=True))[0]
+        self._evaluate_one(self._posed(x, jacobians=True), None, out)
+
+    def project(self, x: np.ndarray) -> bool:
+        """OMPL's projection, whole in one callback: Newton steps ``x -= J^+ h`` until ||h|| <= tolerance.
+
+        Same iteration as OMPL's own (minimum-norm steps, its tolerance and iteration limit), but
+        one C++ -> Python call per projection instead of two per Newton step.
+        """
+        tolerance, max_iterations = self.getTolerance(), self.getMaxIterations()
+        squared_tolerance = tolerance * tolerance
+        values, jacobian = self._values_one, self._jacobian_one
+        model = self.kinematics.model
+        for iteration in range(max_iterations + 1):
+            data = self._posed(x)
+            self._evaluate_one(data, values, None)
+            if values @ values <= squared_tolerance:
+                return True
+            if iteration == max_iterations:
+                return False
+            mujoco.mj_comPos(model, data)
+            self._evaluate_one(data, None, jacobian)
+            if self.codim == 1:
+                row = jacobian[0]
+                x -= row * (values[0] / max(float(row @ row), 1e-300))
+            else:
+                gram = jacobian @ jacobian.T
+                gram.flat[:: self.codim + 1] += 1e-12
+                x -= jacobian.T @ np.linalg.solve(gram, values)
+        return False
 
     def h(self, X: npt.ArrayLike) -> np.ndarray:
         return self._values(self.kinematics.evaluate(X, jacobians=False))
@@ -106,6 +165,12 @@ class EndEffectorOnPlane(RobotManifold):
         self.normal = normal / np.linalg.norm(normal)
         self.offset = float(offset)
 
+    def _evaluate_one(self, data, values, jacobian) -> None:
+        if values is not None:
+            values[0] = float(self.normal @ data.site_xpos[self.kinematics.site_ids[0]]) - self.offset
+        if jacobian is not None:
+            jacobian[0, :] = self.normal @ self._site_jacobian(data)[0]
+
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return (kin.positions[:, 0] @ self.normal - self.offset)[:, None]
 
@@ -118,6 +183,10 @@ class EndEffectorUpright(RobotManifold):
 
     def __init__(self, kinematics: Kinematics) -> None:
         super().__init__(kinematics, 2, "ee-upright")
+
+    def _evaluate_one(self, data, values, jacobian) -> None:
+        jacr = None if jacobian is None else self._site_jacobian(data)[1]
+        _upright_one(data.site_xmat[self.kinematics.site_ids[0]], jacr, values, jacobian)
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return upright_residual(kin.rotations[:, 0, :, 2])
@@ -143,6 +212,12 @@ class EndEffectorAtPoint(RobotManifold):
         super().__init__(kinematics, 3, name)
         self.point = point
 
+    def _evaluate_one(self, data, values, jacobian) -> None:
+        if values is not None:
+            values[:] = data.site_xpos[self.kinematics.site_ids[0]] - self.point
+        if jacobian is not None:
+            jacobian[:, :] = self._site_jacobian(data)[0]
+
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return kin.positions[:, 0] - self.point
 
@@ -163,6 +238,17 @@ class Handover(RobotManifold):
         if len(kinematics.site_ids) != 2:
             raise InvalidOption("Handover needs a Kinematics of the two sites ('ee', 'tray').")
         super().__init__(kinematics, 5, "handover")
+
+    def _evaluate_one(self, data, values, jacobian) -> None:
+        hand, tray = self.kinematics.site_ids
+        if values is not None:
+            values[:3] = data.site_xpos[hand] - data.site_xpos[tray]
+            _upright_one(data.site_xmat[hand], None, values[3:], None)
+        if jacobian is not None:
+            jacp_tray = self._site_jacobian(data, 1)[0].copy()
+            jacp_hand, jacr_hand = self._site_jacobian(data, 0)
+            jacobian[:3, :] = jacp_hand - jacp_tray
+            _upright_one(data.site_xmat[hand], jacr_hand, None, jacobian[3:])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         offset = kin.positions[:, 0] - kin.positions[:, 1]
@@ -208,3 +294,54 @@ class TiltCone(Inequality):
         norm = np.maximum(np.linalg.norm(residual, axis=1), 1e-300)
         jacobian = upright_jacobian(z, axis_jacobian(z, kin.jacr[:, 0]))
         return np.einsum("nk,nkd->nd", residual / norm[:, None], jacobian)[:, None, :]
+
+
+def inverse_kinematics(
+    kinematics: Kinematics,
+    initial: npt.ArrayLike,
+    position: npt.ArrayLike | None = None,
+    upright: bool = False,
+    tol: float = 1e-12,
+) -> np.ndarray:
+    """A configuration near ``initial`` with the end effector at ``position`` and/or upright.
+
+    Gauss-Newton from ``initial`` (so the branch, elbow up or down, is the one ``initial`` is in).
+
+    Args:
+        kinematics: Its first site is the end effector.
+        initial: Start of the iteration, shape (d,).
+        position: Target of the site, shape (3,) [m], or None for any position.
+        upright: Also make the site's z-axis straight up.
+        tol: Required residual norm.
+
+    Returns:
+        The configuration, shape (d,).
+
+    Raises:
+        InvalidOption: Nothing asked for, or the iteration did not reach ``tol`` (unreachable target).
+    """
+    from learned_constraints.projection import project_points
+
+    if position is None and not upright:
+        raise InvalidOption("inverse_kinematics needs a position, upright=True, or both.")
+    target = None if position is None else np.asarray(position, dtype=np.float64)
+
+    def value_and_jacobian(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        kin = kinematics.evaluate(X, jacobians=True)
+        values, jacobians = [], []
+        if target is not None:
+            values.append(kin.positions[:, 0] - target)
+            jacobians.append(kin.jacp[:, 0])
+        if upright:
+            z = kin.rotations[:, 0, :, 2]
+            values.append(upright_residual(z))
+            jacobians.append(upright_jacobian(z, axis_jacobian(z, kin.jacr[:, 0])))
+        return np.concatenate(values, axis=1), np.concatenate(jacobians, axis=1)
+
+    X, converged = project_points(value_and_jacobian, np.asarray(initial, dtype=np.float64)[None], tol=tol, max_iter=200)
+    if not converged[0]:
+        raise InvalidOption(
+            f"No configuration near {np.round(initial, 3).tolist()} puts the end effector at "
+            f"{None if target is None else target.tolist()} (upright={upright}): the target is out of reach."
+        )
+    return X[0]

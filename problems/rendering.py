@@ -1,0 +1,127 @@
+"""Offscreen MuJoCo pictures of a robot plan: ghosted poses along the path and the end-effector trace.
+
+Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set here, and in
+:mod:`problems.robots`, when the variable is unset, before MuJoCo is imported; MuJoCo reads it once).
+With Mesa's software EGL a 640x480 frame takes about a second.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from collections.abc import Callable, Sequence  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+import numpy.typing as npt  # noqa: E402
+
+from learned_constraints.atomic_files import atomic_write, check_writable_destination  # noqa: E402
+from learned_constraints.exceptions import InvalidOption  # noqa: E402
+
+TRACE_RGBA = np.array([1.0, 0.85, 0.1, 1.0], dtype=np.float32)
+
+
+def _camera(model: mujoco.MjModel, azimuth: float, elevation: float, distance: float | None) -> mujoco.MjvCamera:
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = (0.45, 0.0, 0.45)
+    camera.azimuth = azimuth
+    camera.elevation = elevation
+    camera.distance = 2.6 if distance is None else distance
+    return camera
+
+
+def render_path(
+    models: Sequence[mujoco.MjModel],
+    path: npt.ArrayLike,
+    out: str | os.PathLike,
+    stage_index: npt.ArrayLike | None = None,
+    site: str = "ee",
+    n_ghosts: int = 6,
+    width: int = 640,
+    height: int = 480,
+    azimuth: float = 200.0,
+    elevation: float = -30.0,
+    distance: float | None = None,
+) -> None:
+    """Write a PNG of a robot path: the final pose, translucent poses along the way, the EE trace.
+
+    Args:
+        models: The scene of each stage (its attached objects differ); one model for every stage is fine.
+        path: Configurations, shape (M, d), d <= nq of the models.
+        out: Destination ``.png`` (its folder must exist).
+        stage_index: Stage of each configuration, shape (M,); default all 0.
+        site: The site whose positions draw the trace.
+        n_ghosts: Translucent intermediate poses.
+        width: Image width [px].
+        height: Image height [px].
+        azimuth: Camera azimuth [deg].
+        elevation: Camera elevation [deg].
+        distance: Camera distance [m]; default 2.6.
+    """
+    import matplotlib.image
+
+    check_writable_destination(out)
+    path = np.asarray(path, dtype=np.float64)
+    if path.ndim != 2 or len(path) == 0:
+        raise InvalidOption(f"The path must have shape (M, d) with M >= 1, got {path.shape}.")
+    stages = np.zeros(len(path), dtype=int) if stage_index is None else np.asarray(stage_index, dtype=int)
+    if stages.shape != (len(path),) or stages.min() < 0 or stages.max() >= len(models):
+        raise InvalidOption("stage_index must give, for every configuration, a stage with a model.")
+    d = path.shape[1]
+    datas = [mujoco.MjData(model) for model in models]
+
+    def posed(i: int) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        model, data = models[stages[i]], datas[stages[i]]
+        data.qpos[:d] = path[i]
+        mujoco.mj_forward(model, data)
+        return model, data
+
+    final_model, final_data = posed(len(path) - 1)
+    option = mujoco.MjvOption()
+    perturb = mujoco.MjvPerturb()
+    camera = _camera(final_model, azimuth, elevation, distance)
+    renderer = mujoco.Renderer(final_model, height=height, width=width)
+    try:
+        renderer.update_scene(final_data, camera=camera)
+        scene = renderer.scene
+        for i in np.unique(np.linspace(0, len(path) - 1, n_ghosts + 1)[:-1].round().astype(int)):
+            model, data = posed(int(i))
+            first = scene.ngeom
+            mujoco.mjv_addGeoms(model, data, option, perturb, int(mujoco.mjtCatBit.mjCAT_DYNAMIC), scene)
+            for g in range(first, scene.ngeom):
+                scene.geoms[g].rgba[3] = 0.3
+        for i in range(len(path)):
+            if scene.ngeom >= scene.maxgeom:
+                break
+            model, data = posed(i)
+            position = data.site_xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)]
+            mujoco.mjv_initGeom(
+                scene.geoms[scene.ngeom], int(mujoco.mjtGeom.mjGEOM_SPHERE), np.array([0.008, 0.0, 0.0]),
+                position.copy(), np.eye(3).ravel(), TRACE_RGBA,
+            )
+            scene.ngeom += 1
+        pixels = renderer.render()
+    finally:
+        renderer.close()
+    with atomic_write(out, "wb") as handle:
+        matplotlib.image.imsave(handle, pixels, format="png")
+
+
+def robot_plot(label: Sequence[str], models: Sequence[mujoco.MjModel], **camera) -> Callable:
+    """A ``Problem.plot`` callback: ``plot(problem, result, png)`` renders the plan's path.
+
+    Args:
+        label: (robot, scene) the models come from (kept for messages).
+        models: One scene per stage.
+        camera: Passed to :func:`render_path` (azimuth, elevation, distance).
+    """
+
+    def plot(problem, result, out: str) -> None:
+        if not getattr(result, "solved", False) or len(result.path) == 0:
+            raise InvalidOption(f"No path to render for {problem.name} ({'/'.join(label)}): the plan was not solved.")
+        render_path(models, result.path, out, stage_index=result.stage_index, **camera)
+
+    return plot
