@@ -1,0 +1,86 @@
+"""The learned model a benchmark plans with: a given checkpoint, or one trained once and cached.
+
+``--constraint ecomann`` / ``vae`` without a model: generate the scenario's dataset, train the
+model with the learnable stage's co-dimension, and cache it under ``cache_dir`` with a name
+built from the kind, the dataset and the hash of the training points. Every run (in every worker
+process) then loads that same file, so all runs plan on one model.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from learned_constraints.exceptions import InvalidOption
+
+from .registry import Scenario
+
+LEARNED_KINDS = ("ecomann", "vae")
+
+
+def constraint_label(spec: str) -> str:
+    """Planner name of a ``--constraint`` value: ``analytic``, ``ecomann``, ``vae`` or a model file's stem."""
+    if spec in ("analytic", *LEARNED_KINDS):
+        return spec
+    return Path(spec).name.removesuffix(".npz")
+
+
+def check_constraint_spec(spec: str) -> None:
+    """Raise InvalidOption unless ``spec`` is ``analytic``, a learned kind or an existing model file."""
+    if spec in ("analytic", *LEARNED_KINDS):
+        return
+    if not Path(spec).is_file():
+        raise InvalidOption(
+            f"Unknown constraint '{spec}': give analytic, ecomann, vae or the path of a saved model "
+            "(learned-constraints train ...)."
+        )
+
+
+def _train(kind: str, q, meta: dict, scenario: Scenario, codim: int, progress: bool):
+    import torch
+
+    torch.set_num_threads(1)
+    if kind == "ecomann":
+        from learned_constraints.ecomann import ECoMaNN
+
+        return ECoMaNN(codim=codim, seed=scenario.training_seed, progress=progress).fit(q, dataset_meta=meta)
+    from learned_constraints.vae import PRESETS, VAE
+
+    latent_dim = q.shape[1] - codim
+    preset = PRESETS.get(scenario.dataset)
+    if preset is not None and preset.latent_dim == latent_dim:
+        model = VAE.from_preset(scenario.dataset, seed=scenario.training_seed, progress=progress)
+    else:
+        model = VAE(latent_dim=latent_dim, seed=scenario.training_seed, progress=progress)
+    return model.fit(q)
+
+
+def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLike, progress: bool = True) -> Path:
+    """The checkpoint of a ``kind`` model for ``scenario``: trained and saved on first use.
+
+    Args:
+        kind: ``ecomann`` or ``vae``.
+        scenario: Names the problem (for d and l) and the dataset, its size and seed.
+        cache_dir: Folder of cached models (created if missing).
+        progress: Show the dataset and training progress bars.
+
+    Returns:
+        Path of the ``.npz`` checkpoint, ``<kind>-<dataset>-n<N>-s<seed>-<hash>.npz``.
+    """
+    from learned_constraints.data_files import data_hash
+    from problems.datasets import generate_dataset
+    from problems.registry import get_problem
+
+    if kind not in LEARNED_KINDS:
+        raise InvalidOption(f"Can only train {' or '.join(LEARNED_KINDS)} models, got '{kind}'.")
+    problem = get_problem(scenario.problem)
+    codim = problem.manifolds[problem.learnable].codim
+    # The data's hash names the model, so a changed generator or size retrains.
+    q, meta = generate_dataset(scenario.dataset, scenario.training_points, seed=scenario.training_seed, progress=progress)
+    cache_dir = Path(cache_dir)
+    cache_dir.mkdir(parents=True, exist_ok=True)
+    path = cache_dir / f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}-{data_hash(q)[:16]}.npz"
+    if not path.is_file():
+        model = _train(kind, q, meta, scenario, codim, progress)
+        model.save(path)
+    return path

@@ -1,0 +1,86 @@
+"""``learned-constraints benchmark``: learned against analytic constraints over many seeded runs.
+
+A thin layer over ``benchmarks.run`` (the repository's top-level ``benchmarks/`` folder).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+from ..exceptions import InvalidOption
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "benchmark",
+        help="benchmark problems with analytic and learned constraints (OMPL log, CSV, summary)",
+        description=(
+            "Plan each problem RUNS times per constraint, each run in a fresh process with its own seed. "
+            "Writes DIR/results.csv (a row per run, kept as runs finish), DIR/results.log (OMPL benchmark log "
+            "for ompl_benchmark_statistics / Planner Arena), DIR/ompl/<problem>.log, DIR/summary.md and "
+            "DIR/summary.png. Exit 0: every run finished; 1: some runs crashed; 2: bad input."
+        ),
+    )
+    parser.add_argument("--problem", action="append", required=True, metavar="NAME",
+                        help="problem name (repeat for several), e.g. hourglass, hourglass-obstacles")
+    parser.add_argument("--constraint", action="append", required=True, metavar="KIND",
+                        help="analytic, ecomann, vae (trained on the problem's dataset, cached) or a model file; repeat")
+    parser.add_argument("--runs", type=int, default=None, help="runs per problem and constraint (default: the scenario's, 20)")
+    parser.add_argument("--time", type=float, default=None, help="planning-time cap per run [s] (default: the scenario's, 60)")
+    parser.add_argument("--workers", type=int, default=1, help="runs at once in local processes (default 1)")
+    parser.add_argument("--out", default="benchmark-results", metavar="DIR", help="output folder (default benchmark-results)")
+    parser.add_argument("--resume", action="store_true", help="continue the benchmark in DIR, skipping finished runs")
+    parser.add_argument("--ray", metavar="ADDRESS", default=None,
+                        help="run on a Ray cluster at ADDRESS ('auto', ray://host:10001, or 'local'); needs the ray extra")
+    parser.add_argument("--seed", type=int, default=0, help="run r uses seed SEED + r (default 0)")
+    parser.add_argument("--cache", metavar="DIR", default=None, help="folder of trained models (default DIR/models)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.set_defaults(run=run)
+
+
+def _runner():
+    """``benchmarks.run``, from the repository this package was installed from (editable/clone)."""
+    try:
+        return importlib.import_module("benchmarks.run")
+    except ModuleNotFoundError as error:
+        if error.name not in ("benchmarks", "benchmarks.run"):
+            raise
+    root = Path(__file__).resolve().parents[2]
+    if (root / "benchmarks" / "run.py").is_file():
+        sys.path.insert(0, str(root))
+        sys.modules.pop("benchmarks", None)
+        return importlib.import_module("benchmarks.run")
+    raise InvalidOption(
+        "The benchmark runner lives in the repository's benchmarks/ folder, which this installation does not have; "
+        "run it from a clone of the repository (pip install -e . there)."
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    runner = _runner()
+    options = runner.BenchmarkOptions(
+        problems=tuple(args.problem),
+        constraints=tuple(args.constraint),
+        out=Path(args.out),
+        runs=args.runs,
+        time_limit=args.time,
+        workers=args.workers,
+        resume=args.resume,
+        ray_address=args.ray,
+        seed=args.seed,
+        cache_dir=None if args.cache is None else Path(args.cache),
+        progress=not args.no_progress,
+    )
+    report = runner.run_benchmark(options)
+    crashed = sum(bool(r.get("error")) for r in report.rows)
+    solved = sum(bool(r.get("solved")) for r in report.rows)
+    sys.stdout.write(
+        f"{len(report.rows)} runs ({report.n_ran} run now, {len(report.rows) - report.n_ran} resumed), {solved} solved, "
+        f"{crashed} crashed; wall time {report.wall_s:.1f} s; results in {report.out}/ "
+        "(results.csv, results.log, summary.md, summary.png)\n"
+    )
+    sys.stdout.write((report.out / "summary.md").read_text())
+    return 1 if crashed else 0
