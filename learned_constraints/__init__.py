@@ -9,6 +9,7 @@ Typical use::
 
 from .checkpoints import load
 from .constraint import LearnedConstraint, constrained_state_space
+from .ecomann import ECoMaNN
 from .exceptions import (
     CheckpointError,
     DimensionMismatch,
@@ -19,10 +20,12 @@ from .exceptions import (
     UnknownName,
 )
 from .learned_manifold import LearnedManifold
+from .vae import VAE
 
 __all__ = [
     "CheckpointError",
     "DimensionMismatch",
+    "ECoMaNN",
     "InvalidData",
     "InvalidOption",
     "LearnedConstraint",
@@ -30,6 +33,7 @@ __all__ = [
     "LearnedManifold",
     "NotFitted",
     "UnknownName",
+    "VAE",
     "constrained_state_space",
     "load",
 ]

@@ -20,7 +20,8 @@ from .data_files import data_hash
 from .exceptions import InvalidOption, unknown_name_error
 from .learned_manifold import LearnedManifold
 from .networks import TanhMLP
-from .vae_training import VAETrainingOptions, train_vae
+from .training import TrainingOptions, train_module
+from .vae_compiled import build_vae_evaluator
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,20 @@ is a generator of the region only (see :class:`VAE`)."""
 DEFAULT_HIDDEN_SIZES = (64, 64)
 GRAM_DAMPING = 1e-10
 """Added to J^T J (m, m) so that a decoder with a degenerate Jacobian still gives finite steps."""
+FOOT_TOLERANCE = 1e-11
+"""The foot-point iteration stops once a latent step is this small."""
+FOOT_HALVINGS = 8
+"""A foot-point step that does not reduce ||q - D(z)|| is halved up to this many times."""
+FOOT_SMALL_STEP = 1e-6
+"""Steps shorter than this are taken without the decrease test, which rounding makes unreliable
+near the minimum (||q - D(z)|| is flat there to ~1e-16)."""
+
+
+def latent_radius(latent_dim: int) -> float:
+    """The decoded manifold is D of the ball |z| <= sqrt(m) + 4 (the prior's support, in practice)."""
+    return float(np.sqrt(latent_dim) + 4.0)
+
+
 MAX_LATENT_STEP = 1.0
 """Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
 DEFAULT_EPOCHS = 200
@@ -82,29 +97,35 @@ class VAE(LearnedManifold):
     **The constraint.** Let D(z) be the decoder in the original coordinates, J(z) = dD/dz (d, m)
     and E(q) the encoder mean. For a configuration q:
 
-    1. Foot point: start at z_0 = E(q) and take ``refinement_steps`` Gauss-Newton steps on
-       ||q - D(z)||^2, z_{k+1} = z_k + c_k s_k with s_k = (J^T J + 1e-10 I)^{-1} J^T (q - D(z_k))
-       and the smooth shrink c_k = (1 + |s_k|^2)^{-1/2} (steps of at most one prior standard
-       deviation). Neither changes the fixed points (J^T r = 0). On and near the decoded manifold
-       this converges quadratically to the closest decoded point, so an imperfect encoder
+    1. Foot point z*(q): Gauss-Newton on ||q - D(z)||^2 from z = E(q), with steps
+       s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to s / sqrt(1 + |s|^2) (at most
+       one prior standard deviation) and, unless shorter than 1e-6, halved (up to 8 times) until
+       they reduce ||q - D(z)||
+       and stay in the ball |z| <= sqrt(m) + 4 (the decoded manifold is D of that ball: far from
+       the data the closest point would otherwise drift to infinity along a saturated decoder);
+       it stops when |s| <= 1e-11, when no halving helps, or after ``refinement_steps`` steps.
+       Its fixed points satisfy the closest-point condition J^T r = 0; near the decoded manifold
+       it converges quadratically to the closest decoded point, so an imperfect encoder
        (E(D(z)) != z) leaves no residual.
-    2. Residual r = q - D(z_K), which at the foot point is normal to the decoded manifold.
+    2. Residual r = q - D(z*), normal to the decoded manifold at D(z*).
     3. Normal directions: P = I - J (J^T J)^{-1} J^T, the orthogonal projector onto the normal
-       space at D(z_K), unique and smooth in z.
+       space at D(z*), unique and smooth in z.
 
        * l = 1: n = s P e_j / sqrt(P_jj), the unit normal oriented by the chart
          (s = sign det[J, P e_j]); it is the same vector for every column j, so choosing
-         j = argmax P_jj (for accuracy) keeps h smooth. h(q) = n^T r, the signed distance to the
-         decoded manifold near it; its gradient on the manifold is exactly n (unit norm).
+         j = argmax P_jj (for accuracy) keeps h smooth. h(q) = n^T r is the signed distance to
+         the decoded manifold (in its tubular neighbourhood), and dh/dq = n^T exactly.
        * l > 1: a fixed reference normal basis A (d, l) (the normal space at D(0), stored), and
          h(q) = A^T P r. On the manifold dh/dq = A^T P, full rank l wherever the normal space at
          the foot point makes angles < 90 degrees with the reference one (no global smooth
          orthonormal frame is available in closed form for l > 1).
 
-    So h is smooth, zero exactly on the decoded manifold (to the Gauss-Newton convergence), and
-    has a full-rank Jacobian there. The Jacobian comes from torch autograd (base class);
-    :meth:`compiled_evaluator` gives the same value and Jacobian in numba, by forward-mode
-    differentiation of the same steps (it needs the decoder's Hessian in z).
+    So h is smooth, zero exactly on the decoded manifold (up to the foot-point tolerance) and has
+    a full-rank Jacobian there. The Jacobian is torch autograd of ``_h_torch`` with z* held
+    constant (it is computed without gradient): by the closest-point condition the derivative
+    through z* vanishes for l = 1 (so the Jacobian is exactly n^T) and, for any l, on the
+    manifold; for l > 1 off the manifold it omits the term A^T (dP/dq) r, which is proportional to
+    the distance. :meth:`compiled_evaluator` computes the same value and Jacobian in numba.
 
     With ``latent_dim == d`` (the paper's Nav setting) the model is a generator of a
     full-dimensional region only: ``sample`` and ``reconstruct`` work, the constraint methods
@@ -116,9 +137,10 @@ class VAE(LearnedManifold):
         beta: Weight of the KL divergence in the loss.
         epochs: Training epochs; None: 200.
         batch_size: Mini-batch size.
-        learning_rate: Adam step size.
+        learning_rate: Adam step size (3e-3: 1e-3 sometimes stalls on a plateau with the
+            paper's small networks).
         validation_fraction: Share of the data held out to select the best epoch.
-        refinement_steps: Gauss-Newton steps from the encoder mean to the foot point.
+        refinement_steps: Most Gauss-Newton steps from the encoder mean to the foot point.
         seed: Seed of the initial weights, the split, the batches and the noise.
         progress: Show a tqdm bar on stderr while fitting.
     """
@@ -132,7 +154,7 @@ class VAE(LearnedManifold):
         batch_size: int = 128,
         learning_rate: float = 3e-3,
         validation_fraction: float = 0.15,
-        refinement_steps: int = 3,
+        refinement_steps: int = 50,
         seed: int = 0,
         progress: bool = True,
     ) -> None:
@@ -171,15 +193,44 @@ class VAE(LearnedManifold):
         return cls(**settings)
 
     # -- fitting --------------------------------------------------------------------------
-    def _training_options(self) -> VAETrainingOptions:
-        return VAETrainingOptions(
-            beta=self.beta,
-            epochs=DEFAULT_EPOCHS if self.epochs is None else self.epochs,
+    def _training_options(self) -> TrainingOptions:
+        if not (isinstance(self.beta, (int, float)) and np.isfinite(self.beta) and self.beta >= 0):
+            raise InvalidOption(f"beta must be a finite number >= 0, got {self.beta!r}.")
+        epochs = DEFAULT_EPOCHS if self.epochs is None else self.epochs
+        return TrainingOptions(
+            epochs=int(epochs) if isinstance(epochs, np.integer) else epochs,
             batch_size=self.batch_size,
             learning_rate=self.learning_rate,
             validation_fraction=self.validation_fraction,
+            patience=None,
+            seed=int(self.seed),
             progress=self.progress,
+            description="VAE",
         )
+
+    def _loss(self, networks: torch.nn.ModuleDict, generator: torch.Generator):
+        """The beta-VAE loss on a batch of standardised points ``{"x": (B, d)}``.
+
+        Reconstruction: mean squared error over the batch and the d dimensions (the authors' NMSE,
+        as the data are standardised); KL divergence to N(0, I) averaged over the batch and the m
+        latent dimensions, weighted by beta. Under ``torch.no_grad`` (validation) z is the encoder
+        mean, so the selection loss is deterministic.
+        """
+        m, beta = self.latent_dim, float(self.beta)
+
+        def loss(batch: dict[str, torch.Tensor]):
+            X = batch["x"]
+            encoded = networks["encoder"](X)
+            mean, log_variance = encoded[:, :m], encoded[:, m:]
+            latent = mean
+            if torch.is_grad_enabled():
+                noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
+                latent = mean + noise * torch.exp(0.5 * log_variance)
+            reconstruction = ((networks["decoder"](latent) - X) ** 2).mean()
+            divergence = -0.5 * (1.0 + log_variance - mean**2 - torch.exp(log_variance)).mean()
+            return reconstruction + beta * divergence, {"reconstruction": reconstruction, "kl": divergence}
+
+        return loss
 
     def fit(self, X: npt.ArrayLike) -> "VAE":
         """Learn the VAE from on-manifold points.
@@ -206,6 +257,7 @@ class VAE(LearnedManifold):
         X = check_samples(X, min_samples=10)
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d)
+        self._compiled_evaluator = None
         self.ambient_dim_ = d
         self.codim_ = d - m
         self.mean_ = X.mean(axis=0)
@@ -214,11 +266,11 @@ class VAE(LearnedManifold):
         generator = torch.Generator().manual_seed(int(self.seed))
         self.encoder_ = TanhMLP(d, hidden, 2 * m, generator=generator)
         self.decoder_ = TanhMLP(m, tuple(reversed(hidden)), d, generator=generator)
-        history = train_vae(
-            self.encoder_, self.decoder_, (X - self.mean_) / self.scale_, options, generator
-        )
-        self.best_epoch_ = history.best_epoch
-        self.best_validation_loss_ = history.best_validation_loss
+        networks = torch.nn.ModuleDict({"encoder": self.encoder_, "decoder": self.decoder_})
+        data = {"x": torch.from_numpy((X - self.mean_) / self.scale_)}
+        result = train_module(networks, self._loss(networks, generator), data, options)
+        self.best_epoch_ = result.best_epoch
+        self.best_validation_loss_ = result.best_loss
         self.data_hash_ = data_hash(X)
         self.reference_normals_ = self._normal_basis_at_origin() if self.codim_ > 1 else np.zeros((d, 0))
         return self
@@ -305,28 +357,56 @@ class VAE(LearnedManifold):
         scale = torch.from_numpy(self.scale_)
         return torch.from_numpy(self.mean_) + scale * output, scale[None, :, None] * tangent
 
+    def _foot_latent(self, Q: torch.Tensor) -> torch.Tensor:
+        """Latent z* of the closest decoded point; (N, d) -> (N, m). See the class docstring."""
+        identity = torch.eye(self.latent_dim, dtype=Q.dtype)
+        radius = latent_radius(self.latent_dim)
+        with torch.no_grad():
+            latent = self._encode_torch(Q)
+            distance = torch.linalg.norm(Q - self._decode_torch(latent), dim=1)
+            active = torch.arange(Q.shape[0])
+            for _ in range(int(self.refinement_steps)):
+                if active.numel() == 0:
+                    break
+                decoded, jacobian = self._decode_with_jacobian(latent[active])
+                gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * identity
+                gradient = jacobian.transpose(1, 2) @ (Q[active] - decoded)[:, :, None]
+                step = torch.linalg.solve(gram, gradient)[:, :, 0]
+                size = torch.linalg.norm(step, dim=1)
+                step = step / torch.sqrt(1.0 + (size / MAX_LATENT_STEP) ** 2)[:, None]
+                moving = size > FOOT_TOLERANCE
+                active, step = active[moving], step[moving]
+                pending = torch.ones(active.numel(), dtype=torch.bool)
+                for _ in range(FOOT_HALVINGS + 1):
+                    rows = active[pending]
+                    trial = latent[rows] + step[pending]
+                    trial_distance = torch.linalg.norm(Q[rows] - self._decode_torch(trial), dim=1)
+                    better = (trial_distance < distance[rows]) | (size[moving][pending] <= FOOT_SMALL_STEP)
+                    better &= torch.linalg.norm(trial, dim=1) <= radius
+                    latent[rows[better]] = trial[better]
+                    distance[rows[better]] = trial_distance[better]
+                    still = torch.nonzero(pending)[:, 0][~better]
+                    pending[:] = False
+                    pending[still] = True
+                    step[still] *= 0.5
+                    if not pending.any():
+                        break
+                active = active[~pending]  # a point whose step cannot reduce the distance stops
+        return latent
+
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
-        identity_m = torch.eye(self.latent_dim, dtype=Q.dtype)
-        latent = self._encode_torch(Q)
-        for _ in range(int(self.refinement_steps)):
-            decoded, jacobian = self._decode_with_jacobian(latent)
-            gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * identity_m
-            step = torch.linalg.solve(gram, jacobian.transpose(1, 2) @ (Q - decoded)[:, :, None])[:, :, 0]
-            squash = 1.0 / torch.sqrt(1.0 + (step**2).sum(dim=1, keepdim=True) / MAX_LATENT_STEP**2)
-            latent = latent + squash * step
-        decoded, jacobian = self._decode_with_jacobian(latent)
+        decoded, jacobian = self._decode_with_jacobian(self._foot_latent(Q))  # constants in Q
         residual = Q - decoded  # (N, d)
-        gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * identity_m
+        gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * torch.eye(self.latent_dim, dtype=Q.dtype)
         tangent_part = jacobian @ torch.linalg.solve(gram, jacobian.transpose(1, 2))
         normal_projector = torch.eye(Q.shape[1], dtype=Q.dtype) - tangent_part  # (N, d, d)
         if self.codim_ == 1:
             diagonal = torch.diagonal(normal_projector, dim1=1, dim2=2)
-            column = diagonal.detach().argmax(dim=1)
+            column = diagonal.argmax(dim=1)
             rows = torch.arange(Q.shape[0])
             normal = normal_projector[rows, :, column]  # (N, d) = P e_j
-            with torch.no_grad():
-                sign = torch.sign(torch.linalg.det(torch.cat([jacobian, normal[:, :, None]], dim=2)))
-                sign[sign == 0] = 1.0
+            sign = torch.sign(torch.linalg.det(torch.cat([jacobian, normal[:, :, None]], dim=2)))
+            sign[sign == 0] = 1.0
             normal = sign[:, None] * normal / torch.sqrt(diagonal[rows, column])[:, None]
             return (normal * residual).sum(dim=1, keepdim=True)
         reference = torch.from_numpy(self.reference_normals_)  # (d, l)
@@ -336,24 +416,29 @@ class VAE(LearnedManifold):
     def compiled_evaluator(self):
         """A numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` equal to ``h`` and ``jacobian``.
 
-        It differentiates the same computation as :meth:`h` in forward mode (the decoder's
-        Hessian in z is propagated through the network), with the weights baked in.
+        Same steps and the same Jacobian as :meth:`h` and :meth:`jacobian` (see the class
+        docstring), in plain loops with the weights baked in. Built on the first call and reused
+        by the model afterwards.
         """
         self._check_fitted()
         self._check_constraint()
-        from .vae_compiled import build_vae_evaluator
-
-        return build_vae_evaluator(
-            encoder=self.encoder_.numpy_weights(),
-            decoder=self.decoder_.numpy_weights(),
-            mean=self.mean_,
-            scale=self.scale_,
-            latent_dim=self.latent_dim,
-            refinement_steps=int(self.refinement_steps),
-            reference_normals=self.reference_normals_,
-            damping=GRAM_DAMPING,
-            max_step=MAX_LATENT_STEP,
-        )
+        if getattr(self, "_compiled_evaluator", None) is None:
+            self._compiled_evaluator = build_vae_evaluator(
+                encoder=self.encoder_.numpy_weights(),
+                decoder=self.decoder_.numpy_weights(),
+                mean=self.mean_,
+                scale=self.scale_,
+                latent_dim=self.latent_dim,
+                refinement_steps=int(self.refinement_steps),
+                reference_normals=self.reference_normals_,
+                damping=GRAM_DAMPING,
+                max_step=MAX_LATENT_STEP,
+                tolerance=FOOT_TOLERANCE,
+                halvings=FOOT_HALVINGS,
+                small_step=FOOT_SMALL_STEP,
+                radius=latent_radius(self.latent_dim),
+            )
+        return self._compiled_evaluator
 
     # -- checkpoints ----------------------------------------------------------------------
     def _checkpoint_meta(self) -> dict:

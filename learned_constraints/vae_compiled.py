@@ -1,10 +1,10 @@
-"""The VAE constraint compiled with numba: h and its exact Jacobian for one configuration.
+"""The VAE constraint compiled with numba: h and its Jacobian for one configuration.
 
-It evaluates the same steps as ``VAE._h_torch`` (encoder mean, shrunk Gauss-Newton refinement
-of the latent point, normal-space residual) and differentiates them in forward mode: every
-quantity carries its derivative with respect to the d inputs, and the decoder also propagates
-its Hessian in z, which the derivative of a Gauss-Newton step needs. The weights are closure
-constants, so numba compiles them into the function.
+It runs the same steps as ``VAE._h_torch`` (encoder mean, shrunk and backtracked Gauss-Newton
+to the foot point, normal-space residual) in plain loops, and returns the Jacobian that torch autograd gives
+for that function (the foot point held constant; see :class:`~learned_constraints.VAE`). The
+weights are packed into flat arrays that the returned closure freezes as constants; the kernel
+itself is compiled once per process (and cached on disk), only the small closure per model.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ Layers = Sequence[tuple[np.ndarray, np.ndarray]]
 
 
 def _pack(layers: Layers) -> tuple[np.ndarray, np.ndarray]:
-    """Flatten ``(W, b)`` pairs: parameters (P,) and a table (n_layers, 4) of out, in, offsets."""
+    """Flatten ``(W, b)`` pairs: parameters (P,) and a table (n_layers, 4) of rows, columns,
+    weight offset, bias offset."""
     table, chunks, offset = [], [], 0
     for weight, bias in layers:
         rows, columns = weight.shape
@@ -29,119 +30,120 @@ def _pack(layers: Layers) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _layer(params, table, index):
-    rows, columns, start, bias_start = table[index]
-    weight = params[start:bias_start].reshape((rows, columns))
-    bias = params[bias_start : bias_start + rows]
-    return weight, bias
+def _encoder_mean(x, params, table, latent_dim, mean, scale, width, latent):
+    """Writes the encoder mean for x (d,) into latent (m,)."""
+    current = np.empty(width)
+    following = np.empty(width)
+    for i in range(x.size):
+        current[i] = (x[i] - mean[i]) / scale[i]
+    n_layers = table.shape[0]
+    for layer in range(n_layers):
+        rows, columns, weights, biases = table[layer]
+        last = layer == n_layers - 1
+        for i in range(latent_dim if last else rows):
+            total = params[biases + i]
+            for k in range(columns):
+                total += params[weights + i * columns + k] * current[k]
+            following[i] = total if last else np.tanh(total)
+        current, following = following, current
+    for i in range(latent_dim):
+        latent[i] = current[i]
 
 
 @numba.njit(cache=True)
-def _encoder_mean(x, params, table, latent_dim, mean, scale):
-    """Encoder mean z (m,) and dz/dx (m, d)."""
-    d = x.size
-    value = (x - mean) / scale
-    derivative = np.zeros((d, d))
-    for i in range(d):
-        derivative[i, i] = 1.0 / scale[i]
+def _decode_with_jacobian(latent, params, table, mean, scale, width, decoded, jacobian):
+    """Writes D(z) (d,) and dD/dz (d, m) in original coordinates."""
+    m = latent.size
+    value = np.zeros(width)
+    tangent = np.zeros((width, m))
+    next_value = np.empty(width)
+    next_tangent = np.empty((width, m))
+    for i in range(m):
+        value[i] = latent[i]
+        tangent[i, i] = 1.0
     n_layers = table.shape[0]
-    for index in range(n_layers - 1):
-        weight, bias = _layer(params, table, index)
-        value = np.tanh(weight @ value + bias)
-        derivative = (1.0 - value**2).reshape((-1, 1)) * (weight @ derivative)
-    weight, bias = _layer(params, table, n_layers - 1)
-    return weight[:latent_dim] @ value + bias[:latent_dim], weight[:latent_dim] @ derivative
-
-
-@numba.njit(cache=True)
-def _decoder_second_order(z, params, table, mean, scale):
-    """D(z) (d,), dD/dz (d, m) and d2D/dz2 (d, m, m), in original coordinates."""
-    m = z.size
-    value = z.copy()
-    first = np.eye(m)
-    second = np.zeros((m, m, m))
-    n_layers = table.shape[0]
-    for index in range(n_layers):
-        weight, bias = _layer(params, table, index)
-        pre = weight @ value + bias
-        pre_first = weight @ first
-        pre_second = (weight @ second.reshape((second.shape[0], m * m))).reshape((weight.shape[0], m, m))
-        if index == n_layers - 1:
-            value, first, second = pre, pre_first, pre_second
-        else:
-            value = np.tanh(pre)
-            slope = 1.0 - value**2
-            curvature = -2.0 * value * slope
-            second = np.empty_like(pre_second)
-            for i in range(weight.shape[0]):
+    for layer in range(n_layers):
+        rows, columns, weights, biases = table[layer]
+        for i in range(rows):
+            total = params[biases + i]
+            for k in range(columns):
+                total += params[weights + i * columns + k] * value[k]
+            for j in range(m):
+                derivative = 0.0
+                for k in range(columns):
+                    derivative += params[weights + i * columns + k] * tangent[k, j]
+                next_tangent[i, j] = derivative
+            if layer < n_layers - 1:
+                total = np.tanh(total)
+                slope = 1.0 - total * total
                 for j in range(m):
-                    for k in range(m):
-                        second[i, j, k] = (
-                            curvature[i] * pre_first[i, j] * pre_first[i, k] + slope[i] * pre_second[i, j, k]
-                        )
-            first = slope.reshape((-1, 1)) * pre_first
-    d = value.size
-    decoded = mean + scale * value
-    jacobian = scale.reshape((-1, 1)) * first
-    hessian = scale.reshape((-1, 1, 1)) * second
-    return decoded, jacobian, hessian
+                    next_tangent[i, j] *= slope
+            next_value[i] = total
+        value, next_value = next_value, value
+        tangent, next_tangent = next_tangent, tangent
+    for i in range(decoded.size):
+        decoded[i] = mean[i] + scale[i] * value[i]
+        for j in range(m):
+            jacobian[i, j] = scale[i] * tangent[i, j]
 
 
 @numba.njit(cache=True)
-def _jacobian_derivatives(hessian, latent_derivative):
-    """dJ/dx_p = sum_k H[:, :, k] dz_k/dx_p for every p: shape (d, m, d)."""
-    d, m, _ = hessian.shape
-    n_inputs = latent_derivative.shape[1]
-    out = np.zeros((d, m, n_inputs))
-    for p in range(n_inputs):
-        for k in range(m):
-            out[:, :, p] += hessian[:, :, k] * latent_derivative[k, p]
-    return out
+def _damped_gram(jacobian, damping):
+    d, m = jacobian.shape
+    gram = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            total = 0.0
+            for i in range(d):
+                total += jacobian[i, a] * jacobian[i, b]
+            gram[a, b] = total + (damping if a == b else 0.0)
+    return gram
 
 
 @numba.njit(cache=True)
-def _evaluate(
-    x, h_out, jacobian_out, encoder, encoder_table, decoder, decoder_table,
-    mean, scale, reference, counts, constants,
-):
+def _evaluate(x, h_out, jacobian_out, encoder, encoder_table, decoder, decoder_table,
+              mean, scale, reference, counts, constants):
     d = x.size
-    m, refinement_steps = counts[0], counts[1]
-    damping, max_step = constants[0], constants[1]
-    identity_m = np.eye(m)
-    latent, latent_derivative = _encoder_mean(x, encoder, encoder_table, m, mean, scale)
-    for _ in range(refinement_steps):
-        decoded, jacobian, hessian = _decoder_second_order(latent, decoder, decoder_table, mean, scale)
-        jacobian_derivative = _jacobian_derivatives(hessian, latent_derivative)
-        residual = x - decoded
-        residual_derivative = np.eye(d) - jacobian @ latent_derivative
-        gram_inverse = np.linalg.inv(jacobian.T @ jacobian + damping * identity_m)
-        step = gram_inverse @ (jacobian.T @ residual)
-        squash = 1.0 / np.sqrt(1.0 + (step @ step) / max_step**2)
-        new_derivative = latent_derivative.copy()
-        for p in range(d):
-            jp = jacobian_derivative[:, :, p]
-            gram_p = jp.T @ jacobian + jacobian.T @ jp
-            gradient_p = jp.T @ residual + jacobian.T @ residual_derivative[:, p]
-            step_p = gram_inverse @ (gradient_p - gram_p @ step)
-            squash_p = -(squash**3) * (step @ step_p) / max_step**2
-            new_derivative[:, p] += squash_p * step + squash * step_p
-        latent = latent + squash * step
-        latent_derivative = new_derivative
-    decoded, jacobian, hessian = _decoder_second_order(latent, decoder, decoder_table, mean, scale)
-    jacobian_derivative = _jacobian_derivatives(hessian, latent_derivative)
-    residual = x - decoded
-    residual_derivative = np.eye(d) - jacobian @ latent_derivative
-    gram_inverse = np.linalg.inv(jacobian.T @ jacobian + damping * identity_m)
-    projector = np.eye(d) - jacobian @ gram_inverse @ jacobian.T
-    projector_derivative = np.empty((d, d, d))
-    for p in range(d):
-        jp = jacobian_derivative[:, :, p]
-        gram_p = jp.T @ jacobian + jacobian.T @ jp
-        projector_derivative[:, :, p] = -(
-            jp @ gram_inverse @ jacobian.T
-            + jacobian @ gram_inverse @ jp.T
-            - jacobian @ gram_inverse @ gram_p @ gram_inverse @ jacobian.T
-        )
+    m, max_steps, width, halvings = counts[0], counts[1], counts[2], counts[3]
+    damping, max_step, tolerance, radius, small_step = constants[0], constants[1], constants[2], constants[3], constants[4]
+    latent = np.empty(m)
+    decoded = np.empty(d)
+    jacobian = np.empty((d, m))
+    residual = np.empty(d)
+    trial = np.empty(m)
+    trial_decoded = np.empty(d)
+    trial_jacobian = np.empty((d, m))
+    _encoder_mean(x, encoder, encoder_table, m, mean, scale, width, latent)
+    _decode_with_jacobian(latent, decoder, decoder_table, mean, scale, width, decoded, jacobian)
+    distance = np.sqrt(np.sum((x - decoded) ** 2))
+    for _ in range(max_steps):
+        for i in range(d):
+            residual[i] = x[i] - decoded[i]
+        step = np.linalg.solve(_damped_gram(jacobian, damping), jacobian.T @ residual)
+        size = np.sqrt(np.sum(step * step))
+        if size <= tolerance:
+            break
+        step = step / np.sqrt(1.0 + (size / max_step) ** 2)
+        accepted = False
+        for _ in range(halvings + 1):
+            for j in range(m):
+                trial[j] = latent[j] + step[j]
+            _decode_with_jacobian(trial, decoder, decoder_table, mean, scale, width, trial_decoded, trial_jacobian)
+            trial_distance = np.sqrt(np.sum((x - trial_decoded) ** 2))
+            if (trial_distance < distance or size <= small_step) and np.sqrt(np.sum(trial * trial)) <= radius:
+                latent[:] = trial
+                decoded[:] = trial_decoded
+                jacobian[:, :] = trial_jacobian
+                distance = trial_distance
+                accepted = True
+                break
+            step *= 0.5
+        if not accepted:
+            break
+    _decode_with_jacobian(latent, decoder, decoder_table, mean, scale, width, decoded, jacobian)
+    for i in range(d):
+        residual[i] = x[i] - decoded[i]
+    projector = np.eye(d) - jacobian @ np.linalg.solve(_damped_gram(jacobian, damping), jacobian.T)
     if d - m == 1:
         column = 0
         for i in range(1, d):
@@ -150,23 +152,22 @@ def _evaluate(
         frame = np.empty((d, d))
         frame[:, :m] = jacobian
         frame[:, m] = projector[:, column]
-        sign = 1.0 if np.linalg.det(frame) >= 0.0 else -1.0
+        determinant = np.linalg.det(frame)
+        sign = -1.0 if determinant < 0.0 else 1.0
         root = np.sqrt(projector[column, column])
-        normal = sign * projector[:, column] / root
-        h_out[0] = normal @ residual
-        for p in range(d):
-            normal_p = sign * (
-                projector_derivative[:, column, p] / root
-                - projector[:, column] * projector_derivative[column, column, p] / (2.0 * root**3)
-            )
-            jacobian_out[0, p] = normal_p @ residual + normal @ residual_derivative[:, p]
+        value = 0.0
+        for i in range(d):
+            jacobian_out[0, i] = sign * projector[i, column] / root
+            value += jacobian_out[0, i] * residual[i]
+        h_out[0] = value
     else:
-        normal_residual = projector @ residual
-        h_out[:] = reference.T @ normal_residual
-        for p in range(d):
-            jacobian_out[:, p] = reference.T @ (
-                projector_derivative[:, :, p] @ residual + projector @ residual_derivative[:, p]
-            )
+        rows = reference.T @ projector  # (l, d)
+        for r in range(d - m):
+            value = 0.0
+            for i in range(d):
+                jacobian_out[r, i] = rows[r, i]
+                value += rows[r, i] * residual[i]
+            h_out[r] = value
 
 
 def build_vae_evaluator(
@@ -179,6 +180,10 @@ def build_vae_evaluator(
     reference_normals: np.ndarray,
     damping: float,
     max_step: float,
+    tolerance: float,
+    halvings: int,
+    radius: float,
+    small_step: float,
 ) -> Callable[[np.ndarray, np.ndarray, np.ndarray], None]:
     """Compile ``f(x (d,), h_out (l,), J_out (l, d))`` for one fitted VAE.
 
@@ -188,25 +193,28 @@ def build_vae_evaluator(
         mean: Standardisation offset, shape (d,).
         scale: Standardisation scale, shape (d,).
         latent_dim: m.
-        refinement_steps: Gauss-Newton steps (as the model).
-        reference_normals: Reference normal basis for l > 1, shape (d, l) (ignored for l = 1).
-        damping: Added to J^T J.
+        refinement_steps: Most foot-point Gauss-Newton steps.
+        reference_normals: Reference normal basis for l > 1, shape (d, l) (unused for l = 1).
+        damping: Added to the diagonal of J^T J.
         max_step: Largest latent step.
+        tolerance: A foot-point step this small ends the iteration.
+        halvings: Most halvings of a step that does not reduce ||x - D(z)||.
+        radius: Latent points stay in the ball |z| <= radius.
+        small_step: Steps shorter than this skip the decrease test.
     """
     encoder_params, encoder_table = _pack(encoder)
     decoder_params, decoder_table = _pack(decoder)
+    width = max(int(encoder_table[:, 0].max()), int(decoder_table[:, 0].max()), len(mean), int(latent_dim))
     mean = np.ascontiguousarray(mean, dtype=np.float64)
     scale = np.ascontiguousarray(scale, dtype=np.float64)
     reference = np.ascontiguousarray(reference_normals, dtype=np.float64)
-    # Integers and floats go in arrays: numba would specialise (recompile) on closure scalars.
-    counts = np.array([latent_dim, refinement_steps], dtype=np.int64)
-    constants = np.array([damping, max_step], dtype=np.float64)
+    # Integers and floats go in arrays: numba would specialise (recompile) the kernel on scalars.
+    counts = np.array([latent_dim, refinement_steps, width, halvings], dtype=np.int64)
+    constants = np.array([damping, max_step, tolerance, radius, small_step], dtype=np.float64)
 
     @numba.njit
     def evaluate(x, h_out, jacobian_out):
-        _evaluate(
-            x, h_out, jacobian_out, encoder_params, encoder_table, decoder_params, decoder_table,
-            mean, scale, reference, counts, constants,
-        )
+        _evaluate(x, h_out, jacobian_out, encoder_params, encoder_table, decoder_params, decoder_table,
+                  mean, scale, reference, counts, constants)
 
     return evaluate

@@ -1,0 +1,199 @@
+"""The VAE: generation, the decoded manifold as a constraint, checkpoints, the compiled evaluator."""
+
+import numpy as np
+import pytest
+import torch
+from scipy.optimize import least_squares
+
+import learned_constraints as lc
+from learned_constraints.vae import PRESETS
+from problems.analytic import Sphere
+
+torch.set_num_threads(1)
+
+
+def sphere_points(n, seed=0):
+    X = np.random.default_rng(seed).standard_normal((n, 3))
+    return X / np.linalg.norm(X, axis=1, keepdims=True)
+
+
+def surface_points(n, seed=0):
+    """A curved 2-D surface in R^4 (l = 2)."""
+    uv = np.random.default_rng(seed).uniform(-1, 1, (n, 2))
+    return np.column_stack([uv, np.sin(uv[:, 0]) * 0.5, uv[:, 0] * uv[:, 1]])
+
+
+@pytest.fixture(scope="module")
+def sphere_vae():
+    return lc.VAE(latent_dim=2, hidden_sizes=(32, 32), epochs=80, batch_size=32, seed=0, progress=False).fit(
+        sphere_points(1500)
+    )
+
+
+@pytest.fixture(scope="module")
+def surface_vae():
+    return lc.VAE(latent_dim=2, hidden_sizes=(16, 16), epochs=40, batch_size=32, seed=0, progress=False).fit(
+        surface_points(800)
+    )
+
+
+def test_shapes(sphere_vae):
+    X = sphere_points(7, seed=1)
+    assert (sphere_vae.ambient_dim, sphere_vae.codim) == (3, 1)
+    assert sphere_vae.sample(11, random_state=0).shape == (11, 3)
+    assert sphere_vae.sample(0).shape == (0, 3)
+    assert sphere_vae.reconstruct(X).shape == (7, 3)
+    assert sphere_vae.encode(X).shape == (7, 2)
+    assert sphere_vae.h(X).shape == (7, 1)
+    assert sphere_vae.jacobian(X).shape == (7, 1, 3)
+    projected, converged = sphere_vae.project(X)
+    assert projected.shape == (7, 3) and converged.shape == (7,) and converged.dtype == bool
+
+
+def test_learns_the_sphere(sphere_vae):
+    truth = Sphere()
+    generated = sphere_vae.sample(5000, random_state=0)
+    assert np.abs(truth.h(generated)).mean() < 0.25
+    assert np.abs(truth.h(sphere_vae.reconstruct(sphere_points(500, seed=2)))).mean() < 0.25
+    # no collapse: the samples span most of the data's extent in every coordinate
+    assert (np.ptp(generated, axis=0) > 1.2).all()
+
+
+def test_sample_is_reproducible_by_random_state(sphere_vae):
+    np.testing.assert_array_equal(sphere_vae.sample(5, random_state=3), sphere_vae.sample(5, random_state=3))
+    assert not np.array_equal(sphere_vae.sample(5, random_state=3), sphere_vae.sample(5, random_state=4))
+
+
+def test_fit_is_deterministic_by_seed():
+    X = sphere_points(300)
+    first = lc.VAE(2, hidden_sizes=(8,), epochs=3, seed=5, progress=False).fit(X)
+    second = lc.VAE(2, hidden_sizes=(8,), epochs=3, seed=5, progress=False).fit(X)
+    other = lc.VAE(2, hidden_sizes=(8,), epochs=3, seed=6, progress=False).fit(X)
+    np.testing.assert_array_equal(first.sample(20, random_state=0), second.sample(20, random_state=0))
+    np.testing.assert_array_equal(first.h(X[:20]), second.h(X[:20]))
+    assert not np.allclose(first.sample(20, random_state=0), other.sample(20, random_state=0))
+
+
+@pytest.mark.parametrize("model_name", ["sphere_vae", "surface_vae"])
+def test_h_is_zero_on_decoded_points(model_name, request):
+    model = request.getfixturevalue(model_name)
+    decoded = model.reconstruct(model.sample(300, random_state=1))  # points D(E(.)) on the decoded manifold
+    assert np.abs(model.h(decoded)).max() < 1e-7
+    # and the Jacobian has full rank l there
+    singular_values = np.linalg.svd(model.jacobian(decoded), compute_uv=False)
+    assert singular_values.min() > 1e-3
+
+
+def test_h_is_a_distance_for_codim_one(sphere_vae):
+    decoded = sphere_vae.reconstruct(sphere_points(50, seed=4))
+    normals = sphere_vae.jacobian(decoded)[:, 0, :]
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
+    offset = decoded + 1e-3 * normals
+    np.testing.assert_allclose(sphere_vae.h(offset)[:, 0], 1e-3, rtol=1e-2)
+
+
+def distance_to_decoded_manifold(model, q):
+    """Independent check: min over z of ||q - D(z)|| by scipy, from the best latent of a grid and from E(q)."""
+    grid = np.stack(np.meshgrid(np.linspace(-5, 5, 41), np.linspace(-5, 5, 41)), axis=-1).reshape(-1, 2)
+    starts = [grid[np.argmin(np.linalg.norm(model.decode(grid) - q, axis=1))], model.encode(q[None, :])[0]]
+    fits = [
+        least_squares(lambda z: model.decode(z[None, :])[0] - q, start, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        for start in starts
+    ]
+    return min(np.linalg.norm(fit.fun) for fit in fits)
+
+
+@pytest.mark.parametrize("model_name, data", [("sphere_vae", sphere_points), ("surface_vae", surface_points)])
+def test_project_converges_onto_the_decoded_manifold(model_name, data, request):
+    model = request.getfixturevalue(model_name)
+    rng = np.random.default_rng(7)
+    start = data(40, seed=8) + 0.05 * rng.standard_normal((40, model.ambient_dim))
+    projected, converged = model.project(start, tol=1e-8)
+    assert converged.mean() >= 0.95
+    assert np.linalg.norm(model.h(projected[converged]), axis=1).max() <= 1e-8
+    for q in projected[converged][:8]:
+        assert distance_to_decoded_manifold(model, q) < 1e-6
+
+
+@pytest.mark.parametrize("model_name", ["sphere_vae", "surface_vae"])
+def test_compiled_evaluator_equals_autograd(model_name, request):
+    """Random points in the data's bounding box [-1, 1]^d (both data sets fill it)."""
+    model = request.getfixturevalue(model_name)
+    evaluate = model.compiled_evaluator()
+    d, l = model.ambient_dim, model.codim
+    points = np.random.default_rng(9).uniform(-1.0, 1.0, (200, d))
+    values, jacobians = model.value_and_jacobian(points)
+    h_out, J_out = np.empty(l), np.empty((l, d))
+    for x, value, jacobian in zip(points, values, jacobians):
+        evaluate(x, h_out, J_out)
+        np.testing.assert_allclose(h_out, value, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(J_out, jacobian, rtol=0, atol=1e-9)
+    assert model.compiled_evaluator() is evaluate  # compiled once per fitted model
+
+
+def test_save_load_round_trip(sphere_vae, tmp_path):
+    path = tmp_path / "vae.npz"
+    sphere_vae.save(path)
+    loaded = lc.load(path)
+    assert isinstance(loaded, lc.VAE)
+    assert (loaded.ambient_dim, loaded.codim, loaded.latent_dim) == (3, 1, 2)
+    X = sphere_points(30, seed=5)
+    np.testing.assert_array_equal(loaded.h(X), sphere_vae.h(X))
+    np.testing.assert_array_equal(loaded.reconstruct(X), sphere_vae.reconstruct(X))
+    np.testing.assert_array_equal(loaded.sample(9, random_state=2), sphere_vae.sample(9, random_state=2))
+
+
+def test_presets_have_the_papers_settings():
+    model = lc.VAE.from_preset("handover", seed=3)
+    assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == ((8, 6, 6, 4), 7, 0.25, 500, 3)
+    assert {name: (p.hidden_sizes, p.latent_dim) for name, p in PRESETS.items()} == {
+        "nav": ((6, 4), 2), "plane": ((12, 9, 6), 2), "sphere": ((8, 6, 6, 4), 2),
+        "orient": ((8, 6, 6, 4), 5), "tilt": ((8, 6, 6, 4), 3), "handover": ((8, 6, 6, 4), 7),
+    }
+    with pytest.raises(lc.UnknownName, match="Unknown VAE preset 'torus'. Available: handover, nav"):
+        lc.VAE.from_preset("torus")
+
+
+@pytest.mark.parametrize("latent_dim", [0, -1, 1.5, True, None])
+def test_bad_latent_dim_raises(latent_dim):
+    with pytest.raises(lc.InvalidOption, match="latent_dim must be an integer >= 1"):
+        lc.VAE(latent_dim=latent_dim, progress=False).fit(sphere_points(50))
+
+
+def test_latent_dim_above_d_raises():
+    with pytest.raises(lc.InvalidOption, match=r"latent_dim=4 exceeds the data's dimension d=3; use 1 <= latent_dim <= d - 1"):
+        lc.VAE(latent_dim=4, progress=False).fit(sphere_points(50))
+
+
+def test_full_latent_model_generates_but_is_no_constraint():
+    X = np.random.default_rng(0).uniform(-1, 1, (200, 2))
+    model = lc.VAE(latent_dim=2, hidden_sizes=(6, 4), epochs=2, progress=False).fit(X)
+    assert model.codim == 0 and model.sample(4, random_state=0).shape == (4, 2)
+    for call in (lambda: model.h(X), lambda: model.project(X), model.compiled_evaluator):
+        with pytest.raises(lc.InvalidOption, match="latent_dim = d = 2: it generates a full-dimensional region"):
+            call()
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"beta": -1.0}, "beta must be a finite number >= 0"),
+        ({"epochs": 0}, "epochs must be an integer >= 1"),
+        ({"refinement_steps": -1}, "refinement_steps must be an integer >= 0"),
+        ({"hidden_sizes": (8, 0)}, "hidden_sizes must be positive integers"),
+        ({"validation_fraction": 1.0}, r"validation_fraction must be in \[0, 1\)"),
+    ],
+)
+def test_bad_options_raise(options, message):
+    with pytest.raises(lc.InvalidOption, match=message):
+        lc.VAE(latent_dim=2, progress=False, **options).fit(sphere_points(50))
+
+
+def test_unfitted_model_raises():
+    with pytest.raises(lc.NotFitted, match="not fitted yet; call fit"):
+        lc.VAE(2).sample(3)
+
+
+def test_sample_rejects_bad_n(sphere_vae):
+    with pytest.raises(lc.InvalidOption, match="n must be an integer >= 0"):
+        sphere_vae.sample(-1)
