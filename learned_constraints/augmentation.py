@@ -16,6 +16,13 @@ another part of the manifold (inside a sphere past its centre, between two folds
 a wrong label. This is the intent of the authors' rule (their test compares with the nearest
 sample's own copy) in a form that does not depend on the frames.
 
+Far field: off-manifold copies only label a thin shell around the data (n_levels * epsilon),
+and a network is free to have further zeros elsewhere, where a projection then ends. In high
+dimensions (Handover: d = 8, 2002 samples) most of the bounding box is outside the shell. So
+each sample also carries a few points drawn uniformly in the (slightly widened) bounding box,
+labelled with their distance to the nearest sample, which over-estimates the distance to the
+manifold by at most the sampling gap. The authors have no such term.
+
 The arrays are laid out source-major, shape (N, P, ...) with P = 1 + n_levels * n_directions
 slots per sample (slot 0 is the sample itself), so a mini-batch of sources carries every siamese
 partner it needs: the mirror copy q - i epsilon A c_k (slot ``mirror_slots[p]``), the other
@@ -32,6 +39,8 @@ from scipy.spatial import cKDTree
 
 from .exceptions import InvalidOption
 
+FAR_FIELD_MARGIN = 0.1
+"""Far-field points fill the data's bounding box widened by this fraction of its extent per side."""
 CLEANING_TOLERANCE = 0.1
 """A copy at distance i*epsilon from its source is kept if no sample is closer than (1 - this) i*epsilon."""
 
@@ -146,3 +155,24 @@ def augment(
         coefficients=coefficients,
         epsilon=float(epsilon),
     )
+
+
+def far_field_points(
+    X: np.ndarray, n_per_sample: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform points in the widened bounding box of X, with their distance to the nearest sample.
+
+    Args:
+        X: On-manifold samples, shape (N, d).
+        n_per_sample: Points per sample (>= 0).
+        rng: Random source.
+
+    Returns:
+        ``(points (N, n_per_sample, d), distances (N, n_per_sample))``.
+    """
+    n_points, ambient_dim = X.shape
+    lower, upper = X.min(axis=0), X.max(axis=0)
+    margin = FAR_FIELD_MARGIN * (upper - lower)
+    points = rng.uniform(lower - margin, upper + margin, size=(n_points, n_per_sample, ambient_dim))
+    distances, _ = cKDTree(X).query(points.reshape(-1, ambient_dim), k=1)
+    return points, distances.reshape(n_points, n_per_sample)

@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import torch
 
-from .augmentation import augment
+from .augmentation import augment, far_field_points
 from .checkpoints import register_model_kind
 from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss
@@ -38,6 +38,10 @@ AUGMENTATION_REACH = 1.0
 """Default reach of the off-manifold copies, n_levels * epsilon, in normalised units (the data's
 RMS spread per axis is 1), before clipping n_levels to [MIN_LEVELS, MAX_LEVELS]."""
 MIN_LEVELS, MAX_LEVELS = 2, 9
+FAR_POINTS_PER_SAMPLE = 4
+"""Far-field points (uniform in the bounding box, labelled with the distance to the data) per sample."""
+MIN_STEPS, MIN_EPOCHS = 10_000, 30
+"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs."""
 
 
 @register_model_kind("ecomann")
@@ -47,13 +51,17 @@ class ECoMaNN(LearnedManifold):
     Args:
         codim: l, the number of constraints; ``None`` estimates it from local PCA.
         hidden_sizes: Widths of the tanh hidden layers.
-        n_neighbors: K for local PCA; ``None``: ``max(16, 4 d)`` (see
+        n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
             :func:`~learned_constraints.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
             spread of the data (sqrt of the mean tangent eigenvalue).
         n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
             clipped to [2, 9].
-        epochs: Maximum training epochs.
+        epochs: Maximum training epochs; ``None``: enough for at least 10 000 mini-batch steps,
+            and at least 30 epochs (small datasets get more epochs, each of fewer steps).
+        max_points_per_epoch: An epoch visits a fresh random subset of the samples holding at
+            most this many points (samples times their copies), which bounds the time per epoch
+            on large datasets; ``None`` visits every sample.
         batch_size: Samples per mini-batch (each brings its augmented copies).
         learning_rate: Adam step size.
         optimizer: ``"adam"`` or ``"rmsprop"``.
@@ -66,7 +74,8 @@ class ECoMaNN(LearnedManifold):
     Attributes (after ``fit``):
         network_: The trained :class:`TanhMLP` on normalised inputs.
         input_offset_: Subtracted from q before the network, shape (d,).
-        input_scale_: q is divided by it after the offset, and h multiplied by it [data units].
+        input_scale_: q is divided by it after the offset [data units].
+        output_scale_: The network output is multiplied by it, n_levels * epsilon [data units].
         ambient_dim_: d.
         codim_: l.
         n_neighbors_: K used.
@@ -77,7 +86,6 @@ class ECoMaNN(LearnedManifold):
         training_seconds_: Wall time of ``fit`` [s].
         interrupted_: Training was stopped by Ctrl-C (the best epoch so far is kept).
         data_hash_: SHA-256 of the training samples.
-        dataset_meta_: Metadata of the dataset file, if given to ``fit``.
     """
 
     def __init__(
@@ -87,12 +95,13 @@ class ECoMaNN(LearnedManifold):
         n_neighbors: int | None = None,
         epsilon: float | None = None,
         n_levels: int | None = None,
-        epochs: int = 60,
-        batch_size: int = 32,
+        epochs: int | None = None,
+        max_points_per_epoch: int | None = 200_000,
+        batch_size: int = 16,
         learning_rate: float = 3e-3,
         optimizer: str = "adam",
         validation_fraction: float = 0.15,
-        patience: int | None = 10,
+        patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
         progress: bool = True,
         seed: int = 0,
@@ -103,6 +112,7 @@ class ECoMaNN(LearnedManifold):
         self.epsilon = epsilon
         self.n_levels = n_levels
         self.epochs = epochs
+        self.max_points_per_epoch = max_points_per_epoch
         self.batch_size = batch_size
         self.learning_rate = learning_rate
         self.optimizer = optimizer
@@ -135,6 +145,7 @@ class ECoMaNN(LearnedManifold):
             "epsilon": self.epsilon,
             "n_levels": self.n_levels,
             "epochs": self.epochs,
+            "max_points_per_epoch": self.max_points_per_epoch,
             "batch_size": self.batch_size,
             "learning_rate": self.learning_rate,
             "optimizer": self.optimizer,
@@ -165,25 +176,27 @@ class ECoMaNN(LearnedManifold):
                 f"X has {n_points} points, but ECoMaNN's local PCA with K={n_neighbors} neighbours needs at "
                 f"least {n_neighbors + 1}. Provide more samples or lower n_neighbors."
             )
+        limit = self.max_points_per_epoch
+        if limit is not None and not (isinstance(limit, (int, np.integer)) and limit >= 1):
+            raise InvalidOption(f"max_points_per_epoch must be an integer >= 1 or None, got {limit!r}.")
         return TrainingOptions(
-            epochs=self.epochs,
+            epochs=1 if self.epochs is None else self.epochs,
             batch_size=self.batch_size,
             learning_rate=self.learning_rate,
             optimizer=self.optimizer,
             validation_fraction=self.validation_fraction,
             patience=self.patience,
+            lr_patience=3,
             seed=int(self.seed),
             progress=bool(self.progress),
             description="ECoMaNN",
         )
 
-    def fit(self, X: npt.ArrayLike, dataset_meta: dict[str, Any] | None = None) -> "ECoMaNN":
+    def fit(self, X: npt.ArrayLike) -> "ECoMaNN":
         """Learn h from on-manifold samples.
 
         Args:
             X: Samples on the manifold, shape (N, d), d >= 2.
-            dataset_meta: Optional metadata of the file the samples came from (kept in the
-                checkpoint, used by ``evaluate`` to find the ground truth).
 
         Returns:
             self.
@@ -213,6 +226,7 @@ class ECoMaNN(LearnedManifold):
             n_levels = int(self.n_levels)
         rng = np.random.default_rng(self.seed)
         augmented = augment(normalised, aligned, epsilon, n_levels, rng)
+        far_points, far_distances = far_field_points(normalised, FAR_POINTS_PER_SAMPLE, rng)
 
         generator = torch.Generator().manual_seed(int(self.seed))
         network = TanhMLP(ambient_dim, list(self.hidden_sizes), pca.codim_, generator=generator)
@@ -222,21 +236,40 @@ class ECoMaNN(LearnedManifold):
             "valid": torch.from_numpy(augmented.valid.astype(np.float64)),
             "tangent_bases": torch.from_numpy(pca.tangent_bases_),
             "normal_bases": torch.from_numpy(aligned),
+            "far_points": torch.from_numpy(far_points),
+            "far_distances": torch.from_numpy(far_distances),
         }
         slots = {
             "targets": torch.from_numpy(augmented.targets),
             "mirror_slots": torch.from_numpy(augmented.mirror_slots),
             "levels": torch.from_numpy(augmented.levels),
             "directions": torch.from_numpy(augmented.directions),
+            "coefficients": torch.from_numpy(
+                np.concatenate([np.zeros((1, pca.codim_)), augmented.coefficients[augmented.directions[1:]]])
+            ),
         }
         weights = self.loss_weights or ECoMaNNLossWeights()
+        n_training = n_points - int(round(self.validation_fraction * n_points))
+        if self.max_points_per_epoch is not None:
+            rows_per_epoch = max(1, int(self.max_points_per_epoch) // augmented.n_slots)
+            n_training = min(n_training, rows_per_epoch)
+        else:
+            rows_per_epoch = None
+        epochs = self.epochs
+        if epochs is None:
+            steps_per_epoch = max(1, -(-n_training // int(self.batch_size)))
+            epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
+        training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
+        # One unit of network output stands for the full reach n_levels * epsilon, so that the
+        # targets are O(1) whatever the dataset's epsilon.
         result = train_module(
-            network, lambda batch: ecomann_loss(network, batch, slots, epsilon, weights), data, training_options
+            network, lambda batch: ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights), data, training_options
         )
 
         self.network_ = network
         self.input_offset_ = offset
         self.input_scale_ = scale
+        self.output_scale_ = float(scale * epsilon * n_levels)
         self.ambient_dim_ = ambient_dim
         self.codim_ = pca.codim_
         self.n_neighbors_ = pca.n_neighbors_
@@ -249,14 +282,13 @@ class ECoMaNN(LearnedManifold):
         self.interrupted_ = result.interrupted
         self.data_hash_ = data_hash(X)
         self.n_samples_ = n_points
-        self.dataset_meta_ = dict(dataset_meta) if dataset_meta else {}
         self.training_seconds_ = time.perf_counter() - started
         return self
 
     # -- the learned constraint ---------------------------------------------------------------
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
         offset = torch.from_numpy(self.input_offset_)
-        return self.input_scale_ * self.network_((Q - offset) / self.input_scale_)
+        return self.output_scale_ * self.network_((Q - offset) / self.input_scale_)
 
     def mlp_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The network with the input normalisation and output scale folded in.
@@ -274,20 +306,23 @@ class ECoMaNN(LearnedManifold):
             first_bias - first_weight @ self.input_offset_ / self.input_scale_,
         )
         last_weight, last_bias = layers[-1]
-        layers[-1] = (last_weight * self.input_scale_, last_bias * self.input_scale_)
+        layers[-1] = (last_weight * self.output_scale_, last_bias * self.output_scale_)
         return layers
 
     # -- checkpoints ---------------------------------------------------------------------------
     def _checkpoint_meta(self) -> dict:
         return {
             "hyperparameters": self.get_params(),
-            "normalisation": {"offset": self.input_offset_.tolist(), "scale": self.input_scale_},
+            "normalisation": {
+                "offset": self.input_offset_.tolist(),
+                "scale": self.input_scale_,
+                "output_scale": self.output_scale_,
+            },
             "n_neighbors": self.n_neighbors_,
             "epsilon": self.epsilon_,
             "n_levels": self.n_levels_,
             "n_samples": self.n_samples_,
             "data_hash": self.data_hash_,
-            "dataset": self.dataset_meta_,
             "best_epoch": self.best_epoch_,
             "interrupted": self.interrupted_,
             "training_seconds": self.training_seconds_,
@@ -321,6 +356,7 @@ class ECoMaNN(LearnedManifold):
         model.network_ = network
         model.input_offset_ = offset
         model.input_scale_ = float(meta["normalisation"]["scale"])
+        model.output_scale_ = float(meta["normalisation"]["output_scale"])
         model.ambient_dim_ = ambient_dim
         model.codim_ = codim
         model.n_neighbors_ = int(meta["n_neighbors"])
@@ -328,7 +364,6 @@ class ECoMaNN(LearnedManifold):
         model.n_levels_ = int(meta["n_levels"])
         model.n_samples_ = int(meta["n_samples"])
         model.data_hash_ = str(meta["data_hash"])
-        model.dataset_meta_ = dict(meta.get("dataset") or {})
         model.best_epoch_ = int(meta["best_epoch"])
         model.interrupted_ = bool(meta.get("interrupted", False))
         model.training_seconds_ = float(meta["training_seconds"])

@@ -4,6 +4,11 @@ Terms (each averaged over the slots that survived cleaning; distances are divide
 so that every term is in "levels" and one set of weights fits every dataset):
 
 * ``norm_level``: (||h(q)|| - i epsilon)^2, 0 on the manifold.
+* ``signed_level``: ||h(q + i epsilon A c_k) - i epsilon c_k||^2. The reflection and same-level
+  terms below ask that h(q + i epsilon A c_k) = i epsilon R c_k for one orthogonal R shared by
+  the whole manifold (A the aligned normal frame); any such R can be absorbed by the output layer,
+  so this term fixes R = I and states the same goal as a direct regression target, which removes
+  the sign plateau that the norm alone has (||h|| cannot tell +h from -h).
 * ``null_space``: ||J V_T||_F^2 / ||J||_F^2, the part of the Jacobian's row space that lies in
   the local tangent space V_T (0 iff the tangent space is inside J's null space). This replaces
   the authors' four SVD-based terms: with P_T = V_T V_T^T it equals ||P_T P_R||^2 scaled by J's
@@ -14,6 +19,9 @@ so that every term is in "levels" and one set of weights fits every dataset):
 * ``same_level``: all copies at the same (level, direction) slot have the same h vector (the
   variance across the batch's sources).
 * ``fraction``: h has the same direction h/||h|| at every level of a normal ray.
+* ``far_field``: ((||h(p)|| - D(p)) / D(p))^2 for points p spread over the bounding box, D the
+  distance to the nearest sample (see :func:`.augmentation.far_field_points`): no zeros of h far
+  from the data. A relative error, so that the far points do not outweigh the shell.
 
 The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
 total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).
@@ -36,11 +44,13 @@ class ECoMaNNLossWeights:
     """Weights of the loss terms (the authors use 1 for every term)."""
 
     norm_level: float = 1.0
+    signed_level: float = 1.0
     null_space: float = 1.0
     row_space: float = 1.0
     reflection: float = 1.0
     same_level: float = 1.0
     fraction: float = 1.0
+    far_field: float = 1.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -61,12 +71,13 @@ def mlp_value_and_jacobian(network: TanhMLP, inputs: torch.Tensor) -> tuple[torc
     layers = list(network.layers)
     first = layers[0]
     hidden = torch.tanh(first(inputs))
-    tangent = (1.0 - hidden**2)[:, :, None] * first.weight[None]  # (M, width, d)
+    # tangents[k] = d hidden / d q_k, shape (d, M, width): every layer is one large matrix product.
+    tangents = first.weight.T[:, None, :] * (1.0 - hidden**2)[None]
     for layer in layers[1:-1]:
         hidden = torch.tanh(layer(hidden))
-        tangent = (1.0 - hidden**2)[:, :, None] * torch.einsum("ow,mwd->mod", layer.weight, tangent)
+        tangents = (tangents @ layer.weight.T) * (1.0 - hidden**2)[None]
     last = layers[-1]
-    return last(hidden), torch.einsum("ow,mwd->mod", last.weight, tangent)
+    return last(hidden), (tangents @ last.weight.T).permute(1, 2, 0)
 
 
 def _weighted_mean(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
@@ -77,7 +88,8 @@ def ecomann_loss(
     network: TanhMLP,
     batch: dict[str, torch.Tensor],
     slots: dict[str, torch.Tensor],
-    epsilon: float,
+    output_levels: float,
+    level_size: float,
     weights: ECoMaNNLossWeights,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The weighted total loss on a mini-batch of sources and every term separately.
@@ -85,10 +97,13 @@ def ecomann_loss(
     Args:
         network: Maps normalised points (M, d) to h (M, l).
         batch: ``points`` (B, P, d), ``valid`` (B, P) float 0/1, ``tangent_bases`` (B, d, d-l),
-            ``normal_bases`` (B, d, l), all in normalised coordinates.
-        slots: Shared slot layout: ``targets`` (P,) [normalised units], ``mirror_slots`` (P,) int,
-            ``levels`` (P,) int, ``directions`` (P,) int (see :mod:`.augmentation`).
-        epsilon: Level step [normalised units].
+            ``normal_bases`` (B, d, l), ``far_points`` (B, F, d) and ``far_distances`` (B, F), all
+            in normalised coordinates.
+        slots: Shared slot layout: ``levels`` (P,) int, ``mirror_slots`` (P,) int and
+            ``coefficients`` (P, l), the unit offset direction c_k of each slot in the aligned
+            normal frame (zeros for slot 0); see :mod:`.augmentation`.
+        output_levels: How many levels one unit of network output stands for.
+        level_size: epsilon [normalised units], to express ``far_distances`` in levels.
         weights: Term weights.
 
     Returns:
@@ -98,11 +113,13 @@ def ecomann_loss(
     n_sources, n_slots, ambient_dim = points.shape
     outputs, jacobians = mlp_value_and_jacobian(network, points.reshape(-1, ambient_dim))
     codim = outputs.shape[1]
-    outputs = outputs.reshape(n_sources, n_slots, codim) / epsilon  # in levels
+    outputs = outputs.reshape(n_sources, n_slots, codim) * output_levels  # in levels
     jacobians = jacobians.reshape(n_sources, n_slots, codim, ambient_dim)
     norms = torch.sqrt((outputs**2).sum(-1) + _TINY)
     terms: dict[str, torch.Tensor] = {}
-    terms["norm_level"] = _weighted_mean((norms - slots["targets"] / epsilon) ** 2, valid)
+    terms["norm_level"] = _weighted_mean((norms - slots["levels"]) ** 2, valid)
+    signed_targets = slots["levels"][:, None] * slots["coefficients"]  # (P, l), in levels
+    terms["signed_level"] = _weighted_mean(((outputs - signed_targets) ** 2).sum(-1), valid)
 
     jacobian_energy = (jacobians**2).sum((-1, -2)) + _TINY
     tangent_part = torch.einsum("bpld,bdm->bplm", jacobians, batch["tangent_bases"])
@@ -138,6 +155,14 @@ def ecomann_loss(
     else:
         for name in ("reflection", "same_level", "fraction"):
             terms[name] = outputs.new_zeros(())
+
+    far_points, far_distances = batch["far_points"], batch["far_distances"]
+    if far_points.shape[1]:
+        far_norms = torch.linalg.vector_norm(network(far_points.reshape(-1, ambient_dim)), dim=-1) * output_levels
+        far_levels = far_distances.reshape(-1) / level_size
+        terms["far_field"] = (((far_norms - far_levels) / far_levels.clamp_min(1.0)) ** 2).mean()
+    else:
+        terms["far_field"] = outputs.new_zeros(())
 
     total = sum(getattr(weights, name) * value for name, value in terms.items())
     return total, terms

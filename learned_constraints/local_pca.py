@@ -30,13 +30,16 @@ _RELATIVE_VARIANCE_FLOOR = 1e-4
 
 
 def default_n_neighbors(ambient_dim: int) -> int:
-    """K used when none is given: ``max(16, 4 d)``.
+    """K used when none is given: ``max(10, 2 d)``.
 
-    A neighbourhood must hold clearly more than d points for its covariance to show which
-    directions are flat, but each extra neighbour widens it and lets curvature leak into the
-    normal eigenvalues. Growing K linearly in d keeps the ratio of points to unknowns of the
-    covariance fit roughly constant; the authors' K = 2 * 2^d (128 for d = 6, 4096 for d = 11)
-    makes the neighbourhood span most of the data in higher dimensions.
+    A neighbourhood must hold clearly more points than the tangent dimension (< d) for its
+    covariance to show which directions are flat, but every extra neighbour widens it, and
+    curvature then leaks into the normal eigenvalues (their share grows like r^4 against the
+    tangent spread's r^2). Measured on this project's datasets, the margin of the codim estimate
+    shrinks as K grows (Orient, d = 6: median log-gap 3.40 for the right l against 2.98 for the
+    next best at K = 12, but the wrong l wins from K = 32 on; Handover, d = 8: 3.38 against 1.55
+    at K = 16, 1.98 against 1.96 at K = 48). K = 2 d grows linearly with d; the authors' K = 2 * 2^d
+    (128 for d = 6, 4096 for d = 11) makes the neighbourhood span most of the data.
 
     Args:
         ambient_dim: d.
@@ -44,7 +47,7 @@ def default_n_neighbors(ambient_dim: int) -> int:
     Returns:
         The number of neighbours K.
     """
-    return max(16, 4 * int(ambient_dim))
+    return max(10, 2 * int(ambient_dim))
 
 
 class LocalPCA:
@@ -52,7 +55,7 @@ class LocalPCA:
 
     Args:
         n_neighbors: K, neighbours per point (the point itself is added). ``None``:
-            :func:`default_n_neighbors`.
+            :func:`default_n_neighbors` (``max(10, 2 d)``).
         codim: l, the number of constraints. ``None``: estimated from the eigenvalue gaps.
 
     Attributes (after ``fit``):

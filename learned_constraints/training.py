@@ -2,7 +2,7 @@
 
 ``train_module(module, loss, data, options)`` splits the rows of ``data`` (a dict of tensors that
 share their first dimension, one row per training unit) into a training and a validation part,
-runs mini-batch Adam or RMSprop, evaluates the validation loss after every epoch, keeps the
+runs mini-batch Adam or RMSprop (halving the step size when the selection loss stalls), evaluates the validation loss after every epoch, keeps the
 parameters of the best epoch, stops early when the validation loss has not improved for
 ``patience`` epochs, and restores the best parameters at the end. Ctrl-C stops training and also
 keeps the best parameters so far (the result says it was interrupted).
@@ -39,7 +39,9 @@ class TrainingOptions:
     """Settings of :func:`train_module`.
 
     Attributes:
-        epochs: Maximum number of passes over the training rows.
+        epochs: Maximum number of epochs.
+        max_rows_per_epoch: An epoch visits at most this many training rows, a fresh random
+            subset each epoch; ``None`` visits all of them.
         batch_size: Rows per mini-batch.
         learning_rate: Optimiser step size.
         optimizer: ``"adam"`` or ``"rmsprop"``.
@@ -47,18 +49,22 @@ class TrainingOptions:
         validation_fraction: Share of the rows held out for model selection, in [0, 1). With 0
             the training loss selects the epoch.
         patience: Stop after this many epochs without a better validation loss; ``None`` never.
+        lr_patience: Halve the learning rate after this many epochs without a better selection
+            loss; ``None`` keeps it constant.
         seed: Seeds the split and the batch order.
         progress: Show a tqdm bar (one tick per epoch) on stderr.
         description: Label of the progress bar.
     """
 
     epochs: int = 100
+    max_rows_per_epoch: int | None = None
     batch_size: int = 128
     learning_rate: float = 1e-3
     optimizer: str = "adam"
     weight_decay: float = 0.0
     validation_fraction: float = 0.15
     patience: int | None = 10
+    lr_patience: int | None = None
     seed: int = 0
     progress: bool = True
     description: str = "training"
@@ -66,6 +72,10 @@ class TrainingOptions:
     def __post_init__(self) -> None:
         if not (isinstance(self.epochs, int) and self.epochs >= 1):
             raise InvalidOption(f"epochs must be an integer >= 1, got {self.epochs!r}.")
+        if self.max_rows_per_epoch is not None and not (
+            isinstance(self.max_rows_per_epoch, int) and self.max_rows_per_epoch >= 1
+        ):
+            raise InvalidOption(f"max_rows_per_epoch must be an integer >= 1 or None, got {self.max_rows_per_epoch!r}.")
         if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
             raise InvalidOption(f"batch_size must be an integer >= 1, got {self.batch_size!r}.")
         if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
@@ -80,6 +90,8 @@ class TrainingOptions:
             raise InvalidOption(f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}.")
         if self.patience is not None and not (isinstance(self.patience, int) and self.patience >= 1):
             raise InvalidOption(f"patience must be an integer >= 1 or None, got {self.patience!r}.")
+        if self.lr_patience is not None and not (isinstance(self.lr_patience, int) and self.lr_patience >= 1):
+            raise InvalidOption(f"lr_patience must be an integer >= 1 or None, got {self.lr_patience!r}.")
 
 
 @dataclass
@@ -183,6 +195,9 @@ def train_module(
     optimizer = OPTIMIZERS[options.optimizer](
         module.parameters(), lr=options.learning_rate, weight_decay=options.weight_decay
     )
+    scheduler = None
+    if options.lr_patience is not None:
+        scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5, patience=options.lr_patience)
     generator = torch.Generator().manual_seed(options.seed)
     result = TrainingResult()
     best_state = {name: value.detach().clone() for name, value in module.state_dict().items()}
@@ -192,6 +207,7 @@ def train_module(
         with single_thread():
             for epoch in range(options.epochs):
                 order = train_rows[torch.randperm(train_rows.size, generator=generator).numpy()]
+                order = order[: options.max_rows_per_epoch]
                 running, count = 0.0, 0
                 for start in range(0, order.size, options.batch_size):
                     index = torch.from_numpy(order[start : start + options.batch_size])
@@ -199,7 +215,7 @@ def train_module(
                     if not torch.isfinite(value):
                         module.load_state_dict(best_state)
                         raise InvalidOption(
-                            f"The training loss became {float(value)} in epoch {epoch}; the best "
+                            f"The training loss became {float(value.detach())} in epoch {epoch}; the best "
                             "parameters so far were restored. Lower the learning rate."
                         )
                     optimizer.zero_grad(set_to_none=True)
@@ -214,6 +230,8 @@ def train_module(
                 if selection < result.best_loss:
                     result.best_loss, result.best_epoch = selection, epoch
                     best_state = {name: value.detach().clone() for name, value in module.state_dict().items()}
+                if scheduler is not None:
+                    scheduler.step(selection)
                 bar.update(1)
                 bar.set_postfix(train=f"{record['train_loss']:.4g}", val=f"{selection:.4g}", best=result.best_epoch)
                 if options.patience is not None and epoch - result.best_epoch >= options.patience:

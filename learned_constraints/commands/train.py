@@ -1,0 +1,104 @@
+"""``learned-constraints train MODEL_KIND --data FILE --out MODEL``: fit a learned constraint.
+
+The model kinds are a registry: ``MODEL_BUILDERS`` maps a name to a function that turns the
+parsed :class:`TrainCommandOptions` into an unfitted estimator (anything with ``fit(X)``,
+``save(path)``, ``codim`` and ``ambient_dim``). Adding a kind is one entry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from ..exceptions import InvalidOption
+
+
+@dataclass(frozen=True)
+class TrainCommandOptions:
+    """What the command line says about the model to train.
+
+    Attributes:
+        codim: ``--codim L`` or ``None``.
+        latent_dim: ``--latent-dim M`` or ``None``.
+        epochs: ``--epochs E`` or ``None`` (the estimator's default).
+        seed: ``--seed S``.
+        progress: Show progress bars (off with ``--quiet``).
+    """
+
+    codim: int | None = None
+    latent_dim: int | None = None
+    epochs: int | None = None
+    seed: int = 0
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("codim", "latent_dim", "epochs"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                flag = "--" + name.replace("_", "-")
+                raise InvalidOption(f"{flag} must be >= 1, got {value}.")
+        if self.seed < 0:
+            raise InvalidOption(f"--seed must be a non-negative integer, got {self.seed}.")
+
+
+def build_ecomann(options: TrainCommandOptions):
+    """An unfitted :class:`~learned_constraints.ECoMaNN` for these options."""
+    from ..ecomann import ECoMaNN
+
+    if options.latent_dim is not None:
+        raise InvalidOption(
+            "--latent-dim is a VAE option; ECoMaNN learns l constraints instead. Use --codim L "
+            "(or leave it out to estimate l), or train a vae."
+        )
+    kwargs = {"codim": options.codim, "seed": options.seed, "progress": options.progress}
+    if options.epochs is not None:
+        kwargs["epochs"] = options.epochs
+    return ECoMaNN(**kwargs)
+
+
+MODEL_BUILDERS: dict[str, Callable[[TrainCommandOptions], object]] = {"ecomann": build_ecomann}
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "train",
+        help="learn a constraint from on-manifold samples and save the model",
+        description="Fit a learned constraint to the points in FILE and write the model to MODEL "
+        "(atomically: a failed or interrupted run leaves an existing MODEL as it was).",
+    )
+    parser.add_argument("kind", help="model kind: " + ", ".join(sorted(MODEL_BUILDERS)))
+    parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
+    parser.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
+    parser.add_argument("--codim", type=int, default=None, metavar="L", help="number of constraints l (default: estimated)")
+    parser.add_argument("--latent-dim", type=int, default=None, metavar="M", help="latent dimension m (VAE)")
+    parser.add_argument("--epochs", type=int, default=None, metavar="E", help="maximum training epochs")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..atomic_files import check_writable_destination
+    from ..data_files import read_points
+    from ..exceptions import unknown_name_error
+
+    if args.kind not in MODEL_BUILDERS:
+        raise unknown_name_error("model kind", args.kind, MODEL_BUILDERS)
+    options = TrainCommandOptions(
+        codim=args.codim, latent_dim=args.latent_dim, epochs=args.epochs, seed=args.seed, progress=not args.quiet
+    )
+    model = MODEL_BUILDERS[args.kind](options)
+    check_writable_destination(args.out)  # fail before training, not after it
+    X, _ = read_points(args.data)
+    model.fit(X)
+    if getattr(model, "interrupted_", False):
+        raise KeyboardInterrupt
+    model.save(args.out)
+    seconds = getattr(model, "training_seconds_", float("nan"))
+    sys.stdout.write(
+        f"{args.kind}: learned l={model.codim} constraint(s) in d={model.ambient_dim} from {X.shape[0]} points "
+        f"in {seconds:.1f} s; wrote {args.out}\n"
+    )
+    return 0

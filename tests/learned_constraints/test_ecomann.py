@@ -1,0 +1,147 @@
+"""ECoMaNN: learns the sphere, exact folded layers, determinism, checkpoints, input errors."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+import torch
+
+import learned_constraints as lc
+from learned_constraints import CheckpointError, InvalidData, InvalidOption, NotFitted
+from learned_constraints.ecomann_losses import ECoMaNNLossWeights, mlp_value_and_jacobian
+from learned_constraints.networks import TanhMLP
+from problems.analytic import Sphere
+
+
+def sphere_points(n, seed=0, radius=1.0, center=(0.0, 0.0, 0.0)):
+    x = np.random.default_rng(seed).normal(size=(n, 3))
+    return radius * x / np.linalg.norm(x, axis=1, keepdims=True) + np.asarray(center)
+
+
+@pytest.fixture(scope="module")
+def sphere_model():
+    # Off-centre and not of unit radius: the input normalisation must handle it.
+    X = sphere_points(2000, radius=2.0, center=(1.0, -3.0, 0.5))
+    return lc.ECoMaNN(epochs=6, progress=False, seed=0).fit(X), X
+
+
+def test_a_short_training_learns_the_sphere(sphere_model):
+    model, X = sphere_model
+    truth = Sphere((1.0, -3.0, 0.5), 2.0)
+    probes = np.random.default_rng(5).uniform(X.min(0), X.max(0), size=(300, 3))
+    projected, converged = model.project(probes)
+    success = converged & (truth.error(projected) < 0.1)
+    assert success.mean() > 0.9
+    assert np.median(np.abs(model.h(X))) < 0.05
+    assert model.codim == 1 and model.ambient_dim == 3
+
+
+def test_fitted_attributes(sphere_model):
+    model, X = sphere_model
+    assert isinstance(model.network_, TanhMLP)
+    np.testing.assert_allclose(model.input_offset_, X.mean(axis=0))
+    assert model.input_scale_ > 0 and model.output_scale_ > 0 and model.epsilon_ > 0
+    assert model.codim_ == 1 and model.ambient_dim_ == 3 and model.n_neighbors_ == 10
+    assert len(model.history_) == 6 and 0 <= model.best_epoch_ < 6
+    best = model.history_[model.best_epoch_]["validation_loss"]
+    assert best == min(record["validation_loss"] for record in model.history_)
+    assert model.get_params()["codim"] is None and model.get_params()["epochs"] == 6
+
+
+def test_mlp_layers_reproduce_h_exactly(sphere_model):
+    model, X = sphere_model
+    layers = model.mlp_layers()
+    assert all(w.dtype == np.float64 and w.shape[0] == b.shape[0] for w, b in layers)
+    Q = np.random.default_rng(1).normal(size=(50, 3)) * 3
+    value = Q.T
+    for weight, bias in layers[:-1]:
+        value = np.tanh(weight @ value + bias[:, None])
+    value = layers[-1][0] @ value + layers[-1][1][:, None]
+    np.testing.assert_allclose(value.T, model.h(Q), rtol=1e-12, atol=1e-12)
+
+
+def test_forward_mode_jacobian_matches_autograd(sphere_model):
+    model, X = sphere_model
+    Q = torch.from_numpy(X[:20].copy())
+    values, jacobians = mlp_value_and_jacobian(model.network_, Q)
+    reference = torch.autograd.functional.jacobian(lambda q: model.network_(q).sum(0), Q).permute(1, 0, 2)
+    torch.testing.assert_close(jacobians, reference, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(values, model.network_(Q))
+
+
+def test_save_and_load_round_trip(sphere_model, tmp_path):
+    model, X = sphere_model
+    path = tmp_path / "sphere.npz"
+    model.save(path)
+    loaded = lc.load(path)
+    assert isinstance(loaded, lc.ECoMaNN)
+    np.testing.assert_array_equal(loaded.h(X[:100]), model.h(X[:100]))
+    np.testing.assert_array_equal(loaded.jacobian(X[:10]), model.jacobian(X[:10]))
+    assert loaded.best_epoch_ == model.best_epoch_ and loaded.get_params() == model.get_params()
+    with zipfile.ZipFile(path) as archive, archive.open("meta.npy") as handle:
+        meta = json.loads(str(np.lib.format.read_array(handle, allow_pickle=False)))
+    assert meta["kind"] == "ecomann" and meta["ambient_dim"] == 3 and meta["codim"] == 1
+    assert len(meta["data_hash"]) == 64 and meta["training_seconds"] > 0
+    assert meta["normalisation"]["scale"] == model.input_scale_
+
+
+def test_a_crafted_pickle_is_refused(tmp_path):
+    path = tmp_path / "evil.npz"
+    np.savez(path, meta=np.array([{"kind": "ecomann"}], dtype=object))
+    with pytest.raises(CheckpointError, match="corrupt|not a learned-constraints model"):
+        lc.load(path)
+
+
+def test_same_seed_gives_identical_weights_and_another_seed_does_not():
+    X = sphere_points(400, seed=3)
+
+    def weights(seed):
+        model = lc.ECoMaNN(epochs=2, progress=False, seed=seed).fit(X)
+        return np.concatenate([w.ravel() for layer in model.network_.numpy_weights() for w in layer])
+
+    first = weights(4)
+    np.testing.assert_array_equal(first, weights(4))
+    assert not np.array_equal(first, weights(5))
+
+
+def test_circle_gets_two_constraints_and_codim_can_be_forced():
+    t = np.random.default_rng(0).uniform(0, 2 * np.pi, 300)
+    X = np.c_[np.cos(t), np.sin(t), np.zeros_like(t)]
+    model = lc.ECoMaNN(epochs=1, progress=False).fit(X)
+    assert model.codim == 2 and model.h(X).shape == (300, 2) and model.jacobian(X[:4]).shape == (4, 2, 3)
+    forced = lc.ECoMaNN(codim=1, epochs=1, progress=False).fit(X)
+    assert forced.codim == 1
+
+
+def test_codim_before_fit_is_the_requested_value():
+    assert lc.ECoMaNN().codim is None
+    assert lc.ECoMaNN(codim=2).codim == 2
+    with pytest.raises(NotFitted, match="call fit"):
+        lc.ECoMaNN().h(np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize(
+    "X, options, error, match",
+    [
+        (np.full((100, 3), np.inf), {}, InvalidData, "NaN or inf"),
+        (np.zeros(30), {}, InvalidData, "2-D"),
+        (sphere_points(8), {}, InvalidData, "at least 11"),
+        (np.ones((40, 3)), {}, InvalidData, "All points of X are equal"),
+        (sphere_points(50), {"codim": 3}, InvalidOption, "1 <= l <= d-1 = 2"),
+        (sphere_points(50), {"codim": 0}, InvalidOption, "out of range"),
+        (sphere_points(50), {"hidden_sizes": ()}, InvalidOption, "hidden_sizes"),
+        (sphere_points(50), {"epsilon": -1.0}, InvalidOption, "epsilon must be > 0"),
+        (sphere_points(50), {"epochs": 0}, InvalidOption, "epochs must be"),
+        (sphere_points(50), {"optimizer": "lbfgs"}, InvalidOption, "Unknown optimizer"),
+        (sphere_points(50), {"loss_weights": {"norm_level": 1}}, InvalidOption, "ECoMaNNLossWeights"),
+    ],
+)
+def test_bad_input_is_refused(X, options, error, match):
+    with pytest.raises(error, match=match):
+        lc.ECoMaNN(progress=False, **options).fit(X)
+
+
+def test_negative_loss_weights_are_refused():
+    with pytest.raises(InvalidOption, match="'same_level' must be a number >= 0"):
+        ECoMaNNLossWeights(same_level=-1.0)

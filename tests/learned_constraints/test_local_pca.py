@@ -1,0 +1,82 @@
+"""Local PCA: bases, codim estimate from eigenvalue gaps, neighbourhoods and input errors."""
+
+import numpy as np
+import pytest
+
+from learned_constraints import InvalidData, InvalidOption
+from learned_constraints.local_pca import LocalPCA, default_n_neighbors
+
+
+def sphere_points(n, seed=0):
+    x = np.random.default_rng(seed).normal(size=(n, 3))
+    return x / np.linalg.norm(x, axis=1, keepdims=True)
+
+
+def circle_points(n, seed=0):
+    t = np.random.default_rng(seed).uniform(0, 2 * np.pi, n)
+    return np.c_[np.cos(t), np.sin(t), np.zeros(n)]
+
+
+def plane_points(n, seed=0):
+    xy = np.random.default_rng(seed).uniform(-1, 1, (n, 2))
+    return np.c_[xy, 0.5 * xy[:, 0] - 0.2 * xy[:, 1] + 0.3]
+
+
+@pytest.mark.parametrize(
+    "points, codim", [(sphere_points(1500), 1), (circle_points(500), 2), (plane_points(800), 1)]
+)
+def test_codim_is_estimated_from_eigenvalue_gaps(points, codim):
+    pca = LocalPCA().fit(points)
+    assert pca.codim_ == codim
+    assert pca.tangent_dim_ == 3 - codim
+    assert pca.normal_bases_.shape == (len(points), 3, codim)
+    assert pca.tangent_bases_.shape == (len(points), 3, 3 - codim)
+
+
+def test_sphere_normals_are_radial_and_bases_orthonormal():
+    X = sphere_points(2000)
+    pca = LocalPCA().fit(X)
+    radial_part = np.abs(np.einsum("nd,nd->n", pca.normal_bases_[:, :, 0], X))
+    assert np.median(radial_part) > 0.999
+    bases = np.concatenate([pca.tangent_bases_, pca.normal_bases_], axis=2)
+    gram = np.swapaxes(bases, 1, 2) @ bases
+    np.testing.assert_allclose(gram, np.broadcast_to(np.eye(3), gram.shape), atol=1e-10)
+    assert np.all(np.diff(pca.eigenvalues_, axis=1) <= 1e-15)
+
+
+def test_codim_can_be_overridden():
+    pca = LocalPCA(codim=2).fit(sphere_points(500))
+    assert pca.codim_ == 2 and pca.normal_bases_.shape[2] == 2
+
+
+def test_neighbours_exclude_the_point_itself_even_with_duplicates():
+    X = sphere_points(300)
+    X = np.concatenate([X, X[:5]])  # exact duplicates
+    pca = LocalPCA(n_neighbors=8).fit(X)
+    assert pca.neighbor_indices_.shape == (305, 8)
+    assert not np.any(pca.neighbor_indices_ == np.arange(305)[:, None])
+    assert np.all(np.diff(pca.neighbor_distances_, axis=1) >= 0)
+    assert pca.neighbor_distances_[0, 0] == 0.0  # its duplicate is its nearest neighbour
+
+
+def test_default_neighbours_grow_linearly_with_d():
+    assert default_n_neighbors(3) == 10
+    assert default_n_neighbors(8) == 16
+    assert default_n_neighbors(11) == 22
+
+
+@pytest.mark.parametrize(
+    "X, options, error, match",
+    [
+        (np.full((50, 3), np.nan), {}, InvalidData, "NaN or inf"),
+        (np.zeros(30), {}, InvalidData, "2-D"),
+        (sphere_points(10), {}, InvalidData, "at least 11"),
+        (np.zeros((50, 1)), {}, InvalidData, "d >= 2"),
+        (sphere_points(50), {"codim": 3}, InvalidOption, "1 <= l <= d-1 = 2"),
+        (sphere_points(50), {"codim": 0}, InvalidOption, "out of range"),
+        (sphere_points(50), {"n_neighbors": 1}, InvalidOption, "n_neighbors must be an integer >= 2"),
+    ],
+)
+def test_bad_input_is_refused(X, options, error, match):
+    with pytest.raises(error, match=match):
+        LocalPCA(**options).fit(X)

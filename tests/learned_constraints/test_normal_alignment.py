@@ -1,0 +1,78 @@
+"""Normal alignment: consistent signs (l = 1) and frames (l > 1) across the manifold."""
+
+import numpy as np
+
+from learned_constraints.local_pca import LocalPCA
+from learned_constraints.normal_alignment import (
+    align_normal_bases,
+    alignment_agreement,
+    procrustes_rotations,
+    spanning_tree_parents,
+    tree_depths,
+)
+
+
+def random_orthogonal(rng, n, l):
+    q, _ = np.linalg.qr(rng.normal(size=(n, l, l)))
+    return q
+
+
+def sphere_points(n, seed=0, center=(0.0, 0.0, 0.0)):
+    x = np.random.default_rng(seed).normal(size=(n, 3))
+    return x / np.linalg.norm(x, axis=1, keepdims=True) + np.asarray(center)
+
+
+def test_sphere_normals_all_point_to_the_same_side():
+    X = sphere_points(1500)
+    pca = LocalPCA().fit(X)
+    signs = np.random.default_rng(1).choice([-1.0, 1.0], size=(len(X), 1, 1))
+    aligned, parents = align_normal_bases(pca.normal_bases_ * signs, pca.neighbor_indices_, pca.neighbor_distances_)
+    radial = np.einsum("nd,nd->n", aligned[:, :, 0], X)
+    assert np.all(radial > 0.9) or np.all(radial < -0.9)
+    assert (parents < 0).sum() == 1
+    assert alignment_agreement(aligned, parents).min() > 0.9
+
+
+def test_circle_frames_are_consistent_after_random_scrambling():
+    rng = np.random.default_rng(2)
+    t = rng.uniform(0, 2 * np.pi, 600)
+    X = np.c_[np.cos(t), np.sin(t), np.zeros_like(t)]
+    pca = LocalPCA(codim=2).fit(X)
+    scrambled = pca.normal_bases_ @ random_orthogonal(rng, len(X), 2)
+    aligned, _ = align_normal_bases(scrambled, pca.neighbor_indices_, pca.neighbor_distances_)
+    # Coordinates of each aligned frame in the (radial, z) frame must be one and the same matrix.
+    radial = np.c_[np.cos(t), np.sin(t), np.zeros_like(t)]
+    coordinates = np.stack([np.einsum("nd,ndl->nl", radial, aligned), aligned[:, 2, :]], axis=1)
+    assert np.abs(coordinates - coordinates[0]).max() < 1e-2
+    # The aligned frames span the same normal spaces as the input.
+    np.testing.assert_allclose(
+        aligned @ np.swapaxes(aligned, 1, 2), scrambled @ np.swapaxes(scrambled, 1, 2), atol=1e-12
+    )
+
+
+def test_disconnected_components_get_one_root_each():
+    X = np.concatenate([sphere_points(400, 0), sphere_points(400, 1, center=(10.0, 0.0, 0.0))])
+    pca = LocalPCA().fit(X)
+    aligned, parents = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_)
+    assert (parents < 0).sum() == 2
+    for part, centre in ((slice(0, 400), 0.0), (slice(400, 800), 10.0)):
+        offsets = X[part] - np.array([centre, 0.0, 0.0])
+        radial = np.einsum("nd,nd->n", aligned[part, :, 0], offsets)
+        assert np.all(radial > 0.9) or np.all(radial < -0.9)
+
+
+def test_tree_parents_and_depths_of_a_chain():
+    x = np.arange(6, dtype=float)[:, None] * np.array([[1.0, 0.0]])
+    indices = np.array([[1, 2], [0, 2], [1, 3], [2, 4], [3, 5], [4, 3]])
+    distances = np.linalg.norm(x[indices] - x[:, None], axis=2)
+    parents = spanning_tree_parents(indices, distances)
+    np.testing.assert_array_equal(parents, [-1, 0, 1, 2, 3, 4])
+    np.testing.assert_array_equal(tree_depths(parents), [0, 1, 2, 3, 4, 5])
+
+
+def test_procrustes_recovers_a_known_rotation():
+    rng = np.random.default_rng(3)
+    frames, _ = np.linalg.qr(rng.normal(size=(20, 5, 2)))
+    rotations = random_orthogonal(rng, 20, 2)
+    found = procrustes_rotations(frames, frames @ rotations)
+    np.testing.assert_allclose(found, rotations, atol=1e-12)

@@ -1,0 +1,132 @@
+"""The generic training loop: selection of the best epoch, early stopping, Ctrl-C, determinism."""
+
+import numpy as np
+import pytest
+import torch
+
+from learned_constraints import InvalidData, InvalidOption
+from learned_constraints.training import TrainingOptions, split_rows, train_module
+
+
+def regression_data(n=200, seed=0):
+    generator = torch.Generator().manual_seed(seed)
+    x = torch.randn(n, 3, generator=generator, dtype=torch.float64)
+    y = x @ torch.tensor([[1.0], [-2.0], [0.5]], dtype=torch.float64) + 0.3
+    return {"x": x, "y": y}
+
+
+def linear_model(seed=0):
+    model = torch.nn.Linear(3, 1, dtype=torch.float64)
+    generator = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for parameter in model.parameters():
+            parameter.copy_(torch.randn(parameter.shape, generator=generator, dtype=torch.float64))
+    return model
+
+
+def mse(model):
+    def loss(batch):
+        error = model(batch["x"]) - batch["y"]
+        return (error**2).mean(), {"abs": error.abs().mean()}
+
+    return loss
+
+
+def options(**overrides):
+    return TrainingOptions(**{"epochs": 20, "batch_size": 32, "learning_rate": 0.05, "progress": False, **overrides})
+
+
+def test_training_fits_and_keeps_the_best_epoch():
+    model = linear_model()
+    data = regression_data()
+    result = train_module(model, mse(model), data, options())
+    validation = [record["validation_loss"] for record in result.history]
+    assert result.best_epoch == int(np.argmin(validation))
+    assert result.best_loss == min(validation) < 1e-2
+    assert {"train_loss", "validation_loss", "validation_abs"} <= set(result.history[0])
+    _, validation_rows = split_rows(200, 0.15, 0)
+    with torch.no_grad():
+        index = torch.from_numpy(validation_rows)
+        final = float(((model(data["x"][index]) - data["y"][index]) ** 2).mean())
+    assert final == pytest.approx(result.best_loss, rel=1e-12)
+
+
+def test_same_seed_gives_identical_parameters():
+    weights = []
+    for _ in range(2):
+        model = linear_model(seed=1)
+        train_module(model, mse(model), regression_data(), options(epochs=3, seed=7))
+        weights.append(torch.cat([p.detach().ravel() for p in model.parameters()]))
+    assert torch.equal(weights[0], weights[1])
+
+
+def test_patience_stops_a_run_that_no_longer_improves():
+    model = linear_model()
+    constant = torch.nn.Parameter(torch.zeros((), dtype=torch.float64))
+    model.register_parameter("unused", constant)
+    result = train_module(model, lambda batch: (batch["x"] * 0).sum() + constant * 0 + 1.0, regression_data(), options(patience=3))
+    assert result.stopped_early and len(result.history) == 4 and result.best_epoch == 0
+
+
+def test_ctrl_c_keeps_the_best_parameters_so_far():
+    model = linear_model()
+    calls = {"n": 0}
+    inner = mse(model)
+
+    def interrupting(batch):
+        calls["n"] += 1
+        if calls["n"] > 40:
+            raise KeyboardInterrupt
+        return inner(batch)
+
+    result = train_module(model, interrupting, regression_data(), options())
+    assert result.interrupted and len(result.history) >= 1
+    assert result.best_epoch == len(result.history) - 1 or result.best_loss <= min(
+        r["validation_loss"] for r in result.history
+    )
+
+
+def test_rows_per_epoch_limits_the_batches():
+    model = linear_model()
+    seen = []
+
+    def counting(batch):
+        if torch.is_grad_enabled():
+            seen.append(batch["x"].shape[0])
+        return mse(model)(batch)
+
+    train_module(model, counting, regression_data(), options(epochs=2, max_rows_per_epoch=50, batch_size=20))
+    assert seen == [20, 20, 10, 20, 20, 10]
+
+
+def test_a_diverging_loss_is_reported():
+    model = linear_model()
+    with pytest.raises(InvalidOption, match="Lower the learning rate"):
+        train_module(model, lambda batch: model(batch["x"]).sum() * float("nan"), regression_data(), options())
+
+
+def test_inconsistent_data_is_refused():
+    model = linear_model()
+    data = {"x": torch.zeros(10, 3), "y": torch.zeros(9, 1)}
+    with pytest.raises(InvalidData, match="one common first dimension"):
+        train_module(model, mse(model), data, options())
+    with pytest.raises(InvalidData, match="at least 2 rows"):
+        train_module(model, mse(model), {"x": torch.zeros(1, 3)}, options())
+
+
+@pytest.mark.parametrize(
+    "overrides, match",
+    [
+        ({"epochs": 0}, "epochs must be"),
+        ({"batch_size": 0}, "batch_size must be"),
+        ({"learning_rate": -1.0}, "learning_rate must be > 0"),
+        ({"optimizer": "sgd9"}, "Unknown optimizer 'sgd9'. Available: adam, rmsprop"),
+        ({"validation_fraction": 1.0}, r"validation_fraction must be in \[0, 1\)"),
+        ({"patience": 0}, "patience must be"),
+        ({"lr_patience": 0}, "lr_patience must be"),
+        ({"max_rows_per_epoch": 0}, "max_rows_per_epoch must be"),
+    ],
+)
+def test_bad_options_are_refused(overrides, match):
+    with pytest.raises(InvalidOption, match=match):
+        TrainingOptions(**overrides)

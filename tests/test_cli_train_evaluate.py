@@ -1,0 +1,98 @@
+"""`learned-constraints train` and `evaluate`: outputs, JSON, bad input exits 2, files untouched."""
+
+import json
+
+import numpy as np
+import pytest
+
+from learned_constraints.cli import main
+
+
+@pytest.fixture(scope="module")
+def sphere_dataset(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("data")
+    path = folder / "sphere.npz"
+    assert main(["dataset", "sphere", "--out", str(path), "--n", "600", "--quiet"]) == 0
+    return path
+
+
+@pytest.fixture(scope="module")
+def trained_model(sphere_dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("models") / "sphere_model.npz"
+    status = main(["train", "ecomann", "--data", str(sphere_dataset), "--out", str(out), "--epochs", "3", "--quiet"])
+    assert status == 0 and out.is_file()
+    return out
+
+
+def test_evaluate_json_reports_success_against_the_ground_truth(trained_model, sphere_dataset, capsys):
+    capsys.readouterr()
+    assert main(["evaluate", str(trained_model), "--data", str(sphere_dataset), "--json", "--probes", "100"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["ground_truth"] is True and result["dataset"] == "sphere"
+    assert result["codim"] == 1 and result["ambient_dim"] == 3 and result["kind"] == "ecomann"
+    assert 0 <= result["success_fraction"] <= 1 and result["n_probes"] == 100
+
+
+def test_evaluate_on_a_plain_array_reports_learned_statistics_only(trained_model, tmp_path, capsys):
+    array = tmp_path / "points.npy"
+    x = np.random.default_rng(0).normal(size=(200, 3))
+    np.save(array, x / np.linalg.norm(x, axis=1, keepdims=True))
+    capsys.readouterr()
+    assert main(["evaluate", str(trained_model), "--data", str(array), "--probes", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "no known ground truth" in out and "learned ||h||" in out
+
+
+def test_training_on_a_csv_with_a_given_codim(tmp_path, capsys):
+    x = np.random.default_rng(1).normal(size=(300, 3))
+    csv = tmp_path / "points.csv"
+    np.savetxt(csv, x / np.linalg.norm(x, axis=1, keepdims=True), delimiter=",")
+    out = tmp_path / "model.npz"
+    assert main(["train", "ecomann", "--data", str(csv), "--out", str(out), "--codim", "2", "--epochs", "1", "--quiet"]) == 0
+    assert "learned l=2" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "arguments, match",
+    [
+        (["--latent-dim", "2"], "--latent-dim is a VAE option"),
+        (["--codim", "3"], "1 <= l <= d-1 = 2"),
+        (["--epochs", "0"], "--epochs must be >= 1"),
+    ],
+)
+def test_bad_training_options_exit_2_and_leave_out_untouched(sphere_dataset, tmp_path, capsys, arguments, match):
+    out = tmp_path / "model.npz"
+    out.write_bytes(b"previous")
+    status = main(["train", "ecomann", "--data", str(sphere_dataset), "--out", str(out), "--quiet", *arguments])
+    assert status == 2
+    error = capsys.readouterr().err
+    assert len(error.strip().splitlines()) == 1 and match in error
+    assert out.read_bytes() == b"previous"
+
+
+def test_bad_data_exits_2_and_leaves_out_untouched(tmp_path, capsys):
+    data = tmp_path / "bad.npy"
+    bad = np.ones((50, 3))
+    bad[7, 1] = np.nan
+    np.save(data, bad)
+    out = tmp_path / "model.npz"
+    out.write_bytes(b"previous")
+    assert main(["train", "ecomann", "--data", str(data), "--out", str(out), "--quiet"]) == 2
+    assert "NaN or inf" in capsys.readouterr().err
+    assert out.read_bytes() == b"previous"
+
+
+def test_unknown_kind_and_missing_files_exit_2(sphere_dataset, tmp_path, capsys):
+    assert main(["train", "gan", "--data", str(sphere_dataset), "--out", str(tmp_path / "m.npz")]) == 2
+    assert "Unknown model kind 'gan'. Available: ecomann" in capsys.readouterr().err
+    assert main(["train", "ecomann", "--data", str(tmp_path / "none.npz"), "--out", str(tmp_path / "m.npz")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_evaluate_refuses_a_corrupt_model(sphere_dataset, tmp_path, capsys):
+    model = tmp_path / "corrupt.npz"
+    model.write_bytes(b"not a zip file")
+    assert main(["evaluate", str(model), "--data", str(sphere_dataset)]) == 2
+    error = capsys.readouterr().err
+    assert len(error.strip().splitlines()) == 1 and "corrupt" in error
