@@ -38,6 +38,8 @@ EVALUATIONS = ("compiled", "autograd")
 SPACE_KINDS = ("projected", "atlas", "tangent_bundle")
 """The constrained state spaces :func:`constrained_state_space` builds."""
 
+_TINY = np.finfo(np.float64).tiny
+
 
 class _AutogradKernels:
     """The callbacks of :class:`ConstraintKernels <learned_constraints.compiled_mlp.ConstraintKernels>`
@@ -91,7 +93,10 @@ class _AutogradKernels:
         for _ in range(max_iterations):
             if not norm > squared_tolerance:
                 break
-            trial = cache_x - gauss_newton_step(cache_h[None, :], cache_J[None])[0]
+            if not np.abs(cache_J @ cache_J.T).max() > _TINY:  # J = 0: no step reduces h
+                break
+            with np.errstate(over="ignore", invalid="ignore"):  # non-finite steps are caught below
+                trial = cache_x - gauss_newton_step(cache_h[None, :], cache_J[None])[0]
             previous = cache_x.copy()
             if not np.isfinite(trial).all() or self._load(trial, cache_x, cache_h, cache_J) != OK:
                 self._load(previous, cache_x, cache_h, cache_J)
