@@ -36,14 +36,14 @@ def check_constraint_spec(spec: str) -> None:
         )
 
 
-def _train(kind: str, q, meta: dict, scenario: Scenario, codim: int, progress: bool):
+def _train(kind: str, q, scenario: Scenario, codim: int, progress: bool):
     import torch
 
     torch.set_num_threads(1)
     if kind == "ecomann":
         from learned_constraints.ecomann import ECoMaNN
 
-        return ECoMaNN(codim=codim, seed=scenario.training_seed, progress=progress).fit(q, dataset_meta=meta)
+        return ECoMaNN(codim=codim, seed=scenario.training_seed, progress=progress).fit(q)
     from learned_constraints.vae import PRESETS, VAE
 
     latent_dim = q.shape[1] - codim
@@ -76,11 +76,11 @@ def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLik
     problem = get_problem(scenario.problem)
     codim = problem.manifolds[problem.learnable].codim
     # The data's hash names the model, so a changed generator or size retrains.
-    q, meta = generate_dataset(scenario.dataset, scenario.training_points, seed=scenario.training_seed, progress=progress)
+    q, _ = generate_dataset(scenario.dataset, scenario.training_points, seed=scenario.training_seed, progress=progress)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
     path = cache_dir / f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}-{data_hash(q)[:16]}.npz"
     if not path.is_file():
-        model = _train(kind, q, meta, scenario, codim, progress)
+        model = _train(kind, q, scenario, codim, progress)
         model.save(path)
     return path

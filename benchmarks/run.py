@@ -359,10 +359,14 @@ def _run_ray(jobs: Sequence[Job], address: str | None) -> Iterable[tuple[Job, di
         ) from None
     if not ray.is_initialized():
         ray.init(address=None if address in (None, "local") else address, log_to_driver=False)
-    package = str(Path(__file__).resolve().parent)
-    # A fresh worker process per run (max_calls=1), so that each run seeds OMPL; the benchmarks
-    # package travels with the tasks, the installed packages must be on the cluster.
-    remote = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(run_job).options(runtime_env={"py_modules": [package]})
+    import sys
+
+    from ray import cloudpickle
+
+    # A fresh worker process per run (max_calls=1), so that each run seeds OMPL. This module
+    # travels by value (the cluster needs only the installed packages, not the repo's benchmarks/).
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    remote = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(run_job)
     pending = {}
     for job in jobs:
         if job.model_path is not None:
