@@ -50,8 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     model.save(out / "sphere_ecomann.npz")
     report = evaluate_projection(model, q, ground_truth_for(meta), seed=args.seed)
     print(f"    trained in {training_s:.0f} s, estimated l = {model.codim}; projection success "
-          f"{100 * report.success_rate:.1f} % of 1000 random points, median true error "
-          f"{report.median_error:.4f}", flush=True)
+          f"{100 * report.success_fraction:.1f} % of 1000 random points, median true error "
+          f"{report.median_true_error:.4f}", flush=True)
     plot_level_sets(model, out / "learned_sphere_level_sets.png", data=q)
 
     print("3/4 planning the hourglass with the learned sphere", flush=True)

@@ -37,7 +37,7 @@ def plot_level_sets(
     """
     if model.ambient_dim != 3:
         raise InvalidOption(f"Level-set pictures need a model with d=3; this one has d={model.ambient_dim}.")
-    figure, axes = plt.subplots(1, len(planes), figsize=(5.5 * len(planes), 5))
+    figure, axes = plt.subplots(1, len(planes), figsize=(6.0 * len(planes), 5), layout="constrained")
     axes = np.atleast_1d(axes)
     ticks = np.linspace(-extent, extent, resolution)
     for ax, (axis, value) in zip(axes, planes):
@@ -63,8 +63,9 @@ def plot_level_sets(
         names = "xyz"
         ax.set_xlabel(names[free[0]])
         ax.set_ylabel(names[free[1]])
-        ax.set_title(f"learned h on the plane {axis} = {value:g} (black: h = 0)")
+        ax.set_title(f"{axis} = {value:g}; black: learned h = 0")
         ax.set_aspect("equal")
     with atomic_write(out, "wb") as handle:
-        figure.savefig(handle, format="png", dpi=100, bbox_inches="tight")
+        figure.suptitle("Level sets and normals of the learned constraint")
+        figure.savefig(handle, format="png", dpi=100)
     plt.close(figure)

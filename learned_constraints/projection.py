@@ -28,8 +28,9 @@ def gauss_newton_step(values: np.ndarray, jacobians: np.ndarray, damping: float 
     gram = jacobians @ np.swapaxes(jacobians, 1, 2)  # (N, l, l)
     scale = np.maximum(np.abs(gram).max(axis=(1, 2), keepdims=True), 1e-300)
     gram = gram + damping * scale * np.eye(gram.shape[1])
-    weights = np.linalg.solve(gram, values[..., None])  # (N, l, 1)
-    return (np.swapaxes(jacobians, 1, 2) @ weights)[..., 0]
+    with np.errstate(invalid="ignore", over="ignore"):  # J == 0 gives NaN steps; callers drop them
+        weights = np.linalg.solve(gram, values[..., None])  # (N, l, 1)
+        return (np.swapaxes(jacobians, 1, 2) @ weights)[..., 0]
 
 
 def project_points(
@@ -63,6 +64,7 @@ def project_points(
             break
         index = np.flatnonzero(active)
         step = gauss_newton_step(values[index], jacobians[index])
+        step[~np.isfinite(step).all(axis=1)] = 0.0  # J == 0 (e.g. saturated tanh): the point is stuck
         step_size = np.ones(index.size)
         pending = np.ones(index.size, dtype=bool)
         for _ in range(max_halvings + 1):
