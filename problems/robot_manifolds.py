@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from learned_constraints.exceptions import InvalidOption
 
+from . import _kernels
 from .analytic.base import AnalyticManifold
 from .inequalities import Inequality
 from .robots import Kinematics, SiteKinematics, axis_jacobian
@@ -41,20 +42,6 @@ def upright_jacobian(z: np.ndarray, z_jacobian: np.ndarray) -> np.ndarray:
     """d(upright_residual)/dq from z (..., 3) and dz/dq (..., 3, d) -> (..., 2, d)."""
     denominator = np.maximum(1.0 + z[..., 2], 1e-12)[..., None, None]
     return 2.0 * z_jacobian[..., :2, :] / denominator - 2.0 * z[..., :2, None] * z_jacobian[..., 2:3, :] / denominator**2
-
-
-def _upright_one(xmat: np.ndarray, jacr: np.ndarray | None, out_values, out_jacobian) -> None:
-    """Scalar upright residual (and its (2, d) Jacobian) from a flat site_xmat and jacr (3, d)."""
-    zx, zy, zz = xmat[2], xmat[5], xmat[8]
-    denominator = max(1.0 + zz, 1e-12)
-    if out_values is not None:
-        out_values[0] = 2.0 * zx / denominator
-        out_values[1] = 2.0 * zy / denominator
-    if out_jacobian is not None:
-        minus_skew = np.array([[0.0, zz, -zy], [-zz, 0.0, zx], [zy, -zx, 0.0]])
-        z_jacobian = minus_skew @ jacr  # (3, d): column i is w_i x z
-        scale = 2.0 / denominator
-        out_jacobian[:, :] = scale * z_jacobian[:2] - (scale / denominator) * np.array([[zx], [zy]]) * z_jacobian[2]
 
 
 class RobotManifold(AnalyticManifold):
@@ -122,19 +109,13 @@ class RobotManifold(AnalyticManifold):
         for iteration in range(max_iterations + 1):
             data = self._posed(x)
             self._evaluate_one(data, values, None)
-            if values @ values <= squared_tolerance:
+            if _kernels.squared_norm(values) <= squared_tolerance:
                 return True
             if iteration == max_iterations:
                 return False
             mujoco.mj_comPos(model, data)
             self._evaluate_one(data, None, jacobian)
-            if self.codim == 1:
-                row = jacobian[0]
-                x -= row * (values[0] / max(float(row @ row), 1e-300))
-            else:
-                gram = jacobian @ jacobian.T
-                gram.flat[:: self.codim + 1] += 1e-12
-                x -= jacobian.T @ np.linalg.solve(gram, values)
+            _kernels.gauss_newton_update(x, values, jacobian)
         return False
 
     def h(self, X: npt.ArrayLike) -> np.ndarray:
@@ -185,8 +166,11 @@ class EndEffectorUpright(RobotManifold):
         super().__init__(kinematics, 2, "ee-upright")
 
     def _evaluate_one(self, data, values, jacobian) -> None:
-        jacr = None if jacobian is None else self._site_jacobian(data)[1]
-        _upright_one(data.site_xmat[self.kinematics.site_ids[0]], jacr, values, jacobian)
+        xmat = data.site_xmat[self.kinematics.site_ids[0]]
+        if values is not None:
+            _kernels.upright_values(xmat, values)
+        if jacobian is not None:
+            _kernels.upright_jacobian(xmat, self._site_jacobian(data)[1], self.ambient_dim, jacobian)
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return upright_residual(kin.rotations[:, 0, :, 2])
@@ -243,12 +227,12 @@ class Handover(RobotManifold):
         hand, tray = self.kinematics.site_ids
         if values is not None:
             values[:3] = data.site_xpos[hand] - data.site_xpos[tray]
-            _upright_one(data.site_xmat[hand], None, values[3:], None)
+            _kernels.upright_values(data.site_xmat[hand], values[3:])
         if jacobian is not None:
             jacp_tray = self._site_jacobian(data, 1)[0].copy()
             jacp_hand, jacr_hand = self._site_jacobian(data, 0)
             jacobian[:3, :] = jacp_hand - jacp_tray
-            _upright_one(data.site_xmat[hand], jacr_hand, None, jacobian[3:])
+            _kernels.upright_jacobian(data.site_xmat[hand], jacr_hand, self.ambient_dim, jacobian[3:])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         offset = kin.positions[:, 0] - kin.positions[:, 1]

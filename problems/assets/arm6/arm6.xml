@@ -1,6 +1,6 @@
 <!-- A 6-DOF arm: base yaw (j1, z), shoulder and elbow pitch (j2, j3, y), a roll-pitch-roll wrist
      (j4 z, j5 y, j6 z), capsule links and a two-finger hand. The end-effector site `ee` sits between
-     the fingers; its z-axis is the axis of a grasped cup (the hand's x-axis), so "upright" means
+     the fingers; its z-axis is the axis of a grasped cup (minus the hand x-axis), so "upright" means
      z_ee = world z with the hand approaching sideways.
      Collision scheme (all scenes in problems/assets): robot geoms contype=2 conaffinity=3, obstacles
      contype=1 conaffinity=2. Parent-child bodies are filtered by MuJoCo; the world-welded base and
@@ -36,7 +36,7 @@
                   <geom name="palm_g" type="box" size="0.03 0.065 0.015" pos="0 0 0.045"/>
                   <geom name="finger_l_g" type="box" size="0.02 0.008 0.045" pos="0 0.053 0.105"/>
                   <geom name="finger_r_g" type="box" size="0.02 0.008 0.045" pos="0 -0.053 0.105"/>
-                  <site name="ee" pos="0 0 0.105" euler="0 1.5708 0" size="0.012" rgba="1 0 0 1"/>
+                  <site name="ee" pos="0 0 0.105" euler="0 -1.5708 0" size="0.012" rgba="1 0 0 1"/>
                 </body>
               </body>
             </body>
