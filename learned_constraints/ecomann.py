@@ -218,7 +218,9 @@ class ECoMaNN(LearnedManifold):
         normalised = (X - offset) / scale
 
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
-        aligned, _ = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_)
+        aligned, _ = align_normal_bases(
+            pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised
+        )
         epsilon = pca.tangent_scale_ if self.epsilon is None else self.epsilon / scale
         if self.n_levels is None:
             n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))

@@ -12,6 +12,16 @@ rotated within SO(l)); for l = 1 it is the sign of n_i . n_p.
 Tree: the minimum spanning tree of the symmetrised kNN graph (edge weights = distances), walked
 breadth-first from a root per connected component; all nodes of one tree depth are aligned in one
 batched step.
+
+Separate pieces (the kNN graph has several components, e.g. the two parallel sheets of the Plane
+dataset in joint space) are then oriented one after another, each against the closest piece
+already oriented, through the closest pair of points (a, b) between them. For l > 1 the frame is
+carried across that bridge by Procrustes, as across any tree edge. For l = 1 that would be wrong
+for pieces that face each other: two parallel sheets with the same normal direction force h to
+change sign a second time between them, a spurious zero sheet where projections end. So when the
+bridge w = b - a is mostly along both normals, the sign is chosen to make the normals of the two
+facing sides point both towards or both away from each other (n_a . w and n_b . w of opposite
+sign), which lets h keep one sign between the pieces.
 """
 
 from __future__ import annotations
@@ -19,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
+from scipy.spatial import cKDTree
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from .exceptions import InvalidData
@@ -83,7 +94,10 @@ def procrustes_rotations(frames: np.ndarray, targets: np.ndarray) -> np.ndarray:
 
 
 def align_normal_bases(
-    normal_bases: npt.ArrayLike, neighbor_indices: np.ndarray, neighbor_distances: np.ndarray
+    normal_bases: npt.ArrayLike,
+    neighbor_indices: np.ndarray,
+    neighbor_distances: np.ndarray,
+    points: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Rotate every normal basis onto its spanning-tree parent's, from the roots outwards.
 
@@ -91,6 +105,8 @@ def align_normal_bases(
         normal_bases: PCA normal bases, shape (N, d, l), orthonormal columns.
         neighbor_indices: kNN indices (self excluded), shape (N, K).
         neighbor_distances: kNN distances, shape (N, K).
+        points: The samples, shape (N, d); needed to orient separate pieces against each other
+            (without them each piece keeps the orientation of its own root).
 
     Returns:
         ``(aligned (N, d, l), parents (N,))``: the aligned bases (each the input times an
@@ -107,6 +123,8 @@ def align_normal_bases(
         )
     parents = spanning_tree_parents(neighbor_indices, neighbor_distances)
     depths = tree_depths(parents)
+    if points is not None and points.shape[0] != bases.shape[0]:
+        raise InvalidData(f"points must have {bases.shape[0]} rows like normal_bases; got {points.shape}.")
     aligned = bases.copy()
     order = np.argsort(depths, kind="stable")
     boundaries = np.searchsorted(depths[order], np.arange(1, depths.max() + 2))
@@ -114,7 +132,44 @@ def align_normal_bases(
         nodes = order[start:stop]
         rotations = procrustes_rotations(bases[nodes], aligned[parents[nodes]])
         aligned[nodes] = bases[nodes] @ rotations
+    if points is not None and (parents < 0).sum() > 1:
+        _orient_pieces(np.asarray(points, dtype=np.float64), aligned, parents)
     return aligned, parents
+
+
+FACING = 0.5
+"""|cos| between the bridge and both normals above which two l = 1 pieces count as facing."""
+
+
+def _orient_pieces(points: np.ndarray, aligned: np.ndarray, parents: np.ndarray) -> None:
+    """Orient every piece of the forest against the closest piece already oriented (in place)."""
+    roots = np.flatnonzero(parents < 0)
+    jump = np.where(parents < 0, np.arange(parents.size), parents)
+    while not np.array_equal(jump[jump], jump):
+        jump = jump[jump]
+    sizes = np.array([(jump == root).sum() for root in roots])
+    done = jump == roots[np.argmax(sizes)]
+    while not done.all():
+        done_index = np.flatnonzero(done)
+        distances, nearest = cKDTree(points[done_index]).query(points[~done], k=1)
+        closest = int(np.argmin(distances))
+        b = np.flatnonzero(~done)[closest]
+        a = done_index[nearest[closest]]
+        piece = jump == jump[b]
+        if aligned.shape[2] == 1:
+            bridge = points[b] - points[a]
+            bridge = bridge / max(np.linalg.norm(bridge), 1e-300)
+            along_a, along_b = aligned[a, :, 0] @ bridge, aligned[b, :, 0] @ bridge
+            if min(abs(along_a), abs(along_b)) > FACING:
+                flip = along_a * along_b > 0
+            else:
+                flip = aligned[a, :, 0] @ aligned[b, :, 0] < 0
+            if flip:
+                aligned[piece] *= -1.0
+        else:
+            rotation = procrustes_rotations(aligned[b][None], aligned[a][None])[0]
+            aligned[piece] = aligned[piece] @ rotation
+        done |= piece
 
 
 def alignment_agreement(aligned: np.ndarray, parents: np.ndarray) -> np.ndarray:

@@ -76,3 +76,19 @@ def test_procrustes_recovers_a_known_rotation():
     rotations = random_orthogonal(rng, 20, 2)
     found = procrustes_rotations(frames, frames @ rotations)
     np.testing.assert_allclose(found, rotations, atol=1e-12)
+
+
+def test_parallel_sheets_get_facing_normals_so_h_need_not_cross_zero_between_them():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(-1, 1, (800, 2))
+    X = np.c_[xy, np.where(np.arange(800) < 400, 0.0, 0.5)]  # two sheets z = 0 and z = 0.5
+    pca = LocalPCA().fit(X)
+    for seed in range(3):
+        signs = np.random.default_rng(seed).choice([-1.0, 1.0], size=(800, 1, 1))
+        aligned, parents = align_normal_bases(
+            pca.normal_bases_ * signs, pca.neighbor_indices_, pca.neighbor_distances_, X
+        )
+        assert (parents < 0).sum() == 2
+        lower, upper = np.sign(aligned[:400, 2, 0]), np.sign(aligned[400:, 2, 0])
+        assert len(set(lower)) == 1 and len(set(upper)) == 1
+        assert lower[0] == -upper[0]  # both towards each other, or both away
