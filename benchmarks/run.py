@@ -3,8 +3,8 @@
 OMPL's random numbers can be seeded only before their first use in a process, and forked
 workers share one stream (OMPL notes, section 6), so each run is a job for a *spawned* process
 that serves exactly one job (``max_tasks_per_child=1``, or Ray's ``max_calls=1``) with its own
-seed. Run ``r`` of every problem and constraint uses seed ``seed + r``: the constraints face the
-same random draws.
+seed. Run ``r`` of every problem and constraint uses seed ``seed + r`` (``seed`` >= 1: OMPL
+replaces 0 by 1): the constraints face the same random draws.
 
 Each finished run is added to ``DIR/results.csv`` at once (the file is rewritten atomically), so
 an interrupted benchmark keeps its finished runs and ``resume=True`` skips them. ``DIR/benchmark.json``
@@ -28,16 +28,20 @@ from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from learned_constraints.exceptions import InvalidOption
+from learned_constraints.exceptions import InvalidOption, unknown_name_error
 
 from .learned_models import LEARNED_KINDS, cached_model_path, check_constraint_spec, constraint_label
 from .registry import Scenario, get_scenario
 
+START_METHODS = ("spawn", "forkserver")
+FORKSERVER_PRELOAD = ["benchmarks.run", "planners", "problems.registry", "problems.hourglass", "learned_constraints.constraint",
+                      "learned_constraints.ecomann", "learned_constraints.vae"]
+"""Modules the fork server imports once (importing OMPL does not start its random numbers)."""
 CONFIG_FILE = "benchmark.json"
 RESULTS_FILE = "results.csv"
 BASE_COLUMNS = (
     "problem", "constraint", "label", "run", "seed", "solved", "time_s", "wall_s", "path_length",
-    "max_error", "mean_error", "projections", "projection_failures", "learned_projection_failures",
+    "ompl_seed", "max_error", "mean_error", "projections", "projection_failures", "learned_projection_failures",
     "collision_checks", "hit_time_cap", "failed_stage", "n_stages", "d", "l", "model", "error", "versions",
 )
 """CSV columns before the per-stage ones (``stage<i>_time_s``, ``stage<i>_path_length``)."""
@@ -59,10 +63,14 @@ class BenchmarkOptions:
         ray_address: Run the jobs on this Ray cluster (``"local"`` starts one here) instead of a
             local process pool; ``None``: local pool (or an already initialised Ray, see ``use_ray``).
         use_ray: Use Ray (the one already initialised in this process, else ``ray_address``).
-        seed: Run r has seed ``seed + r``.
+        seed: Run r has seed ``seed + r``; at least 1, because OMPL replaces a seed of 0 by 1
+            (then runs 0 and 1 would share OMPL's random numbers).
         cache_dir: Folder of trained models; ``None``: ``out/models``.
         count_projections: Count OMPL projections and their failures per run (a thin Python
             wrapper around each stage's ``project``; set False to time the bare planner).
+        start_method: ``"spawn"`` (default: each run a new interpreter) or ``"forkserver"``
+            (each run forked from a server that has imported the libraries but never drawn a
+            random number, so OMPL's seed still takes; saves the imports per run).
         progress: Show progress bars on stderr.
     """
 
@@ -75,9 +83,10 @@ class BenchmarkOptions:
     resume: bool = False
     ray_address: str | None = None
     use_ray: bool = False
-    seed: int = 0
+    seed: int = 1
     cache_dir: Path | None = None
     count_projections: bool = True
+    start_method: str = "spawn"
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -94,8 +103,10 @@ class BenchmarkOptions:
             raise InvalidOption(f"The time limit must be > 0 seconds, got {self.time_limit}.")
         if int(self.workers) != self.workers or self.workers < 1:
             raise InvalidOption(f"workers must be an integer >= 1, got {self.workers}.")
-        if self.seed < 0:
-            raise InvalidOption(f"The seed must be >= 0, got {self.seed}.")
+        if int(self.seed) != self.seed or self.seed < 1:
+            raise InvalidOption(f"The seed must be an integer >= 1 (OMPL replaces 0 by 1), got {self.seed}.")
+        if self.start_method not in START_METHODS:
+            raise unknown_name_error("start method", self.start_method, START_METHODS)
         labels = [constraint_label(c) for c in self.constraints]
         if len(set(labels)) != len(labels):
             raise InvalidOption(f"Two constraints share a name in {labels}; rename a model file.")
@@ -227,6 +238,7 @@ def run_job(job: Job) -> dict:
         counter.install()
     result = plan(problem, SMPOptions(seed=job.seed, time_limit=job.time_limit), constraints)
     row.update(
+        ompl_seed=int(ou.RNG.getSeed()),  # differs from seed if OMPL's random numbers had started before
         solved=bool(result.solved), time_s=float(result.time_s), collision_checks=int(result.n_collision_checks),
         hit_time_cap=bool(result.hit_time_cap), failed_stage=result.failed_stage or "",
     )
@@ -334,8 +346,10 @@ def _prepare_folder(options: BenchmarkOptions, config: dict) -> list[dict]:
 
 
 # -- executors -----------------------------------------------------------------------------
-def _run_local(jobs: Sequence[Job], workers: int) -> Iterable[tuple[Job, dict]]:
-    context = multiprocessing.get_context("spawn")
+def _run_local(jobs: Sequence[Job], workers: int, start_method: str) -> Iterable[tuple[Job, dict]]:
+    context = multiprocessing.get_context(start_method)
+    if start_method == "forkserver":
+        context.set_forkserver_preload(FORKSERVER_PRELOAD)
     with ProcessPoolExecutor(max_workers=workers, mp_context=context, max_tasks_per_child=1) as pool:
         futures: dict[Future, Job] = {pool.submit(run_job, job): job for job in jobs}
         try:
@@ -480,7 +494,7 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
     if options.use_ray or options.ray_address is not None:
         results = _run_ray(todo, options.ray_address)
     else:
-        results = _run_local(todo, min(options.workers, max(len(todo), 1)))
+        results = _run_local(todo, min(options.workers, max(len(todo), 1)), options.start_method)
     with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="benchmark", unit="run",
               disable=not options.progress) as bar:
         for _, row in results:

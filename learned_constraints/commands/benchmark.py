@@ -35,8 +35,12 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--resume", action="store_true", help="continue the benchmark in DIR, skipping finished runs")
     parser.add_argument("--ray", metavar="ADDRESS", default=None,
                         help="run on a Ray cluster at ADDRESS ('auto', ray://host:10001, or 'local'); needs the ray extra")
-    parser.add_argument("--seed", type=int, default=0, help="run r uses seed SEED + r (default 0)")
+    parser.add_argument("--seed", type=int, default=1, help="run r uses seed SEED + r (default 1; OMPL ignores 0)")
     parser.add_argument("--cache", metavar="DIR", default=None, help="folder of trained models (default DIR/models)")
+    parser.add_argument("--start-method", default="spawn", choices=("spawn", "forkserver"),
+                        help="how each run's fresh process starts: spawn (default) or forkserver (libraries imported once)")
+    parser.add_argument("--no-count-projections", action="store_true",
+                        help="do not wrap project() to count projections and failures (times the bare planner)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(run=run)
 
@@ -72,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         ray_address=args.ray,
         seed=args.seed,
         cache_dir=None if args.cache is None else Path(args.cache),
+        count_projections=not args.no_count_projections,
+        start_method=args.start_method,
         progress=not args.no_progress,
     )
     report = runner.run_benchmark(options)

@@ -25,7 +25,8 @@ def test_a_tiny_benchmark_runs_on_local_ray(tmp_path, local_ray):
     report = run_benchmark(options)
     assert report.n_ran == 2
     rows = read_results(out / "results.csv")
-    assert sorted((r["run"], r["seed"]) for r in rows) == [(0, 0), (1, 1)]
+    assert sorted((r["run"], r["seed"]) for r in rows) == [(0, 1), (1, 2)]
+    assert all(r["ompl_seed"] == r["seed"] for r in rows)  # each run in a fresh Ray worker process
     assert all(r["error"] is None for r in rows), [r["error"] for r in rows]
     assert all(r["collision_checks"] > 0 and r["stage0_time_s"] > 0 for r in rows)
     assert (out / "results.log").is_file() and (out / "summary.png").is_file()

@@ -25,25 +25,28 @@ def test_runs_are_kept_as_they_finish_and_resume_reruns_only_the_missing(tmp_pat
     report = run_benchmark(BenchmarkOptions(out=out, runs=2, workers=2, **TINY), on_row=on_row)
     assert report.n_ran == 2 and saved_when_reported == [True, True]
     rows = read_results(out / "results.csv")
-    assert sorted((r["run"], r["seed"]) for r in rows) == [(0, 0), (1, 1)]
+    assert sorted((r["run"], r["seed"]) for r in rows) == [(0, 1), (1, 2)]
     for row in rows:
         assert row["error"] is None, row["error"]
         assert row["problem"] == "hourglass" and row["constraint"] == "analytic" and row["d"] == 3 and row["l"] == 1
         assert row["n_stages"] == 3 and row["stage0_time_s"] > 0 and row["collision_checks"] > 0
         assert row["projections"] > 0 and row["projection_failures"] >= 0 and "ompl==2.0.1" in row["versions"]
+        assert row["ompl_seed"] == row["seed"]  # the seed took: OMPL's random numbers had not started
         if row["solved"]:
             assert 0 <= row["mean_error"] <= row["max_error"] < 1e-3 and row["path_length"] > 7.0
     for name in ("results.log", "ompl/hourglass.log", "summary.md", "summary.png", "benchmark.json"):
         assert (out / name).is_file(), name
-    # Run 1 crashed (its worker died): resume keeps run 0 and runs run 1 again.
+    # Run 1 crashed (its worker died): resume keeps run 0 and runs run 1 again (forked from a
+    # server that imported OMPL: the seed must still take).
     with open(out / "results.csv", newline="") as handle:
         header = next(csv.reader(handle))
     rows = [r if r["run"] == 0 else {**r, "error": "BrokenProcessPool: the worker died"} for r in rows]
     write_results(out / "results.csv", rows, header)
-    again = run_benchmark(BenchmarkOptions(out=out, runs=2, resume=True, **TINY))
+    again = run_benchmark(BenchmarkOptions(out=out, runs=2, resume=True, start_method="forkserver", **TINY))
     assert again.n_ran == 1
     resumed = read_results(out / "results.csv")
     assert sorted(r["run"] for r in resumed) == [0, 1] and all(r["error"] is None for r in resumed)
+    assert all(r["ompl_seed"] == r["seed"] for r in resumed)
     assert next(r for r in resumed if r["run"] == 0)["wall_s"] == rows[0]["wall_s"]
     assert "| hourglass | analytic | " in (out / "summary.md").read_text()
     # Nothing left to do: no process is started.
@@ -76,6 +79,8 @@ def test_folders_holding_results_are_refused(tmp_path):
         ({"constraints": ()}, InvalidOption, "at least one --constraint"),
         ({"constraints": ("analytic", "analytic")}, InvalidOption, "given twice"),
         ({"constraints": ("a/m.npz", "b/m.npz")}, InvalidOption, "share a name"),
+        ({"seed": 0}, InvalidOption, "seed must be an integer >= 1"),
+        ({"start_method": "fork"}, UnknownName, "Unknown start method 'fork'. Available: forkserver, spawn"),
     ],
 )
 def test_bad_options_are_refused(tmp_path, options, error, match):
