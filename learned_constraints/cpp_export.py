@@ -161,7 +161,7 @@ def _forward_body(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     previous = "q"
     for k, (weight, _) in enumerate(layers[:-1]):
         lines.append(
-            f"            a.a{k} = (weight{k}() * {previous} + bias{k}()).unaryExpr(&tanhOf);"
+            f"            a.a{k} = (1.0 - 2.0 / ((2.0 * (weight{k}() * {previous} + bias{k}()).array()).exp() + 1.0)).matrix();"
         )
         previous = f"a.a{k}"
     last = len(layers) - 1
@@ -223,7 +223,8 @@ def header_source(
 //
 //   h(q) = W_n tanh(... tanh(W_1 q + b_1) ...) + b_n                  shape (l,)
 //   J(q) = W_n D_(n-1) W_(n-1) ... D_1 W_1, D_k = diag(1 - a_k^2)     shape (l, d)
-//   (a_k: activation of hidden layer k). Same mathematics as learned_constraints' Python model.
+//   a_k = tanh(z_k), the activation of hidden layer k, evaluated as 1 - 2 / (exp(2 z_k) + 1) (vectorised
+//   exp; exact at +-inf), as learned_constraints' compiled Python path does.
 //
 // Needs only OMPL (>= 1.4) and Eigen 3; C++14. Header-only: include it in any number of files.
 // The class holds no mutable state, so one instance may be shared between planning threads.
@@ -232,7 +233,6 @@ def header_source(
 #ifndef {guard}
 #define {guard}
 
-#include <cmath>
 #include <limits>
 #include <string>
 
@@ -360,11 +360,6 @@ namespace learned_constraints
         {{
 {_activation_members(layers)}
         }};
-
-        static double tanhOf(double value)
-        {{
-            return std::tanh(value);
-        }}
 
         static void checkSize(const char *method, const char *what, Eigen::Index got, unsigned int expected)
         {{

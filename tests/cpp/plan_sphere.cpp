@@ -19,13 +19,15 @@
 // Modes (stdout only carries results; exit status 0 solved / done, 1 not solved, 2 bad usage or input):
 //   plan_sphere plan SEED SECONDS   solve, simplify and interpolate; prints "solved 1", "time <s>",
 //                                   "states <n>", then one state per line (17 significant digits)
-//   plan_sphere solve SEED SECONDS  one fresh solve only; prints "solved <0|1> time <s>" (for benchmarks)
+//   plan_sphere serve SEED SECONDS  seeds OMPL's RNG once, then answers every "solve" line on stdin with one
+//                                   fresh solve: "solved <0|1> time <s>" (benchmarks/cpp_vs_python.py)
 //   plan_sphere eval                reads points (d numbers each) from stdin; prints one line per point:
 //                                   h (l numbers) then J row by row (l * d numbers), 17 significant digits
 
 #include "make_constraint.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -50,7 +52,7 @@ namespace
     int usage(const std::string &message)
     {
         std::cerr << "plan_sphere: " << message
-                  << " (usage: plan_sphere plan SEED SECONDS | plan_sphere solve SEED SECONDS | plan_sphere eval)\n";
+                  << " (usage: plan_sphere plan SEED SECONDS | plan_sphere serve SEED SECONDS | plan_sphere eval)\n";
         return 2;
     }
 
@@ -93,9 +95,9 @@ namespace
         return 0;
     }
 
-    int plan(unsigned int seed, double seconds, bool printPath)
+    /** One fresh SimpleSetup and RRTConnect solve; prints the result (and with printPath the path). */
+    int plan(double seconds, bool printPath)
     {
-        ompl::RNG::setSeed(seed);
         const ob::ConstraintPtr constraint = makeLearnedConstraint();
         const unsigned int d = constraint->getAmbientDimension();
         if (d != 3)
@@ -129,6 +131,7 @@ namespace
         if (!printPath)
         {
             std::printf("solved %d time %.9g\n", solved ? 1 : 0, setup.getLastPlanComputationTime());
+            std::fflush(stdout);
             return solved ? 0 : 1;
         }
         std::printf("solved %d\ntime %.9g\n", solved ? 1 : 0, setup.getLastPlanComputationTime());
@@ -153,14 +156,25 @@ int main(int argc, char **argv)
     const std::string mode = argc > 1 ? argv[1] : "";
     if (mode == "eval" && argc == 2)
         return evaluatePoints();
-    if ((mode == "plan" || mode == "solve") && argc == 4)
+    if ((mode == "plan" || mode == "serve") && argc == 4)
     {
         char *seedEnd = nullptr, *secondsEnd = nullptr;
         const unsigned long seed = std::strtoul(argv[2], &seedEnd, 10);
         const double seconds = std::strtod(argv[3], &secondsEnd);
         if (*seedEnd != '\0' || *secondsEnd != '\0' || !(seconds > 0))
             return usage("SEED must be a non-negative integer and SECONDS a number > 0");
-        return plan(static_cast<unsigned int>(seed), seconds, mode == "plan");
+        ompl::RNG::setSeed(static_cast<std::uint_fast32_t>(seed));
+        if (mode == "plan")
+            return plan(seconds, true);
+        std::string line;
+        while (std::getline(std::cin, line))
+        {
+            if (line != "solve")
+                return usage("serve expects lines 'solve', got '" + line + "'");
+            if (plan(seconds, false) == 2)
+                return 2;
+        }
+        return 0;
     }
     return usage("unknown mode or wrong number of arguments");
 }

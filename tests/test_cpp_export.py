@@ -1,0 +1,321 @@
+"""Tests of ``learned-constraints export --format cpp`` (learned_constraints/cpp_export.py).
+
+The exported header is compiled against the system OMPL (Debian's libompl-dev) into
+tests/cpp/plan_sphere.cpp, which evaluates the constraint and plans on a learned sphere; the
+results are compared with the Python model. ``scripts/install_cpp_deps.sh`` installs the compiler,
+OMPL and Eigen when they are missing and we are root; otherwise those tests are skipped.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import learned_constraints as lc
+from learned_constraints.cli import main
+from learned_constraints.cpp_export import export_cpp
+
+REPO = Path(__file__).resolve().parents[1]
+CPP_DIR = REPO / "tests" / "cpp"
+INSTALL_SCRIPT = REPO / "scripts" / "install_cpp_deps.sh"
+CLASS_NAME = "LearnedSphereConstraint"
+GAP_HALF_WIDTH = 0.15  # [rad], the passage through the blocked ring |z| < 0.1
+SPHERE_FIT = 1e-2
+"""Typical distance of the learned sphere from the unit sphere: the median along the path must be below it."""
+SPHERE_FIT_WORST = 3e-2
+"""Worst distance allowed anywhere on the path: a 15-epoch ECoMaNN fits the unit sphere to ~2e-2 at its
+worst (measured 0.019-0.026 over the whole sphere for several seeds and settings); 1e-2 everywhere needs a
+longer-trained model."""
+
+
+# -- tool chain -----------------------------------------------------------------------------------
+def _find_toolchain() -> tuple[str, list[str]] | None:
+    compiler = shutil.which("g++") or shutil.which("c++")
+    ompl = sorted(glob.glob("/usr/include/ompl-*/ompl/base/Constraint.h"))
+    eigen = Path("/usr/include/eigen3/Eigen/Core")
+    if compiler is None or not ompl or not eigen.is_file():
+        return None
+    ompl_include = str(Path(ompl[-1]).parents[2])
+    return compiler, [f"-I{ompl_include}", "-I/usr/include/eigen3"]
+
+
+@pytest.fixture(scope="module")
+def toolchain() -> tuple[str, list[str]]:
+    """(compiler, include flags); installs g++/OMPL/Eigen when missing and root, else skips."""
+    found = _find_toolchain()
+    if found is None and hasattr(os, "geteuid") and os.geteuid() == 0 and shutil.which("apt-get"):
+        subprocess.run(["sh", str(INSTALL_SCRIPT)], check=False, stdout=subprocess.DEVNULL, timeout=900)
+        found = _find_toolchain()
+    if found is None:
+        pytest.skip(
+            "no C++ compiler with OMPL and Eigen headers (/usr/include/ompl-*/, /usr/include/eigen3/) and not "
+            "root to install them; run scripts/install_cpp_deps.sh as root"
+        )
+    return found
+
+
+@pytest.fixture(scope="module")
+def planner_object(toolchain, tmp_path_factory):
+    """plan_sphere.cpp compiled to an object file in the background (it does not depend on the model)."""
+    compiler, includes = toolchain
+    output = tmp_path_factory.mktemp("planner") / "plan_sphere.o"
+    process = subprocess.Popen(
+        [compiler, "-O2", "-std=c++14", *includes, "-c", str(CPP_DIR / "plan_sphere.cpp"), "-o", str(output)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    yield process, output
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+
+
+def _link_program(toolchain, planner_object, export_dir: Path, class_name: str, out: Path) -> Path:
+    compiler, includes = toolchain
+    constraint_object = out.with_suffix(".o")
+    compiled = subprocess.run(
+        [compiler, "-O2", "-std=c++14", "-Wall", "-Wextra", "-Werror", *includes, f"-I{export_dir}",
+         f'-DLC_CONSTRAINT_HEADER="{class_name}.h"', f"-DLC_CONSTRAINT_CLASS={class_name}",
+         "-c", str(CPP_DIR / "learned_constraint.cpp"), "-o", str(constraint_object)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert compiled.returncode == 0, compiled.stderr
+    process, planner = planner_object
+    planner_log = process.communicate()[0] if process.returncode is None else ""
+    assert process.returncode == 0, planner_log
+    linked = subprocess.run(
+        [compiler, str(planner), str(constraint_object), "-o", str(out), "-lompl"], capture_output=True, text=True
+    )
+    assert linked.returncode == 0, linked.stderr
+    return out
+
+
+# -- models -------------------------------------------------------------------------------------
+def _sphere_points(n: int, seed: int) -> np.ndarray:
+    points = np.random.default_rng(seed).normal(size=(n, 3))
+    return points / np.linalg.norm(points, axis=1, keepdims=True)
+
+
+@pytest.fixture(scope="module")
+def sphere_model_path(tmp_path_factory) -> Path:
+    """A real ECoMaNN fitted on unit-sphere samples for a few epochs, saved to disk."""
+    torch.set_num_threads(1)
+    model = lc.ECoMaNN(codim=1, epochs=15, batch_size=32, patience=None, progress=False, seed=1)
+    model.fit(_sphere_points(2000, seed=0))
+    path = tmp_path_factory.mktemp("model") / "sphere.npz"
+    model.save(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def sphere_model(sphere_model_path):
+    return lc.load(sphere_model_path)
+
+
+@pytest.fixture(scope="module")
+def sphere_export(sphere_model_path, tmp_path_factory) -> Path:
+    """The model exported through the command line."""
+    out = tmp_path_factory.mktemp("export") / "sphere_cpp"
+    command = ["export", str(sphere_model_path), "--format", "cpp", "--out", str(out), "--class-name", CLASS_NAME]
+    assert main(command) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def plan_sphere(toolchain, planner_object, sphere_export, tmp_path_factory) -> Path:
+    return _link_program(
+        toolchain, planner_object, sphere_export, CLASS_NAME, tmp_path_factory.mktemp("bin") / "plan_sphere"
+    )
+
+
+class TwoConstraintMLP:
+    """A fitted-model stand-in with l = 2 (d = 3), one hidden layer: exercises the l > 1 code."""
+
+    ambient_dim = 3
+    codim = 2
+    checkpoint_kind = "test-mlp"
+
+    def __init__(self, seed: int = 0) -> None:
+        rng = np.random.default_rng(seed)
+        self.layers = [(rng.normal(size=(7, 3)), rng.normal(size=7)), (rng.normal(size=(2, 7)), rng.normal(size=2))]
+
+    def mlp_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        return [(weight.copy(), bias.copy()) for weight, bias in self.layers]
+
+    def value_and_jacobian(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        (W1, b1), (W2, b2) = self.layers
+        hidden = np.tanh(X @ W1.T + b1)
+        values = hidden @ W2.T + b2
+        jacobians = np.einsum("ri,ni,ij->nrj", W2, 1.0 - hidden**2, W1)
+        return values, jacobians
+
+
+def _cpp_value_and_jacobian(program: Path, X: np.ndarray, codim: int) -> tuple[np.ndarray, np.ndarray]:
+    text = "\n".join(" ".join(repr(float(v)) for v in row) for row in X)
+    result = subprocess.run([str(program), "eval"], input=text, capture_output=True, text=True, check=True)
+    numbers = np.loadtxt(result.stdout.splitlines(), ndmin=2)
+    d = X.shape[1]
+    assert numbers.shape == (len(X), codim + codim * d)
+    return numbers[:, :codim], numbers[:, codim:].reshape(len(X), codim, d)
+
+
+# -- the header itself -------------------------------------------------------------------------
+def test_header_weights_round_trip_bit_exactly(sphere_model, sphere_export):
+    header = (sphere_export / f"{CLASS_NAME}.h").read_text()
+    blocks = re.findall(r"static const double data\[(\d+)\] = \{(.*?)\};", header, flags=re.S)
+    expected = [array for layer in sphere_model.mlp_layers() for array in layer]
+    assert len(blocks) == len(expected)
+    for (size, body), array in zip(blocks, expected):
+        parsed = np.array([float(text) for text in body.replace("\n", " ").split(",")])
+        assert int(size) == array.size == parsed.size
+        assert np.array_equal(parsed, array.ravel()), "a weight does not parse back to the same double"
+    assert f"class {CLASS_NAME} : public ompl::base::Constraint" in header
+    readme = (sphere_export / "README.md").read_text()
+    assert "find_package(ompl REQUIRED)" in readme and f"{CLASS_NAME}.h" in readme
+
+
+def test_export_reports_what_it_wrote(sphere_model_path, tmp_path, capsys):
+    out = tmp_path / "new" / "folder"
+    assert main(["export", str(sphere_model_path), "--out", str(out), "--class-name", "MySphere"]) == 0
+    assert sorted(path.name for path in out.iterdir()) == ["MySphere.h", "README.md"]
+    assert "class learned_constraints::MySphere, d=3, l=1" in capsys.readouterr().out
+
+
+# -- compiled against OMPL ---------------------------------------------------------------------
+def test_cpp_value_and_jacobian_equal_python(plan_sphere, sphere_model):
+    X = np.random.default_rng(7).uniform(-2.0, 2.0, size=(200, 3))
+    X[:50] = _sphere_points(50, seed=8)  # on the manifold too
+    cpp_values, cpp_jacobians = _cpp_value_and_jacobian(plan_sphere, X, codim=1)
+    values, jacobians = sphere_model.value_and_jacobian(X)
+    np.testing.assert_allclose(cpp_values, values, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cpp_jacobians, jacobians, rtol=0, atol=1e-9)
+    assert np.abs(jacobians).max() > 1e-2  # a comparison of zeros would prove nothing
+
+
+def test_cpp_planner_finds_a_path_on_the_learned_sphere(plan_sphere, sphere_model):
+    result = subprocess.run([str(plan_sphere), "plan", "1", "10"], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    lines = result.stdout.splitlines()
+    assert lines[0] == "solved 1" and lines[2].startswith("states ")
+    path = np.loadtxt(lines[3:], ndmin=2)
+    assert path.shape == (int(lines[2].split()[1]), 3) and len(path) > 10
+    learned_violation = np.abs(sphere_model.h(path)).max()
+    assert learned_violation < 1e-4  # on the Python model's manifold, to OMPL's projection tolerance
+    radius_error = np.abs(np.linalg.norm(path, axis=1) - 1.0)
+    assert np.median(radius_error) < SPHERE_FIT, f"median distance from the unit sphere {np.median(radius_error):.3g}"
+    assert radius_error.max() < SPHERE_FIT_WORST, f"path leaves the unit sphere by {radius_error.max():.3g}"
+    np.testing.assert_allclose(path[0], [0, 0, -1], atol=3e-2)
+    np.testing.assert_allclose(path[-1], [0, 0, 1], atol=3e-2)
+    in_ring = np.abs(path[:, 2]) < 0.1
+    assert in_ring.any(), "the path must cross the ring"
+    assert (np.abs(np.arctan2(path[in_ring, 1], path[in_ring, 0])) < GAP_HALF_WIDTH).all()
+    assert np.linalg.norm(np.diff(path, axis=0), axis=1).max() < 0.1  # interpolated, no jumps
+
+
+def test_cpp_serve_answers_one_solve_per_request(plan_sphere):
+    result = subprocess.run(
+        [str(plan_sphere), "serve", "3", "10"], input="solve\nsolve\n", capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    answers = [line.split() for line in result.stdout.splitlines()]
+    assert len(answers) == 2 and all(words[:2] == ["solved", "1"] and float(words[3]) > 0 for words in answers)
+
+
+def test_cpp_program_rejects_bad_usage(plan_sphere):
+    for arguments, stdin in ((["plan", "x", "1"], ""), (["serve", "1", "1"], "go\n"), (["eval"], "1 2\n")):
+        result = subprocess.run([str(plan_sphere), *arguments], input=stdin, capture_output=True, text=True)
+        assert result.returncode == 2 and result.stderr.startswith("plan_sphere: "), (arguments, result.stderr)
+
+
+def test_cpp_handles_several_constraints(toolchain, planner_object, tmp_path):
+    model = TwoConstraintMLP()
+    header = export_cpp(model, tmp_path / "export", class_name="TwoConstraints")
+    program = _link_program(toolchain, planner_object, header.parent, "TwoConstraints", tmp_path / "two")
+    X = np.random.default_rng(3).uniform(-2.0, 2.0, size=(50, 3))
+    cpp_values, cpp_jacobians = _cpp_value_and_jacobian(program, X, codim=2)
+    values, jacobians = model.value_and_jacobian(X)
+    np.testing.assert_allclose(cpp_values, values, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(cpp_jacobians, jacobians, rtol=0, atol=1e-9)
+
+
+# -- bad input ----------------------------------------------------------------------------------
+def test_vae_cannot_be_exported(tmp_path, capsys):
+    torch.set_num_threads(1)
+    vae = lc.VAE(latent_dim=2, hidden_sizes=(8,), epochs=1, progress=False, seed=0).fit(_sphere_points(300, seed=2))
+    vae.save(tmp_path / "vae.npz")
+    out = tmp_path / "out"
+    assert main(["export", str(tmp_path / "vae.npz"), "--format", "cpp", "--out", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1
+    assert "model kind 'vae' cannot be exported to C++ yet; " in error
+    assert not out.exists()
+    with pytest.raises(lc.InvalidOption, match="model kind 'vae' cannot be exported to C\\+\\+ yet"):
+        export_cpp(vae, out)
+
+
+def test_non_empty_output_folder_is_refused_and_left_alone(sphere_model_path, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    assert main(["export", str(sphere_model_path), "--format", "cpp", "--out", str(out)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "exists and is not empty" in error
+    assert [path.name for path in out.iterdir()] == ["keep.txt"] and (out / "keep.txt").read_text() == "mine"
+
+
+def test_empty_existing_output_folder_is_used(sphere_model, tmp_path):
+    (tmp_path / "out").mkdir()
+    assert export_cpp(sphere_model, tmp_path / "out", class_name="A").name == "A.h"
+
+
+@pytest.mark.parametrize(
+    "make_model, out_name, class_name, error, match",
+    [
+        (TwoConstraintMLP, "file.txt", None, lc.InvalidOption, "is a file"),
+        (TwoConstraintMLP, "out", "3D", lc.InvalidOption, "not a usable C\\+\\+ identifier"),
+        (TwoConstraintMLP, "out", "a__b", lc.InvalidOption, "not a usable C\\+\\+ identifier"),
+        (TwoConstraintMLP, "out", "has space", lc.InvalidOption, "not a usable C\\+\\+ identifier"),
+        (TwoConstraintMLP, "out", "class", lc.InvalidOption, "is a C\\+\\+ keyword"),
+        (lambda: lc.ECoMaNN(), "out", None, lc.NotFitted, "not fitted"),
+        (lambda: object(), "out", None, lc.InvalidOption, "model kind 'object' cannot be exported"),
+    ],
+)
+def test_bad_input_raises_and_writes_nothing(make_model, out_name, class_name, error, match, tmp_path):
+    (tmp_path / "file.txt").write_text("x")
+    with pytest.raises(error, match=match):
+        export_cpp(make_model(), tmp_path / out_name, class_name=class_name)
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_inconsistent_or_broken_layers_are_refused(tmp_path):
+    wrong_codim = TwoConstraintMLP()
+    wrong_codim.codim = 1
+    with pytest.raises(lc.DimensionMismatch, match="maps d=3 to l=2, but the model reports d=3, l=1"):
+        export_cpp(wrong_codim, tmp_path / "a")
+    broken = TwoConstraintMLP()
+    broken.layers[1][0][0, 0] = np.nan
+    with pytest.raises(lc.InvalidData, match="NaN or inf"):
+        export_cpp(broken, tmp_path / "b")
+    assert not any(tmp_path.iterdir())
+
+
+def test_missing_model_file_exits_2(tmp_path, capsys):
+    assert main(["export", str(tmp_path / "none.npz"), "--out", str(tmp_path / "out")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_unknown_format_exits_2(sphere_model_path, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["export", str(sphere_model_path), "--format", "onnx", "--out", str(tmp_path / "out")])
+    assert exit_info.value.code == 2
+    assert "invalid choice: 'onnx'" in capsys.readouterr().err
+
