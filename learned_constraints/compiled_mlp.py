@@ -53,6 +53,8 @@ WRONG_SHAPE = 4
 """Kernel status: the state or output buffer does not have the constraint's shape."""
 
 _DAMPING = 1e-12  # Tikhonov term of the l x l solve, relative to the largest entry of J J^T.
+MAX_HALVINGS = 10
+"""How often ``project`` halves a Newton step that does not reduce ||h|| before it stops."""
 _MAX_CACHED_KERNELS = 16
 
 Layers = Sequence[tuple[np.ndarray, np.ndarray]]
@@ -86,10 +88,13 @@ class ConstraintKernels:
         function: ``function(x (d,), out (l,), cache_x, cache_h, cache_J) -> status``.
         jacobian: ``jacobian(x (d,), out (l, d), cache_x, cache_h, cache_J) -> status``.
         project: ``project(x (d,), tolerance, max_iterations, cache_x, cache_h, cache_J) -> status``,
-            Newton's method exactly as OMPL's ``Constraint::project`` runs it (at most
-            ``max_iterations`` steps while ||h||^2 > tolerance^2; OK iff ||h||^2 < tolerance^2),
-            modifying ``x`` in place. A step that would make x or h non-finite is undone and the
-            loop stops (NOT_CONVERGED).
+            Newton's method as OMPL's ``Constraint::project`` runs it (at most ``max_iterations``
+            steps x <- x - J^+ h while ||h||^2 > tolerance^2; OK iff ||h||^2 < tolerance^2),
+            modifying ``x`` in place, with one safeguard: a step that does not reduce ||h|| (or
+            makes x or h non-finite) is halved, up to 10 times, and the loop stops when no
+            halving helps. Where full steps reduce ||h|| (near the manifold) this is OMPL's
+            iteration exactly; far from the data, where a learned h flattens out and full steps
+            overshoot by orders of magnitude, it still converges instead of diverging.
     """
 
     function: Callable
@@ -323,7 +328,9 @@ def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernel
         for r in range(l):
             norm += cache_h[r] * cache_h[r]
         step = np.empty(d)
-        previous = np.empty(d)
+        previous_x = np.empty(d)
+        previous_h = np.empty(l)
+        previous_J = np.empty((l, d))
         gram = np.empty((l, l))
         weights = np.empty(l)
         iteration = 0
@@ -331,23 +338,31 @@ def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernel
             iteration += 1
             if not min_norm_step(cache_h, cache_J, step, gram, weights):
                 break
-            finite = True
-            for j in range(d):
-                previous[j] = cache_x[j]
-                cache_x[j] -= step[j]
-                finite = finite and np.isfinite(cache_x[j])
-            if finite:
-                evaluate(cache_x, cache_h, cache_J)
-                for r in range(l):
-                    finite = finite and np.isfinite(cache_h[r])
-            if not finite:  # undo the step and keep the cache consistent
+            previous_x[:] = cache_x
+            previous_h[:] = cache_h
+            previous_J[:, :] = cache_J
+            step_size = 1.0
+            accepted = False
+            for _ in range(MAX_HALVINGS + 1):
+                finite = True
                 for j in range(d):
-                    cache_x[j] = previous[j]
-                evaluate(cache_x, cache_h, cache_J)
+                    cache_x[j] = previous_x[j] - step_size * step[j]
+                    finite = finite and np.isfinite(cache_x[j])
+                if finite:
+                    evaluate(cache_x, cache_h, cache_J)
+                    trial_norm = 0.0
+                    for r in range(l):
+                        trial_norm += cache_h[r] * cache_h[r]
+                    if trial_norm < norm:  # False for NaN
+                        accepted = True
+                        break
+                step_size *= 0.5
+            if not accepted:  # no step reduces ||h||: stop at the last point, cache consistent
+                cache_x[:] = previous_x
+                cache_h[:] = previous_h
+                cache_J[:, :] = previous_J
                 break
-            norm = 0.0
-            for r in range(l):
-                norm += cache_h[r] * cache_h[r]
+            norm = trial_norm
         for j in range(d):
             x[j] = cache_x[j]
         return OK if norm < squared_tolerance else NOT_CONVERGED

@@ -1,10 +1,20 @@
 """LearnedConstraint: a fitted model as an ``ompl.base.Constraint``, fast enough to plan with.
 
 Any OMPL user can hand it to ``ProjectedStateSpace``, ``AtlasStateSpace`` or
-``TangentBundleStateSpace`` exactly like a hand-written constraint::
+``TangentBundleStateSpace`` exactly like a hand-written constraint; from a saved model to a
+solved path::
 
-    constraint = lc.LearnedConstraint(lc.load("sphere.npz"))
-    space, si = lc.constrained_state_space([-2] * 3, [2] * 3, constraint, kind="projected")
+    constraint = lc.LearnedConstraint(lc.load("sphere.npz"))       # an ob.Constraint (d=3, l=1)
+    start, goal = np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0, 1.0])
+    assert constraint.project(start) and constraint.project(goal)  # onto the learned manifold
+    ambient = ob.RealVectorStateSpace(3); ambient.setBounds(-2.0, 2.0)
+    space = ob.ProjectedStateSpace(ambient, constraint)  # or lc.constrained_state_space(...)
+    si = ob.ConstrainedSpaceInformation(space)
+    setup = og.SimpleSetup(si)
+    setup.setStateValidityChecker(lambda state: bool(abs(state[2]) > 0.1 or state[0] > 0.9))
+    s, g = si.allocState(), si.allocState(); s.copy(start.tolist()); g.copy(goal.tolist())
+    setup.setStartAndGoalStates(s, g, 1e-3)
+    solved = setup.solve(5.0)                    # setup.getSolutionPath() lies on h = 0
 
 What each space needs (``shared/notes/ompl-python.md``):
 
@@ -28,7 +38,7 @@ import numpy.typing as npt
 import ompl.base as ob
 
 from . import compiled_mlp
-from .compiled_mlp import NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
+from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
 from .exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
 from .projection import gauss_newton_step
 
@@ -85,6 +95,7 @@ class _AutogradKernels:
         return status
 
     def project(self, x, tolerance, max_iterations, cache_x, cache_h, cache_J) -> int:
+        """Newton with step halving, as the compiled ``project`` kernel."""
         status = self._load(x, cache_x, cache_h, cache_J)
         if status != OK:
             return status
@@ -95,11 +106,19 @@ class _AutogradKernels:
                 break
             if not np.abs(cache_J @ cache_J.T).max() > _TINY:  # J = 0: no step reduces h
                 break
-            with np.errstate(over="ignore", invalid="ignore"):  # non-finite steps are caught below
-                trial = cache_x - gauss_newton_step(cache_h[None, :], cache_J[None])[0]
-            previous = cache_x.copy()
-            if not np.isfinite(trial).all() or self._load(trial, cache_x, cache_h, cache_J) != OK:
-                self._load(previous, cache_x, cache_h, cache_J)
+            with np.errstate(over="ignore", invalid="ignore"):  # non-finite trials are rejected below
+                step = gauss_newton_step(cache_h[None, :], cache_J[None])[0]
+            previous = (cache_x.copy(), cache_h.copy(), cache_J.copy())
+            accepted = False
+            for halving in range(MAX_HALVINGS + 1):
+                with np.errstate(over="ignore", invalid="ignore"):
+                    trial = previous[0] - 0.5**halving * step
+                if np.isfinite(trial).all() and self._load(trial, cache_x, cache_h, cache_J) == OK:
+                    if float(cache_h @ cache_h) < norm:
+                        accepted = True
+                        break
+            if not accepted:  # stop at the last point, cache consistent
+                cache_x[:], cache_h[:], cache_J[:, :] = previous
                 break
             norm = float(cache_h @ cache_h)
         x[:] = cache_x
@@ -124,7 +143,10 @@ class LearnedConstraint(ob.Constraint):
     Newton asks for J at the x of the preceding ``function`` call). ``project(x)`` (with
     ``project_override=True``) runs OMPL's Newton iteration ``x <- x - J^+ h`` in one callback:
     at most ``getMaxIterations()`` steps while ||h||^2 > ``getTolerance()``^2, x modified in
-    place, ``True`` iff converged. Every boolean returned is a Python ``bool``.
+    place, ``True`` iff converged; a step that does not reduce ||h|| is halved (up to
+    ``MAX_HALVINGS`` times) and Newton stops when no halving helps, so far from the data, where
+    a learned h flattens out, it converges or gives up early instead of diverging. Every
+    boolean returned is a Python ``bool``.
 
     Evaluation paths:
 

@@ -1,6 +1,8 @@
 """LearnedConstraint: exact against autograd, projects onto the learned zero set, plans with every
 constrained state space, rejects NaN and mismatched dimensions, returns exact Python bools."""
 
+import textwrap
+
 import numpy as np
 import ompl.base as ob
 import ompl.geometric as og
@@ -8,6 +10,7 @@ import pytest
 import torch
 
 import learned_constraints as lc
+import learned_constraints.constraint as constraint_module
 from learned_constraints.compiled_mlp import mlp_kernels
 from learned_constraints.ecomann import ECoMaNN
 from learned_constraints.networks import TanhMLP
@@ -160,6 +163,16 @@ def test_project_override_matches_ompls_own_newton(sphere_model, compiled):
         np.testing.assert_allclose(ours, theirs, atol=1e-9)
 
 
+@pytest.mark.parametrize("which", ["compiled", "autograd"])
+def test_project_converges_from_far_outside_the_training_data(which, compiled, autograd, sphere_model):
+    """Where the learned h flattens out, full Newton steps overshoot; halved steps still converge."""
+    constraint = {"compiled": compiled, "autograd": autograd}[which]
+    for x in np.array([[2.0, 2.0, 2.0], [-1.9, 0.3, 1.8], [0.1, -2.0, -1.9]]):
+        assert constraint.project(x) is True
+        assert abs(sphere_model.h(x[None])[0, 0]) < constraint.getTolerance()
+        assert np.all(np.abs(x) < 2.0)
+
+
 def test_project_accepts_an_ompl_state(compiled):
     space, si = lc.constrained_state_space([-2] * 3, [2] * 3, compiled)
     state = si.allocState()
@@ -308,3 +321,13 @@ def test_ecomann_compiled_equals_autograd_and_projects(ecomann):
     assert len(landed) >= 12
     assert np.abs(ecomann.h(np.array(landed))).max() < constraint.getTolerance()
 
+
+
+def test_documented_snippet_plans_from_a_saved_model(ecomann, tmp_path):
+    path = tmp_path / "sphere.npz"
+    ecomann.save(path)
+    docstring = constraint_module.__doc__
+    block = docstring.split("solved path::\n\n")[1].split("\n\n")[0]
+    namespace = {"lc": lc, "np": np, "ob": ob, "og": og}
+    exec(textwrap.dedent(block).replace('"sphere.npz"', repr(str(path))), namespace)
+    assert namespace["solved"].asString() == "Exact solution"
