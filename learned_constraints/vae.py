@@ -33,16 +33,18 @@ class VAEPreset:
         latent_dim: m.
         beta: Weight of the KL term.
         epochs: Training epochs.
+        allow_full_latent: latent_dim may equal d (Nav: a region, not a manifold).
     """
 
     hidden_sizes: tuple[int, ...]
     latent_dim: int
     beta: float = 0.25
     epochs: int = 200
+    allow_full_latent: bool = False
 
 
 PRESETS: dict[str, VAEPreset] = {
-    "nav": VAEPreset((6, 4), 2),
+    "nav": VAEPreset((6, 4), 2, allow_full_latent=True),
     "plane": VAEPreset((12, 9, 6), 2),
     "sphere": VAEPreset((8, 6, 6, 4), 2),
     "orient": VAEPreset((8, 6, 6, 4), 5),
@@ -74,7 +76,7 @@ MAX_LATENT_STEP = 1.0
 DEFAULT_EPOCHS = 200
 
 
-def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None) -> int:
+def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_full_latent: bool = False) -> int:
     if isinstance(latent_dim, bool) or not isinstance(latent_dim, (int, np.integer)) or latent_dim < 1:
         raise InvalidOption(
             f"latent_dim must be an integer >= 1 (the dimension of the learned manifold), got {latent_dim!r}."
@@ -83,6 +85,12 @@ def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None) -> int
         raise InvalidOption(
             f"latent_dim={latent_dim} exceeds the data's dimension d={ambient_dim}; "
             f"use 1 <= latent_dim <= d - 1 for a constraint of co-dimension d - latent_dim."
+        )
+    if ambient_dim is not None and latent_dim == ambient_dim and not allow_full_latent:
+        raise InvalidOption(
+            f"latent_dim={latent_dim} equals the data's dimension d={ambient_dim}, which leaves no constraint "
+            f"(co-dimension d - latent_dim = 0); use 1 <= latent_dim <= d - 1, or allow_full_latent=True "
+            "for a generator of a full-dimensional region (the paper's Nav VAE)."
         )
     return int(latent_dim)
 
@@ -127,9 +135,9 @@ class VAE(LearnedManifold):
     manifold; for l > 1 off the manifold it omits the term A^T (dP/dq) r, which is proportional to
     the distance. :meth:`compiled_evaluator` computes the same value and Jacobian in numba.
 
-    With ``latent_dim == d`` (the paper's Nav setting) the model is a generator of a
-    full-dimensional region only: ``sample`` and ``reconstruct`` work, the constraint methods
-    raise :class:`InvalidOption`.
+    With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
+    a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
+    constraint methods raise :class:`InvalidOption`.
 
     Args:
         latent_dim: m, the dimension of the manifold (1 <= m <= d - 1 for a constraint).
@@ -143,6 +151,7 @@ class VAE(LearnedManifold):
         refinement_steps: Most Gauss-Newton steps from the encoder mean to the foot point.
         seed: Seed of the initial weights, the split, the batches and the noise.
         progress: Show a tqdm bar on stderr while fitting.
+        allow_full_latent: Accept latent_dim == d (a generator without a constraint).
     """
 
     def __init__(
@@ -157,6 +166,7 @@ class VAE(LearnedManifold):
         refinement_steps: int = 50,
         seed: int = 0,
         progress: bool = True,
+        allow_full_latent: bool = False,
     ) -> None:
         self.latent_dim = latent_dim
         self.hidden_sizes = hidden_sizes
@@ -168,6 +178,7 @@ class VAE(LearnedManifold):
         self.refinement_steps = refinement_steps
         self.seed = seed
         self.progress = progress
+        self.allow_full_latent = allow_full_latent
 
     @classmethod
     def from_preset(cls, name: str, **overrides) -> "VAE":
@@ -188,6 +199,7 @@ class VAE(LearnedManifold):
             hidden_sizes=preset.hidden_sizes,
             beta=preset.beta,
             epochs=preset.epochs,
+            allow_full_latent=preset.allow_full_latent,
         )
         settings.update(overrides)
         return cls(**settings)
@@ -256,7 +268,7 @@ class VAE(LearnedManifold):
             raise InvalidOption(f"hidden_sizes must be positive integers, got {self.hidden_sizes!r}.")
         X = check_samples(X, min_samples=10)
         d = X.shape[1]
-        m = _check_latent_dim(self.latent_dim, d)
+        m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
         self._compiled_evaluator = None
         self.ambient_dim_ = d
         self.codim_ = d - m
@@ -271,6 +283,8 @@ class VAE(LearnedManifold):
         result = train_module(networks, self._loss(networks, generator), data, options)
         self.best_epoch_ = result.best_epoch
         self.best_validation_loss_ = result.best_loss
+        self.training_seconds_ = result.seconds
+        self.interrupted_ = result.interrupted
         self.data_hash_ = data_hash(X)
         self.reference_normals_ = self._normal_basis_at_origin() if self.codim_ > 1 else np.zeros((d, 0))
         return self
@@ -452,6 +466,7 @@ class VAE(LearnedManifold):
             "validation_fraction": float(self.validation_fraction),
             "refinement_steps": int(self.refinement_steps),
             "seed": int(self.seed),
+            "allow_full_latent": bool(self.allow_full_latent),
             "best_epoch": int(self.best_epoch_),
             "best_validation_loss": float(self.best_validation_loss_),
             "data_hash": self.data_hash_,
@@ -467,6 +482,8 @@ class VAE(LearnedManifold):
 
     @classmethod
     def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "VAE":
+        """Rebuild a fitted VAE (the training-time attributes ``training_seconds_`` and
+        ``interrupted_`` are not stored)."""
         model = cls(
             latent_dim=int(meta["latent_dim"]),
             hidden_sizes=tuple(meta["hidden_sizes"]),
@@ -478,6 +495,7 @@ class VAE(LearnedManifold):
             refinement_steps=int(meta["refinement_steps"]),
             seed=meta["seed"],
             progress=False,
+            allow_full_latent=bool(meta.get("allow_full_latent", False)),
         )
         d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])
         hidden = model.hidden_sizes

@@ -54,6 +54,11 @@ def run(args: argparse.Namespace) -> int:
     ground_truth = ground_truth_of(meta)
     if ground_truth is not None and getattr(ground_truth, "ambient_dim", X.shape[1]) != X.shape[1]:
         ground_truth = None
+    vae_report = None
+    if ground_truth is not None and getattr(model, "checkpoint_kind", None) == "vae":
+        from ..vae_evaluation import evaluate_vae
+
+        vae_report = evaluate_vae(model, X, ground_truth, kind=meta.get("kind", "equality"), seed=args.seed)
     report = evaluate_projection(model, X, ground_truth, n_probes=args.probes, seed=args.seed)
     result = {
         "model": str(args.model),
@@ -65,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
         "ground_truth": ground_truth is not None,
         **report.to_dict(),
     }
+    if vae_report is not None:
+        result["vae"] = vae_report.to_dict()
     if args.json:
         sys.stdout.write(json.dumps(result) + "\n")
         return 0
@@ -77,5 +84,15 @@ def run(args: argparse.Namespace) -> int:
         median = "n/a" if report.median_true_error is None else f"{report.median_true_error:.3g}"
         lines.append(f"  median true error of successes: {median}")
     lines.append(f"  learned ||h|| on the data: {report.learned_h_mean:.3g} +- {report.learned_h_std:.3g}")
+    if vae_report is not None:
+        lines.append(
+            f"  VAE ||h_true|| of reconstructions (Exp. A): {vae_report.reconstruction_mean:.3g} +- "
+            f"{vae_report.reconstruction_std:.3g}; of {vae_report.n_generated} generated (Exp. B): "
+            f"{vae_report.generated_mean:.3g} +- {vae_report.generated_std:.3g}"
+        )
+        lines.append(
+            f"  VAE coverage of the data: {100 * vae_report.coverage:.1f} %, smallest range ratio "
+            f"{min(vae_report.range_ratio):.2f}{' (collapsed)' if vae_report.collapsed else ''}"
+        )
     sys.stdout.write("\n".join(lines) + "\n")
     return 0

@@ -58,7 +58,20 @@ def build_ecomann(options: TrainCommandOptions):
     return ECoMaNN(**kwargs)
 
 
-MODEL_BUILDERS: dict[str, Callable[[TrainCommandOptions], object]] = {"ecomann": build_ecomann}
+def build_vae(options: TrainCommandOptions):
+    """An unfitted :class:`~learned_constraints.VAE`; its fit rejects latent_dim >= d."""
+    from ..vae import VAE
+
+    if options.codim is not None:
+        raise InvalidOption(
+            "--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M."
+        )
+    if options.latent_dim is None:
+        raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
+    return VAE(latent_dim=options.latent_dim, epochs=options.epochs, seed=options.seed, progress=options.progress)
+
+
+MODEL_BUILDERS: dict[str, Callable[[TrainCommandOptions], object]] = {"ecomann": build_ecomann, "vae": build_vae}
 
 
 def add_parser(subparsers) -> None:

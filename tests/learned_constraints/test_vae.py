@@ -165,9 +165,14 @@ def test_latent_dim_above_d_raises():
         lc.VAE(latent_dim=4, progress=False).fit(sphere_points(50))
 
 
+def test_latent_dim_equal_to_d_raises_unless_allowed():
+    with pytest.raises(lc.InvalidOption, match=r"latent_dim=3 equals the data's dimension d=3, which leaves no constraint"):
+        lc.VAE(latent_dim=3, progress=False).fit(sphere_points(50))
+
+
 def test_full_latent_model_generates_but_is_no_constraint():
     X = np.random.default_rng(0).uniform(-1, 1, (200, 2))
-    model = lc.VAE(latent_dim=2, hidden_sizes=(6, 4), epochs=2, progress=False).fit(X)
+    model = lc.VAE.from_preset("nav", epochs=2, progress=False).fit(X)
     assert model.codim == 0 and model.sample(4, random_state=0).shape == (4, 2)
     for call in (lambda: model.h(X), lambda: model.project(X), model.compiled_evaluator):
         with pytest.raises(lc.InvalidOption, match="latent_dim = d = 2: it generates a full-dimensional region"):
