@@ -10,7 +10,11 @@ import numpy as np
 @numba.njit(cache=True)
 def upright_values(xmat: np.ndarray, out: np.ndarray) -> None:
     """out (2,) = 2 (z_x, z_y) / (1 + z_z), z = third column of the flat row-major site_xmat (9,)."""
-    denominator = max(1.0 + xmat[8], 1e-12)
+    denominator = 1.0 + xmat[8]
+    if denominator < 1e-9:  # the downward pole (robot_manifolds.POLE)
+        out[0] = 2e9
+        out[1] = 0.0
+        return
     out[0] = 2.0 * xmat[2] / denominator
     out[1] = 2.0 * xmat[5] / denominator
 
@@ -19,7 +23,7 @@ def upright_values(xmat: np.ndarray, out: np.ndarray) -> None:
 def upright_jacobian(xmat: np.ndarray, jacr: np.ndarray, d: int, out: np.ndarray) -> None:
     """out (2, d): d(upright_values)/dq from the site's angular Jacobian jacr (3, >= d)."""
     zx, zy, zz = xmat[2], xmat[5], xmat[8]
-    denominator = max(1.0 + zz, 1e-12)
+    denominator = max(1.0 + zz, 1e-9)
     scale = 2.0 / denominator
     xy = zx * zy / denominator
     a00, a01, a02 = -scale * xy, scale * (zz + zx * zx / denominator), -scale * zy

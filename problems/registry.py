@@ -24,6 +24,7 @@ def register_problem(name: str):
 def _load_builtin_problems() -> None:
     # Importing the modules registers their problems.
     from . import hourglass  # noqa: F401
+    from . import arm_plane, cup_carry, handover  # noqa: F401
 
 
 def problem_names() -> list[str]:

@@ -32,15 +32,25 @@ from .inequalities import Inequality
 from .robots import Kinematics, SiteKinematics, axis_jacobian
 
 
+POLE = 1e-9  # 1 + z_z below this counts as the downward pole, where h is set to (2 / POLE, 0)
+
+
 def upright_residual(z: np.ndarray) -> np.ndarray:
-    """Stereographic coordinates of unit vectors: z (..., 3) -> 2 (z_x, z_y) / (1 + z_z), shape (..., 2)."""
-    denominator = np.maximum(1.0 + z[..., 2], 1e-12)
-    return 2.0 * z[..., :2] / denominator[..., None]
+    """Stereographic coordinates of unit vectors: z (..., 3) -> 2 (z_x, z_y) / (1 + z_z), shape (..., 2).
+
+    At the downward pole itself (1 + z_z < ``POLE``), where the formula is 0 / 0, the value is
+    (2 / POLE, 0): far from zero, so z = -e_z is never mistaken for upright.
+    """
+    denominator = 1.0 + z[..., 2]
+    values = 2.0 * z[..., :2] / np.maximum(denominator, POLE)[..., None]
+    pole = denominator < POLE
+    values[pole] = (2.0 / POLE, 0.0)
+    return values
 
 
 def upright_jacobian(z: np.ndarray, z_jacobian: np.ndarray) -> np.ndarray:
     """d(upright_residual)/dq from z (..., 3) and dz/dq (..., 3, d) -> (..., 2, d)."""
-    denominator = np.maximum(1.0 + z[..., 2], 1e-12)[..., None, None]
+    denominator = np.maximum(1.0 + z[..., 2], POLE)[..., None, None]
     return 2.0 * z_jacobian[..., :2, :] / denominator - 2.0 * z[..., :2, None] * z_jacobian[..., 2:3, :] / denominator**2
 
 
