@@ -227,7 +227,8 @@ def header_source(
 //   exp; exact at +-inf), as learned_constraints' compiled Python path does.
 //
 // Needs only OMPL (>= 1.4) and Eigen 3; C++14. Header-only: include it in any number of files.
-// The class holds no mutable state, so one instance may be shared between planning threads.
+// Fixed-size Eigen types: no heap allocation per call, and no mutable state, so one instance may be
+// shared between planning threads.
 // A state with NaN or inf gives NaN values, which OMPL treats as unsatisfied (project returns false).
 
 #ifndef {guard}

@@ -62,39 +62,65 @@ def toolchain() -> tuple[str, list[str]]:
     return found
 
 
-@pytest.fixture(scope="module")
-def planner_object(toolchain, tmp_path_factory):
-    """plan_sphere.cpp compiled to an object file in the background (it does not depend on the model)."""
+def _start_compile(toolchain, arguments: list[str], output: Path) -> subprocess.Popen:
     compiler, includes = toolchain
-    output = tmp_path_factory.mktemp("planner") / "plan_sphere.o"
-    process = subprocess.Popen(
-        [compiler, "-O2", "-std=c++14", *includes, "-c", str(CPP_DIR / "plan_sphere.cpp"), "-o", str(output)],
+    return subprocess.Popen(
+        [compiler, "-O2", "-std=c++14", "-Wall", "-Wextra", "-Werror", *includes, *arguments, "-o", str(output)],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
     )
+
+
+def _start_constraint_compile(toolchain, export_dir: Path, class_name: str, output: Path) -> subprocess.Popen:
+    """Compile learned_constraint.cpp (the exported header's translation unit) in the background."""
+    arguments = [f"-I{export_dir}", f'-DLC_CONSTRAINT_HEADER="{class_name}.h"', f"-DLC_CONSTRAINT_CLASS={class_name}",
+                 "-c", str(CPP_DIR / "learned_constraint.cpp")]  # fmt: skip
+    return _start_compile(toolchain, arguments, output)
+
+
+def _finish(build: tuple[subprocess.Popen, Path]) -> Path:
+    process, output = build
+    log = process.communicate()[0] if process.returncode is None else ""
+    assert process.returncode == 0, log
+    return output
+
+
+@pytest.fixture(scope="module")
+def planner_object(toolchain, tmp_path_factory):
+    """plan_sphere.cpp being compiled in the background (it does not depend on the model)."""
+    output = tmp_path_factory.mktemp("planner") / "plan_sphere.o"
+    process = _start_compile(toolchain, ["-c", str(CPP_DIR / "plan_sphere.cpp")], output)
     yield process, output
     if process.poll() is None:
         process.kill()
         process.wait()
 
 
-def _link_program(toolchain, planner_object, export_dir: Path, class_name: str, out: Path) -> Path:
-    compiler, includes = toolchain
-    constraint_object = out.with_suffix(".o")
-    compiled = subprocess.run(
-        [compiler, "-O2", "-std=c++14", "-Wall", "-Wextra", "-Werror", *includes, f"-I{export_dir}",
-         f'-DLC_CONSTRAINT_HEADER="{class_name}.h"', f"-DLC_CONSTRAINT_CLASS={class_name}",
-         "-c", str(CPP_DIR / "learned_constraint.cpp"), "-o", str(constraint_object)],
-        capture_output=True, text=True,
-    )  # fmt: skip
-    assert compiled.returncode == 0, compiled.stderr
-    process, planner = planner_object
-    planner_log = process.communicate()[0] if process.returncode is None else ""
-    assert process.returncode == 0, planner_log
-    linked = subprocess.run(
-        [compiler, str(planner), str(constraint_object), "-o", str(out), "-lompl"], capture_output=True, text=True
-    )
+@pytest.fixture(scope="module")
+def two_constraint_object(toolchain, tmp_path_factory):
+    """The l = 2 stand-in exported and being compiled in the background."""
+    folder = tmp_path_factory.mktemp("two")
+    export_cpp(TwoConstraintMLP(), folder / "export", class_name="TwoConstraints")
+    process = _start_constraint_compile(toolchain, folder / "export", "TwoConstraints", folder / "two.o")
+    yield process, folder / "two.o"
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _start_builds_early(request):
+    """Start the model-independent compiles at once, so that they overlap the model's training."""
+    if _find_toolchain() is not None:
+        request.getfixturevalue("planner_object")
+        request.getfixturevalue("two_constraint_object")
+
+
+def _link(toolchain, planner_object, constraint_object, out: Path) -> Path:
+    compiler, _ = toolchain
+    objects = [str(_finish(planner_object)), str(_finish(constraint_object))]
+    linked = subprocess.run([compiler, *objects, "-o", str(out), "-lompl"], capture_output=True, text=True)
     assert linked.returncode == 0, linked.stderr
     return out
 
@@ -132,9 +158,10 @@ def sphere_export(sphere_model_path, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def plan_sphere(toolchain, planner_object, sphere_export, tmp_path_factory) -> Path:
-    return _link_program(
-        toolchain, planner_object, sphere_export, CLASS_NAME, tmp_path_factory.mktemp("bin") / "plan_sphere"
-    )
+    """tests/cpp/plan_sphere.cpp built with the exported sphere."""
+    folder = tmp_path_factory.mktemp("bin")
+    constraint = _start_constraint_compile(toolchain, sphere_export, CLASS_NAME, folder / "learned_constraint.o")
+    return _link(toolchain, planner_object, (constraint, folder / "learned_constraint.o"), folder / "plan_sphere")
 
 
 class TwoConstraintMLP:
@@ -236,10 +263,9 @@ def test_cpp_program_rejects_bad_usage(plan_sphere):
         assert result.returncode == 2 and result.stderr.startswith("plan_sphere: "), (arguments, result.stderr)
 
 
-def test_cpp_handles_several_constraints(toolchain, planner_object, tmp_path):
+def test_cpp_handles_several_constraints(toolchain, planner_object, two_constraint_object, tmp_path):
     model = TwoConstraintMLP()
-    header = export_cpp(model, tmp_path / "export", class_name="TwoConstraints")
-    program = _link_program(toolchain, planner_object, header.parent, "TwoConstraints", tmp_path / "two")
+    program = _link(toolchain, planner_object, two_constraint_object, tmp_path / "two")
     X = np.random.default_rng(3).uniform(-2.0, 2.0, size=(50, 3))
     cpp_values, cpp_jacobians = _cpp_value_and_jacobian(program, X, codim=2)
     values, jacobians = model.value_and_jacobian(X)
