@@ -16,12 +16,13 @@ The learned sphere is an ECoMaNN fitted on sphere samples, trained on first use 
 projections of off-manifold points), successes, median solve time, the largest distance of the
 interpolated path points from the true sphere, and the ratios to ``analytic``.
 
-    python benchmarks/constraint_speed.py [--runs 30] [--autograd-runs 5] [--model FILE]
+    python benchmarks/constraint_speed.py [--runs 30] [--autograd-runs 5] [--model FILE] [--out JSON]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import tempfile
 import time
@@ -33,8 +34,10 @@ import ompl.base as ob
 import ompl.geometric as og
 import ompl.util as ou
 import torch
+from tqdm import tqdm
 
 import learned_constraints as lc
+from learned_constraints.atomic_files import atomic_write
 from learned_constraints.checkpoints import package_versions
 from learned_constraints.ecomann import ECoMaNN
 from problems.analytic import Sphere
@@ -48,12 +51,15 @@ GAP_HALF_ANGLE = 0.15  # [rad]
 
 @dataclass(frozen=True)
 class BenchmarkOptions:
+    """Settings of one benchmark run (see ``--help``); paths alternate within every run index."""
+
     runs: int = 30
     autograd_runs: int = 5
     time_limit: float = 5.0  # [s] per solve
     n_train: int = 5000
     seed: int = 0
     model_path: Path | None = None
+    out: Path | None = None
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -164,17 +170,40 @@ def run(options: BenchmarkOptions) -> None:
     rates = {name: callback_rates(c, 4000 if name == "autograd" else 40000) for name, c in constraints.items()}
     results = {name: [] for name in constraints}
     names = list(constraints)
-    for run_index in range(options.runs):
+    for run_index in tqdm(range(options.runs), desc="runs", disable=not options.progress, file=sys.stderr):
         order = names[run_index % len(names):] + names[: run_index % len(names)]
         for name in order:
             if name == "autograd" and run_index >= options.autograd_runs:
                 continue
             results[name].append(solve_once(constraints[name], endpoints[name], options.time_limit))
-        if options.progress:
-            print(f"\rrun {run_index + 1}/{options.runs}", end="", file=sys.stderr, flush=True)
-    if options.progress:
-        print(file=sys.stderr)
     report(options, model, rates, results)
+    if options.out is not None:
+        save_results(options, rates, results)
+
+
+def save_results(options: BenchmarkOptions, rates, results) -> None:
+    """Every run as JSON, with the seed, d, l and package versions."""
+    payload = {
+        "benchmark": "constraint_speed",
+        "seed": options.seed,
+        "ambient_dim": 3,
+        "codim": 1,
+        "planner": "RRTConnect",
+        "time_limit_s": options.time_limit,
+        "versions": package_versions(),
+        "paths": {
+            name: {
+                "function_callbacks_per_s": rates[name][0],
+                "projections_per_s": rates[name][1],
+                "runs": [{"exact": ok, "time_s": t, "max_sphere_error": None if np.isnan(e) else e}
+                         for ok, t, e in runs],
+            }
+            for name, runs in results.items()
+        },
+    }
+    with atomic_write(options.out, "w") as handle:
+        json.dump(payload, handle, indent=1)
+    print(f"results written to {options.out}")
 
 
 def report(options: BenchmarkOptions, model, rates, results) -> None:
@@ -215,12 +244,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-train", type=int, default=5000, help="sphere samples to train ECoMaNN on")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", type=Path, default=None, help="cache file of the learned sphere")
+    parser.add_argument("--out", type=Path, default=None, help="write every run as JSON here")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     try:
         options = BenchmarkOptions(
             runs=args.runs, autograd_runs=args.autograd_runs, time_limit=args.time, n_train=args.n_train,
-            seed=args.seed, model_path=args.model, progress=not args.no_progress,
+            seed=args.seed, model_path=args.model, out=args.out, progress=not args.no_progress,
         )
         run(options)
     except lc.LearnedConstraintsError as error:
