@@ -46,7 +46,11 @@ class Job:
 
 
 class _ProjectionCounter:
-    """Counts OMPL projections onto one constraint and how many did not converge."""
+    """Counts OMPL's projections onto one constraint and how many did not converge.
+
+    These are the projections of the planner (sampling, interpolation along motions); the
+    transition points between stages are sampled with batched Gauss-Newton and are not counted.
+    """
 
     def __init__(self, constraint) -> None:
         import ompl.base as ob
