@@ -62,7 +62,7 @@ class MujocoValidityChecker:
     def is_valid(self, q: np.ndarray) -> bool:
         """q: configuration, shape (d,). True when collision-free and within limits."""
         self.n_checks += 1
-        if np.any(q < self.lower) or np.any(q > self.upper):
+        if (q < self.lower).any() or (q > self.upper).any():  # ndarray methods: cheaper than np.any
             return False
         data = self.data
         if self._contiguous:

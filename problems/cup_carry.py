@@ -1,7 +1,7 @@
 """The cup-carry problem: the 6-DOF arm takes a cup from the left shelf to the right one, upright.
 
 Scene ``arm6/cup_carry.xml``: two shelves open towards the robot (lower boards at 0.40 m, upper
-boards at 0.71 m), a 0.9 m post between them. The cup (radius 0.035 m, height 0.1 m) stands on
+boards at 0.71 m). The cup (radius 0.035 m, height 0.1 m) stands on
 the left lower board; it must end on the right lower board, upright all the way while it is held.
 
 Stages (SMP plans stage i on manifolds[i] until it reaches manifolds[i+1]):
@@ -16,7 +16,7 @@ Stages (SMP plans stage i on manifolds[i] until it reaches manifolds[i+1]):
    moment the cup becomes attached. Free space: the cup moves with the hand.
 2. ``carry`` on ``EndEffectorUpright`` (the Orient dataset's manifold, the learnable stage) until
    the hand is at the place point on the right shelf. The cup moves with the hand and must avoid
-   the shelves, the post and the arm.
+   the shelves and the arm.
 3. ``place`` on ``EndEffectorAtPoint(place)``: the hand stays at the place point and moves to the
    goal pose (the mirror image of the grasp pose). The cup is back in the world, at the place point.
 """
@@ -80,7 +80,7 @@ def cup_carry() -> Problem:
         validity=tuple(checker(model) for model in models),
         learnable=2,
         dataset="orient",
-        description="6-DOF arm: reach (hand level), grasp, carry the cup upright past a post, place on the other shelf",
+        description="6-DOF arm: reach (hand level), grasp, carry the cup upright out of one shelf and into the other, place",
         stage_names=("reach", "grasp", "carry upright", "place"),
         plot=robot_plot(("arm6", "cup_carry"), models, azimuth=180.0, elevation=-25.0, distance=2.4),
     )

@@ -111,17 +111,20 @@ def render_path(
 
 
 def robot_plot(label: Sequence[str], models: Sequence[mujoco.MjModel], **camera) -> Callable:
-    """A ``Problem.plot`` callback: ``plot(problem, result, png)`` renders the plan's path.
+    """A ``Problem.plot`` callback: ``plot(problem, result, png)`` renders the plan's path (or, when
+    the plan failed, the start and the goal).
 
     Args:
-        label: (robot, scene) the models come from (kept for messages).
+        label: (robot, scene) the models come from.
         models: One scene per stage.
         camera: Passed to :func:`render_path` (azimuth, elevation, distance).
     """
 
     def plot(problem, result, out: str) -> None:
-        if not getattr(result, "solved", False) or len(result.path) == 0:
-            raise InvalidOption(f"No path to render for {problem.name} ({'/'.join(label)}): the plan was not solved.")
-        render_path(models, result.path, out, stage_index=result.stage_index, **camera)
+        if getattr(result, "solved", False) and len(result.path):
+            render_path(models, result.path, out, stage_index=result.stage_index, **camera)
+        else:  # no plan: show the task, start and goal
+            path = np.array([problem.start, problem.goal])
+            render_path(models, path, out, stage_index=[0, len(models) - 1], n_ghosts=1, **camera)
 
     return plot

@@ -1,5 +1,4 @@
-<!-- The cup-carry problem: two shelves, left (y > 0) and right (y < 0), open towards the robot,
-     and a post between them. A cup waits on the left shelf's lower board and must be carried upright
+<!-- The cup-carry problem: two shelves, left (y > 0) and right (y < 0), open towards the robot. A cup waits on the left shelf's lower board and must be carried upright
      to the right shelf's lower board. The cup itself is added per stage in problems/cup_carry.py
      (in the world before the grasp, on the hand while carried, in the world after the place). -->
 <mujoco model="cup_carry">
@@ -28,6 +27,5 @@
       <geom name="shelf_right_back" type="box" pos="0.21 0 0.45" size="0.01 0.22 0.45"/>
       <geom name="shelf_right_leg" type="box" pos="0.1 0 0.19" size="0.1 0.2 0.19"/>
     </body>
-    <geom name="post" class="obstacle" type="box" pos="0.65 0 0.45" size="0.08 0.08 0.45" rgba="0.5 0.5 0.55 1"/>
   </worldbody>
 </mujoco>
