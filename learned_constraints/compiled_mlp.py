@@ -160,7 +160,6 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     lines += [f"    G = np.zeros(({codim}, {codim}))", f"    for r in range({codim}):", "        G[r, r] = 1.0"]
     for k in range(n_layers - 1, -1, -1):
         n_out, n_in = layers[k][0].shape
-        target = "J_out" if k == 0 else "H"
         if k > 0:
             lines.append(f"    H = np.empty(({codim}, {n_in}))")
         lines += [
@@ -173,7 +172,7 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
         if k > 0:
             lines += [f"            a = a{k - 1}[j]", "            H[r, j] = s * (1.0 - a * a)", "    G = H"]
         else:
-            lines.append(f"            {target}[r, j] = s")
+            lines.append("            J_out[r, j] = s")
     return "\n".join(lines) + "\n"
 
 
@@ -204,7 +203,8 @@ def compile_tanh_mlp(layers: Layers) -> CompiledEvaluator:
 def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
     """Build the jitted ``function``/``jacobian``/``project`` callbacks around an evaluator.
 
-    Compiles eagerly (about 1-2 s), so no compilation happens during a solve.
+    Compiles eagerly (2-4 s on an idle 2-core machine, mostly numba's per-function pipeline, not
+    the network's size), so no compilation happens during a solve.
 
     Args:
         evaluator: The constraint at one point.

@@ -133,11 +133,9 @@ def test_project_without_a_usable_step_stops_and_keeps_x():
     np.testing.assert_array_equal(x, [0.2, -0.1])
 
 
-def test_kernels_are_reused_for_identical_weights():
-    layers = random_layers((3, 9, 7, 1), seed=7)
-    first = mlp_kernels(layers)
-    second = mlp_kernels([(w.copy(), b.copy()) for w, b in layers])
-    assert first[1] is second[1]
+def test_kernels_are_reused_for_identical_weights(network):
+    layers, _, kernels = network
+    assert mlp_kernels([(w.copy(), b.copy()) for w, b in layers])[1] is kernels
 
 
 @pytest.mark.parametrize(
