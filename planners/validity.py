@@ -60,9 +60,10 @@ class MujocoValidityChecker:
         self.n_checks = 0
 
     def is_valid(self, q: np.ndarray) -> bool:
-        """q: configuration, shape (d,). True when collision-free and within limits."""
+        """q: configuration, shape (d,). True when finite, collision-free and within limits."""
         self.n_checks += 1
-        if (q < self.lower).any() or (q > self.upper).any():  # ndarray methods: cheaper than np.any
+        # Written so that NaN fails too (every comparison with NaN is False); MuJoCo never sees it.
+        if not ((q >= self.lower).all() and (q <= self.upper).all()):
             return False
         data = self.data
         if self._contiguous:
