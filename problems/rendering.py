@@ -23,6 +23,21 @@ from learned_constraints.exceptions import InvalidOption  # noqa: E402
 TRACE_RGBA = np.array([1.0, 0.85, 0.1, 1.0], dtype=np.float32)
 
 
+def _ensure_headless_context() -> None:
+    """Use EGL when MuJoCo was imported before MUJOCO_GL was set and there is no display.
+
+    MuJoCo picks its OpenGL backend once, when it is first imported (by whichever module came
+    first); without a display its default (GLFW) cannot render.
+    """
+    from mujoco.rendering.classic import gl_context
+
+    if gl_context._MUJOCO_GL in ("egl", "osmesa") or os.environ.get("DISPLAY"):
+        return
+    from mujoco.egl import GLContext
+
+    gl_context.GLContext = GLContext
+
+
 def _camera(model: mujoco.MjModel, azimuth: float, elevation: float, distance: float | None) -> mujoco.MjvCamera:
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -83,6 +98,7 @@ def render_path(
     option = mujoco.MjvOption()
     perturb = mujoco.MjvPerturb()
     camera = _camera(final_model, azimuth, elevation, distance)
+    _ensure_headless_context()
     renderer = mujoco.Renderer(final_model, height=height, width=width)
     try:
         renderer.update_scene(final_data, camera=camera)
