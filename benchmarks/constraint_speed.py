@@ -39,7 +39,6 @@ from tqdm import tqdm
 import learned_constraints as lc
 from learned_constraints.atomic_files import atomic_write
 from learned_constraints.checkpoints import package_versions
-from learned_constraints.ecomann import ECoMaNN
 from problems.analytic import Sphere
 
 START = (0.0, 0.0, -1.0)
@@ -88,7 +87,7 @@ def learned_sphere(options: BenchmarkOptions):
     samples = rng.standard_normal((options.n_train, 3))
     samples /= np.linalg.norm(samples, axis=1, keepdims=True)
     started = time.perf_counter()
-    model = ECoMaNN(progress=options.progress, seed=options.seed).fit(samples)
+    model = lc.ECoMaNN(progress=options.progress, seed=options.seed).fit(samples)
     path.parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
     print(f"learned sphere: trained ECoMaNN on {options.n_train} points in {time.perf_counter() - started:.0f} s, "

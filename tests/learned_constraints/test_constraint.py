@@ -12,7 +12,6 @@ import torch
 import learned_constraints as lc
 import learned_constraints.constraint as constraint_module
 from learned_constraints.compiled_mlp import mlp_kernels
-from learned_constraints.ecomann import ECoMaNN
 from learned_constraints.networks import TanhMLP
 from planners.constraint_stack import StackedConstraint
 from problems.analytic import Plane
@@ -310,7 +309,7 @@ def sphere_points(n, seed):
 
 @pytest.fixture(scope="module")
 def ecomann():
-    return ECoMaNN(epochs=3, progress=False, seed=0).fit(sphere_points(2000, seed=0))
+    return lc.ECoMaNN(epochs=3, progress=False, seed=0).fit(sphere_points(2000, seed=0))
 
 
 def test_ecomann_compiled_equals_autograd_and_projects(ecomann):
