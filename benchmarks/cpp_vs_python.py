@@ -15,8 +15,9 @@ solve by solve in one run:
 Both sides seed OMPL's RNG with the same value once and run the same sequence of solves (the k-th
 solve of each side starts from the same random state, so the pairs plan nearly the same trees; OMPL
 1.5.2 and 2.0.1 draw alike here). Both report OMPL's own ``SimpleSetup::getLastPlanComputationTime()``
-(the solve, without process start or set-up). Printed: solved counts, median solve times, their
-ratio python / cpp, and the median of the per-pair ratios.
+(the solve, without process start or set-up, wall clock) and the process CPU time of the solve (less
+disturbed on a busy machine). Printed: solved counts, median times, their ratios python / cpp, and
+the medians of the per-pair ratios.
 
     python benchmarks/cpp_vs_python.py [--runs 20] [--time 10] [--seed 0] [--model FILE]
 
@@ -130,18 +131,18 @@ def build_cpp_planner(model, build_dir: Path) -> Path:
     return program
 
 
-def solve_cpp(server: subprocess.Popen) -> tuple[bool, float]:
-    """One fresh solve in the ``plan_sphere serve`` process; (exact, OMPL's solve time [s])."""
+def solve_cpp(server: subprocess.Popen) -> tuple[bool, float, float]:
+    """One fresh solve in the ``plan_sphere serve`` process; (exact, OMPL's solve time [s], CPU time [s])."""
     server.stdin.write("solve\n")
     server.stdin.flush()
     words = server.stdout.readline().split()
-    if words[:1] != ["solved"] or len(words) != 4:
+    if words[:1] != ["solved"] or len(words) != 6:
         raise RuntimeError(f"plan_sphere serve failed ({server.poll()}): {server.stderr.read().strip()}")
-    return words[1] == "1", float(words[3])
+    return words[1] == "1", float(words[3]), float(words[5])
 
 
-def solve_python(constraint, start: np.ndarray, goal: np.ndarray, time_limit: float) -> tuple[bool, float]:
-    """One fresh RRTConnect solve with the Python constraint; (exact, OMPL's solve time [s])."""
+def solve_python(constraint, start: np.ndarray, goal: np.ndarray, time_limit: float) -> tuple[bool, float, float]:
+    """One fresh RRTConnect solve with the Python constraint; (exact, OMPL's solve time [s], CPU time [s])."""
     space, si = lc.constrained_state_space([-BOUND] * 3, [BOUND] * 3, constraint, kind="projected")
     setup = og.SimpleSetup(si)
     setup.setStateValidityChecker(is_state_valid)
@@ -150,8 +151,10 @@ def solve_python(constraint, start: np.ndarray, goal: np.ndarray, time_limit: fl
     goal_state.copy(goal.tolist())
     setup.setStartAndGoalStates(start_state, goal_state)
     setup.setPlanner(og.RRTConnect(si))
+    started = time.process_time()
     status = setup.solve(time_limit)
-    return bool(status == ob.PlannerStatus.EXACT_SOLUTION), float(setup.getLastPlanComputationTime())
+    cpu_seconds = time.process_time() - started
+    return bool(status == ob.PlannerStatus.EXACT_SOLUTION), float(setup.getLastPlanComputationTime()), cpu_seconds
 
 
 def run(options: BenchmarkOptions) -> None:
@@ -164,7 +167,7 @@ def run(options: BenchmarkOptions) -> None:
     start, goal = np.array(START), np.array(GOAL)
     if not (constraint.project(start) and constraint.project(goal)):
         raise lc.InvalidData("The learned sphere has no point near the poles; retrain the model.")
-    results: dict[str, list[tuple[bool, float]]] = {"cpp": [], "python": []}
+    results: dict[str, list[tuple[bool, float, float]]] = {"cpp": [], "python": []}
     with tempfile.TemporaryDirectory(prefix="cpp_vs_python_") as build:
         program = build_cpp_planner(model, Path(build))
         command = [str(program), "serve", str(ompl_seed), repr(options.time_limit)]
@@ -187,23 +190,23 @@ def run(options: BenchmarkOptions) -> None:
     report(options, model, results)
 
 
-def report(options: BenchmarkOptions, model, results: dict[str, list[tuple[bool, float]]]) -> None:
+def report(options: BenchmarkOptions, model, results: dict[str, list[tuple[bool, float, float]]]) -> None:
     versions = package_versions()
     print(f"\nsphere with a gap, seed {options.seed}, d={model.ambient_dim}, l={model.codim}, ProjectedStateSpace + "
           f"RRTConnect, {options.time_limit:g} s limit, {options.runs} solves each, alternated; "
           + ", ".join(f"{name} {version}" for name, version in versions.items()))
-    medians = {}
+    times = {name: np.array([[wall, cpu] for _, wall, cpu in runs]) for name, runs in results.items()}
     for name, label in (("cpp", "exported C++ header (OMPL 1.5.2, C++ validity)"),
                         ("python", "lc.LearnedConstraint (ompl 2.0.1 wheel, Python validity)")):
-        runs = results[name]
-        times = np.array([seconds for _, seconds in runs])
-        medians[name] = float(np.median(times))
-        print(f"  {name:<7} {label:<58} solved {sum(ok for ok, _ in runs):>3}/{len(runs):<3} "
-              f"median {medians[name]:.4f} s  (quartiles {np.quantile(times, 0.25):.4f}-"
-              f"{np.quantile(times, 0.75):.4f} s)")
-    pairs = [python / cpp for (_, cpp), (_, python) in zip(results["cpp"], results["python"])]
-    print(f"  ratio python / cpp: {medians['python'] / medians['cpp']:.2f}x of the medians, "
-          f"{np.median(pairs):.2f}x median of the {len(pairs)} same-seed pairs")
+        wall, cpu = times[name][:, 0], times[name][:, 1]
+        print(f"  {name:<7} {label:<58} solved {sum(ok for ok, _, _ in results[name]):>3}/{len(wall):<3} "
+              f"median {np.median(wall):.4f} s (quartiles {np.quantile(wall, 0.25):.4f}-{np.quantile(wall, 0.75):.4f}), "
+              f"CPU {np.median(cpu):.4f} s")
+    for column, what in ((0, "solve time (OMPL's, wall clock)"), (1, "CPU time of the solve")):
+        cpp, python = times["cpp"][:, column], times["python"][:, column]
+        pairs = python / np.maximum(cpp, 1e-9)
+        print(f"  ratio python / cpp, {what}: {np.median(python) / np.median(cpp):.2f}x of the medians, "
+              f"{np.median(pairs):.2f}x median of the {len(pairs)} same-seed pairs")
 
 
 def main(argv: list[str] | None = None) -> int:

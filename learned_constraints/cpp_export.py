@@ -69,8 +69,9 @@ def default_class_name(model) -> str:
     (e.g. ``LearnedSphereConstraint``), else ``LearnedConstraint``."""
     meta = getattr(model, "dataset_meta_", None) or {}
     words = re.findall(r"[A-Za-z0-9]+", str(meta.get("name", "")))
-    name = "Learned" + "".join(word[:1].upper() + word[1:] for word in words) + "Constraint"
-    return name if _IDENTIFIER.match(name) and not name[7:8].isdigit() else DEFAULT_CLASS_NAME
+    if not words:
+        return DEFAULT_CLASS_NAME
+    return "Learned" + "".join(word[:1].upper() + word[1:] for word in words) + "Constraint"
 
 
 def exportable_layers(model) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -165,6 +166,8 @@ def _forward_body(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
         )
         previous = f"a.a{k}"
     last = len(layers) - 1
+    if last == 0:
+        lines.append("            static_cast<void>(a);  // no hidden layers")
     lines.append(f"            h = weight{last}() * {previous} + bias{last}();")
     return "\n".join(lines)
 
@@ -173,7 +176,7 @@ def _backward_body(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     """J = W_n D_{n-1} W_{n-1} ... D_1 W_1, accumulated from the output side."""
     last = len(layers) - 1
     if last == 0:
-        return "            J = weight0();"
+        return "            static_cast<void>(a);  // no hidden layers: J = W_1\n            J = weight0();"
     codim = layers[-1][0].shape[0]
     lines = []
     product = f"weight{last}()"
@@ -389,9 +392,8 @@ namespace learned_constraints
 
 
 def readme_source(class_name: str, header_name: str, ambient_dim: int, codim: int, description: dict[str, str]) -> str:
-    """The exported folder's README.md: what the header is and how to use it from CMake."""
+    """The exported folder's README.md: what the header is, a complete example and a CMake snippet."""
     about = "\n".join(f"- {label}: {value}" for label, value in description.items())
-    start = ", ".join(["0.0"] * ambient_dim)
     return f"""# `{header_name}`: a learned constraint for C++ OMPL
 
 `learned_constraints::{class_name}` is an `ompl::base::Constraint` with ambient dimension d = {ambient_dim}
@@ -402,60 +404,87 @@ and Eigen 3 (C++14); no Python, no torch. It is header-only: copy `{header_name}
 
 It computes `function` (h(x), shape (l,)), `jacobian` (dh/dx, shape (l, d)), `valueAndJacobian` and
 `project` (Newton's method as OMPL runs it, one network evaluation per step). Use it like any OMPL
-constraint, with `ProjectedStateSpace`, `AtlasStateSpace` or `TangentBundleStateSpace`:
+constraint, with `ProjectedStateSpace`, `AtlasStateSpace` or `TangentBundleStateSpace`. A complete
+program (`main.cpp`) planning on the learned manifold:
 
 ```cpp
+#include <iostream>
+#include <memory>
+
+#include <ompl/base/ConstrainedSpaceInformation.h>
+#include <ompl/base/ScopedState.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/base/spaces/constraint/ProjectedStateSpace.h>
 #include <ompl/geometric/SimpleSetup.h>
 #include <ompl/geometric/planners/rrt/RRTConnect.h>
+
 #include "{header_name}"
 
 namespace ob = ompl::base;
 namespace og = ompl::geometric;
 
-auto ambient = std::make_shared<ob::RealVectorStateSpace>({ambient_dim});
-ob::RealVectorBounds bounds({ambient_dim});
-bounds.setLow(-2);
-bounds.setHigh(2);
-ambient->setBounds(bounds);
-auto constraint = std::make_shared<learned_constraints::{class_name}>();
-auto space = std::make_shared<ob::ProjectedStateSpace>(ambient, constraint);
-auto si = std::make_shared<ob::ConstrainedSpaceInformation>(space);
-og::SimpleSetup setup(si);
-setup.setStateValidityChecker([](const ob::State *) {{ return true; }});
-setup.setPlanner(std::make_shared<og::RRTConnect>(si));
+int main()
+{{
+    auto constraint = std::make_shared<learned_constraints::{class_name}>();
+    auto ambient = std::make_shared<ob::RealVectorStateSpace>({ambient_dim});
+    ob::RealVectorBounds bounds({ambient_dim});
+    bounds.setLow(-2);  // your configuration space's box
+    bounds.setHigh(2);
+    ambient->setBounds(bounds);
+    auto space = std::make_shared<ob::ProjectedStateSpace>(ambient, constraint);
+    auto si = std::make_shared<ob::ConstrainedSpaceInformation>(space);
+    og::SimpleSetup setup(si);
+    setup.setStateValidityChecker([](const ob::State *) {{ return true; }});  // your collision checker
+    setup.setPlanner(std::make_shared<og::RRTConnect>(si));
 
-Eigen::VectorXd start({ambient_dim}), goal({ambient_dim});
-start << {start};  // your start and goal configurations
-goal << {start};
-constraint->project(start);  // put them exactly on the learned manifold (false if that fails)
-constraint->project(goal);
-ob::ScopedState<> startState(space), goalState(space);
-startState->as<ob::ConstrainedStateSpace::StateType>()->copy(start);
-goalState->as<ob::ConstrainedStateSpace::StateType>()->copy(goal);
-setup.setStartAndGoalStates(startState, goalState);
-ob::PlannerStatus solved = setup.solve(5.0);
+    // Your start and goal, put exactly on the learned manifold.
+    Eigen::VectorXd start = Eigen::VectorXd::Constant({ambient_dim}, -0.5);
+    Eigen::VectorXd goal = Eigen::VectorXd::Constant({ambient_dim}, 0.5);
+    if (!constraint->project(start) || !constraint->project(goal))
+    {{
+        std::cerr << "the start or the goal could not be projected onto the learned manifold\\n";
+        return 1;
+    }}
+    ob::ScopedState<> startState(space), goalState(space);
+    startState->as<ob::ConstrainedStateSpace::StateType>()->copy(start);
+    goalState->as<ob::ConstrainedStateSpace::StateType>()->copy(goal);
+    setup.setStartAndGoalStates(startState, goalState);
+
+    if (setup.solve(5.0) != ob::PlannerStatus::EXACT_SOLUTION)
+    {{
+        std::cerr << "no path found\\n";
+        return 1;
+    }}
+    setup.simplifySolution();
+    og::PathGeometric path = setup.getSolutionPath();
+    path.interpolate();  // states at most the space's delta apart, all on the manifold
+    path.printAsMatrix(std::cout);
+    return 0;
+}}
 ```
 
 ## CMake
 
 Put `{header_name}` in a folder of your project (here `learned/`) and link OMPL (Debian/Ubuntu:
-`apt-get install libompl-dev libeigen3-dev`):
+`apt-get install libompl-dev libeigen3-dev`). `CMakeLists.txt`, linking `libompl` itself (Debian's
+`${{OMPL_LIBRARIES}}` also names Boost development libraries that `libompl-dev` does not install):
 
 ```cmake
 cmake_minimum_required(VERSION 3.10)
 project(my_planner CXX)
 set(CMAKE_CXX_STANDARD 14)
-find_package(ompl REQUIRED)    # OMPL_INCLUDE_DIRS (with Eigen's), OMPL_LIBRARIES
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)  # unoptimised Eigen code is many times slower
+endif()
+find_package(ompl REQUIRED)  # OMPL_INCLUDE_DIRS (with Eigen's), OMPL_LIBRARY_DIRS
+find_library(OMPL_CORE_LIBRARY NAMES ompl HINTS ${{OMPL_LIBRARY_DIRS}})
 add_executable(my_planner main.cpp)
 target_include_directories(my_planner PRIVATE ${{OMPL_INCLUDE_DIRS}} ${{CMAKE_CURRENT_SOURCE_DIR}}/learned)
-target_link_libraries(my_planner ${{OMPL_LIBRARIES}})
+target_link_libraries(my_planner ${{OMPL_CORE_LIBRARY}})
 ```
 
-Without CMake: `g++ -O2 -std=c++14 -I/usr/include/ompl-1.5 -I/usr/include/eigen3 -Ilearned main.cpp -lompl`.
-
-Build with optimisation (`-O2`, CMake's `Release`): unoptimised Eigen code is many times slower.
+Then `cmake -S . -B build && cmake --build build && ./build/my_planner`. Without CMake:
+`g++ -O2 -std=c++14 -I/usr/include/ompl-1.5 -I/usr/include/eigen3 -Ilearned main.cpp -o my_planner -lompl`.
 """
 
 

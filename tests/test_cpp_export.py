@@ -157,8 +157,29 @@ def sphere_export(sphere_model_path, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def plan_sphere(toolchain, planner_object, sphere_export, tmp_path_factory) -> Path:
-    """tests/cpp/plan_sphere.cpp built with the exported sphere."""
+def readme_build(toolchain, sphere_export, tmp_path_factory):
+    """The exported README's main.cpp and CMakeLists.txt, being built with CMake in the background."""
+    if shutil.which("cmake") is None:
+        yield None
+        return
+    readme = (sphere_export / "README.md").read_text()
+    project = tmp_path_factory.mktemp("readme")
+    (project / "learned").mkdir()
+    shutil.copy(sphere_export / f"{CLASS_NAME}.h", project / "learned")
+    (project / "main.cpp").write_text(re.search(r"```cpp\n(.*?)```", readme, flags=re.S).group(1))
+    (project / "CMakeLists.txt").write_text(re.search(r"```cmake\n(.*?)```", readme, flags=re.S).group(1))
+    script = f"cmake -S . -B build -DCMAKE_CXX_COMPILER={toolchain[0]} && cmake --build build"
+    process = subprocess.Popen(["sh", "-c", script], cwd=project, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)  # fmt: skip
+    yield process, project / "build" / "my_planner"
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+
+
+@pytest.fixture(scope="module")
+def plan_sphere(toolchain, planner_object, sphere_export, readme_build, tmp_path_factory) -> Path:
+    """tests/cpp/plan_sphere.cpp built with the exported sphere (the README's build runs alongside)."""
     folder = tmp_path_factory.mktemp("bin")
     constraint = _start_constraint_compile(toolchain, sphere_export, CLASS_NAME, folder / "learned_constraint.o")
     return _link(toolchain, planner_object, (constraint, folder / "learned_constraint.o"), folder / "plan_sphere")
@@ -248,13 +269,26 @@ def test_cpp_planner_finds_a_path_on_the_learned_sphere(plan_sphere, sphere_mode
     assert np.linalg.norm(np.diff(path, axis=0), axis=1).max() < 0.1  # interpolated, no jumps
 
 
+def test_readme_example_builds_with_cmake_and_plans(readme_build, plan_sphere, sphere_model):
+    if readme_build is None:
+        pytest.skip("cmake is not installed; the README's CMake snippet cannot be built")
+    program = _finish(readme_build)
+    result = subprocess.run([str(program)], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    rows = [line.split() for line in result.stdout.splitlines()]
+    path = np.array([[float(v) for v in row] for row in rows if len(row) == 3 and row[0][-1].isdigit()])
+    assert len(path) > 2 and np.abs(sphere_model.h(path)).max() < 1e-4
+
+
 def test_cpp_serve_answers_one_solve_per_request(plan_sphere):
     result = subprocess.run(
         [str(plan_sphere), "serve", "3", "10"], input="solve\nsolve\n", capture_output=True, text=True, timeout=120
     )
     assert result.returncode == 0, result.stderr
     answers = [line.split() for line in result.stdout.splitlines()]
-    assert len(answers) == 2 and all(words[:2] == ["solved", "1"] and float(words[3]) > 0 for words in answers)
+    assert len(answers) == 2
+    for words in answers:
+        assert words[:3] == ["solved", "1", "time"] and words[4] == "cpu" and float(words[3]) > 0 <= float(words[5])
 
 
 def test_cpp_program_rejects_bad_usage(plan_sphere):

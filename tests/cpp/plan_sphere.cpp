@@ -20,7 +20,8 @@
 //   plan_sphere plan SEED SECONDS   solve, simplify and interpolate; prints "solved 1", "time <s>",
 //                                   "states <n>", then one state per line (17 significant digits)
 //   plan_sphere serve SEED SECONDS  seeds OMPL's RNG once, then answers every "solve" line on stdin with one
-//                                   fresh solve: "solved <0|1> time <s>" (benchmarks/cpp_vs_python.py)
+//                                   fresh solve: "solved <0|1> time <s> cpu <s>" (OMPL's solve time and
+//                                   the process CPU time of the solve; benchmarks/cpp_vs_python.py)
 //   plan_sphere eval                reads points (d numbers each) from stdin; prints one line per point:
 //                                   h (l numbers) then J row by row (l * d numbers), 17 significant digits
 
@@ -28,6 +29,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -126,11 +128,14 @@ namespace
         goalState->as<ob::ConstrainedStateSpace::StateType>()->copy(goal);
         setup.setStartAndGoalStates(startState, goalState);
 
+        const std::clock_t started = std::clock();
         const ob::PlannerStatus status = setup.solve(seconds);
+        const double cpuSeconds = static_cast<double>(std::clock() - started) / CLOCKS_PER_SEC;
         const bool solved = status == ob::PlannerStatus::EXACT_SOLUTION;
         if (!printPath)
         {
-            std::printf("solved %d time %.9g\n", solved ? 1 : 0, setup.getLastPlanComputationTime());
+            std::printf("solved %d time %.9g cpu %.9g\n", solved ? 1 : 0, setup.getLastPlanComputationTime(),
+                        cpuSeconds);
             std::fflush(stdout);
             return solved ? 0 : 1;
         }
