@@ -58,10 +58,12 @@ class _ProjectionCounter:
         self.calls = 0
         self.failures = 0
         self._constraint = constraint
-        self._learned = hasattr(type(constraint), "_project")  # LearnedConstraint: project is a property
-        inner = constraint._project if self._learned else (lambda x: ob.Constraint.project(constraint, x))
-        self._inner = inner
+        # LearnedConstraint's project is a property returning its _project; a robot constraint
+        # overrides project in Python; the analytic ones inherit OMPL's C++ Newton. Wrap whichever it is.
+        self._learned = isinstance(getattr(type(constraint), "project", None), property)
+        self._inner = constraint._project if self._learned else constraint.project
         self._base_project = ob.Constraint.project
+        self._active = False
 
     def install(self) -> None:
         # OMPL calls project(state), whose C++ base maps the state to an array and calls project(array).
@@ -75,7 +77,13 @@ class _ProjectionCounter:
 
         if not isinstance(x, np.ndarray):
             return bool(self._base_project(self._constraint, x))
-        converged = bool(self._inner(x))
+        if self._active:  # OMPL's C++ Newton dispatches back to this override once: count the projection once
+            return bool(self._inner(x))
+        self._active = True
+        try:
+            converged = bool(self._inner(x))
+        finally:
+            self._active = False
         self.calls += 1
         self.failures += not converged
         return converged

@@ -15,6 +15,8 @@ per problem), ``DIR/summary.md`` and ``DIR/summary.png``.
 
 from __future__ import annotations
 
+import os
+import platform
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -241,5 +243,8 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
     for name, experiment in logs.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         write_log(out / name, experiment)
-    write_summary(out, rows, list(options.problems), [constraint_label(c) for c in options.constraints])
+    how = "Ray" if options.use_ray or options.ray_address is not None else f"{options.workers} worker(s), {options.start_method}"
+    note = (f"{len(rows)} runs ({len(todo)} in this call: wall time {wall:.0f} s with {how}; {os.cpu_count()} CPUs, "
+            f"load average {os.getloadavg()[0]:.1f} at the end); started {date} on {platform.node()}.")
+    write_summary(out, rows, list(options.problems), [constraint_label(c) for c in options.constraints], note)
     return BenchmarkReport(rows=rows, wall_s=wall, n_ran=len(todo), out=out)

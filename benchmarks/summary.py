@@ -120,9 +120,11 @@ def plot_summary(path: str | os.PathLike, rows: Sequence[Mapping], problems: Seq
     plt.close(figure)
 
 
-def write_summary(out: str | os.PathLike, rows: Sequence[Mapping], problems: Sequence[str], labels: Sequence[str]) -> None:
-    """Write ``out/summary.md`` and ``out/summary.png``."""
+def write_summary(
+    out: str | os.PathLike, rows: Sequence[Mapping], problems: Sequence[str], labels: Sequence[str], note: str = ""
+) -> None:
+    """Write ``out/summary.md`` (``note`` first, e.g. how and where it was measured) and ``out/summary.png``."""
     out = Path(out)
     with atomic_write(out / "summary.md", "w") as handle:
-        handle.write(format_markdown(summary_table(rows, problems, labels)))
+        handle.write((note.rstrip() + "\n\n" if note else "") + format_markdown(summary_table(rows, problems, labels)))
     plot_summary(out / "summary.png", rows, problems, labels)
