@@ -115,17 +115,21 @@ class RobotManifold(AnalyticManifold):
         tolerance, max_iterations = self.getTolerance(), self.getMaxIterations()
         squared_tolerance = tolerance * tolerance
         values, jacobian = self._values_one, self._jacobian_one
-        model = self.kinematics.model
+        model, data = self.kinematics.model, self.kinematics._data
+        qpos = data.qpos[: self.ambient_dim]
+        evaluate, kinematics, com_pos = self._evaluate_one, mujoco.mj_kinematics, mujoco.mj_comPos
+        squared_norm, update = _kernels.squared_norm, _kernels.gauss_newton_update
         for iteration in range(max_iterations + 1):
-            data = self._posed(x)
-            self._evaluate_one(data, values, None)
-            if _kernels.squared_norm(values) <= squared_tolerance:
+            qpos[:] = x
+            kinematics(model, data)
+            evaluate(data, values, None)
+            if squared_norm(values) <= squared_tolerance:
                 return True
             if iteration == max_iterations:
                 return False
-            mujoco.mj_comPos(model, data)
-            self._evaluate_one(data, None, jacobian)
-            _kernels.gauss_newton_update(x, values, jacobian)
+            com_pos(model, data)
+            evaluate(data, None, jacobian)
+            update(x, values, jacobian)
         return False
 
     def h(self, X: npt.ArrayLike) -> np.ndarray:
