@@ -112,3 +112,24 @@ def test_scenarios_and_jobs(tmp_path):
     # Run r of every constraint shares seed 5 + r; the runs of one constraint have distinct seeds.
     assert [(j.label, j.seed) for j in jobs[:4]] == [("analytic", 5), ("sphere-model", 5), ("analytic", 6), ("sphere-model", 6)]
     assert len({j.seed for j in jobs if j.label == "analytic"}) == 3
+
+
+@pytest.mark.parametrize("problem_name", ["hourglass", "cup-carry"])
+def test_projection_counter_counts_each_projection_once(problem_name):
+    import numpy as np
+
+    from benchmarks.jobs import _ProjectionCounter
+    from problems.registry import get_problem
+
+    problem = get_problem(problem_name)
+    manifold = problem.manifolds[0]  # hourglass: OMPL's C++ Newton; cup-carry: its own project()
+    counter = _ProjectionCounter(manifold)
+    counter.install()
+    x = np.array(problem.start, dtype=np.float64) + 0.05
+    assert manifold.project(x) is True
+    assert (counter.calls, counter.failures) == (1, 0)
+    assert manifold.error(x[None])[0] < 1e-3
+    manifold.setMaxIterations(1)
+    far = np.array(problem.start, dtype=np.float64) + 0.5
+    assert manifold.project(far) is False
+    assert (counter.calls, counter.failures) == (2, 1)
