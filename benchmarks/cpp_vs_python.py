@@ -12,12 +12,13 @@ solve by solve in one run:
 * ``python``: ``lc.LearnedConstraint(model)`` (numba kernels) in the ompl 2.0.1 wheel, Python
   validity callable, in this process.
 
-Both sides seed OMPL's RNG with the same value once and run the same sequence of solves (the k-th
-solve of each side starts from the same random state, so the pairs plan nearly the same trees; OMPL
-1.5.2 and 2.0.1 draw alike here). Both report OMPL's own ``SimpleSetup::getLastPlanComputationTime()``
-(the solve, without process start or set-up, wall clock) and the process CPU time of the solve (less
-disturbed on a busy machine). Printed: solved counts, median times, their ratios python / cpp, and
-the medians of the per-pair ratios.
+Both sides seed OMPL's RNG with the same value once. Per solve, both report OMPL's own
+``SimpleSetup::getLastPlanComputationTime()`` (the solve, without process start or set-up, wall
+clock), the process CPU time of the solve (less disturbed on a busy machine) and the number of
+projections made. RRTConnect's work varies 30-fold from solve to solve (500-15 000 projections), so
+medians of a few dozen solves differ by chance; the CPU time per projection (total CPU / total
+projections) compares the cost of the same work. Printed: solved counts, medians, and the ratios
+python / cpp.
 
     python benchmarks/cpp_vs_python.py [--runs 20] [--time 10] [--seed 0] [--model FILE]
 
@@ -73,6 +74,16 @@ class BenchmarkOptions:
             raise lc.InvalidOption(f"--time must be > 0, got {self.time_limit}.")
         if self.n_train < 100 or self.epochs < 1:
             raise lc.InvalidOption("--n-train must be >= 100 and --epochs >= 1.")
+
+
+class CountingConstraint(lc.LearnedConstraint):
+    """``lc.LearnedConstraint`` counting its projections (the measure of work done per solve)."""
+
+    projections = 0
+
+    def _project(self, x) -> bool:
+        self.projections += 1
+        return super()._project(x)
 
 
 def is_state_valid(state) -> bool:
@@ -131,18 +142,22 @@ def build_cpp_planner(model, build_dir: Path) -> Path:
     return program
 
 
-def solve_cpp(server: subprocess.Popen) -> tuple[bool, float, float]:
-    """One fresh solve in the ``plan_sphere serve`` process; (exact, OMPL's solve time [s], CPU time [s])."""
+Solve = tuple[bool, float, float, int]
+"""(exact, OMPL's solve time [s], CPU time of the solve [s], projections made)."""
+
+
+def solve_cpp(server: subprocess.Popen) -> Solve:
+    """One fresh solve in the ``plan_sphere serve`` process."""
     server.stdin.write("solve\n")
     server.stdin.flush()
     words = server.stdout.readline().split()
-    if words[:1] != ["solved"] or len(words) != 6:
+    if words[:1] != ["solved"] or len(words) != 8:
         raise RuntimeError(f"plan_sphere serve failed ({server.poll()}): {server.stderr.read().strip()}")
-    return words[1] == "1", float(words[3]), float(words[5])
+    return words[1] == "1", float(words[3]), float(words[5]), int(words[7])
 
 
-def solve_python(constraint, start: np.ndarray, goal: np.ndarray, time_limit: float) -> tuple[bool, float, float]:
-    """One fresh RRTConnect solve with the Python constraint; (exact, OMPL's solve time [s], CPU time [s])."""
+def solve_python(constraint: CountingConstraint, start: np.ndarray, goal: np.ndarray, time_limit: float) -> Solve:
+    """One fresh RRTConnect solve with the Python constraint."""
     space, si = lc.constrained_state_space([-BOUND] * 3, [BOUND] * 3, constraint, kind="projected")
     setup = og.SimpleSetup(si)
     setup.setStateValidityChecker(is_state_valid)
@@ -151,10 +166,12 @@ def solve_python(constraint, start: np.ndarray, goal: np.ndarray, time_limit: fl
     goal_state.copy(goal.tolist())
     setup.setStartAndGoalStates(start_state, goal_state)
     setup.setPlanner(og.RRTConnect(si))
+    constraint.projections = 0
     started = time.process_time()
     status = setup.solve(time_limit)
     cpu_seconds = time.process_time() - started
-    return bool(status == ob.PlannerStatus.EXACT_SOLUTION), float(setup.getLastPlanComputationTime()), cpu_seconds
+    exact = bool(status == ob.PlannerStatus.EXACT_SOLUTION)
+    return exact, float(setup.getLastPlanComputationTime()), cpu_seconds, constraint.projections
 
 
 def run(options: BenchmarkOptions) -> None:
@@ -163,11 +180,11 @@ def run(options: BenchmarkOptions) -> None:
     ou.setLogLevel(ou.LOG_ERROR)
     torch.set_num_threads(1)
     model = learned_sphere(options)
-    constraint = lc.LearnedConstraint(model)
+    constraint = CountingConstraint(model)
     start, goal = np.array(START), np.array(GOAL)
     if not (constraint.project(start) and constraint.project(goal)):
         raise lc.InvalidData("The learned sphere has no point near the poles; retrain the model.")
-    results: dict[str, list[tuple[bool, float, float]]] = {"cpp": [], "python": []}
+    results: dict[str, list[Solve]] = {"cpp": [], "python": []}
     with tempfile.TemporaryDirectory(prefix="cpp_vs_python_") as build:
         program = build_cpp_planner(model, Path(build))
         command = [str(program), "serve", str(ompl_seed), repr(options.time_limit)]
@@ -190,23 +207,25 @@ def run(options: BenchmarkOptions) -> None:
     report(options, model, results)
 
 
-def report(options: BenchmarkOptions, model, results: dict[str, list[tuple[bool, float, float]]]) -> None:
+def report(options: BenchmarkOptions, model, results: dict[str, list[Solve]]) -> None:
     versions = package_versions()
     print(f"\nsphere with a gap, seed {options.seed}, d={model.ambient_dim}, l={model.codim}, ProjectedStateSpace + "
           f"RRTConnect, {options.time_limit:g} s limit, {options.runs} solves each, alternated; "
           + ", ".join(f"{name} {version}" for name, version in versions.items()))
-    times = {name: np.array([[wall, cpu] for _, wall, cpu in runs]) for name, runs in results.items()}
+    table = {name: np.array([run[1:] for run in runs], dtype=np.float64) for name, runs in results.items()}
+    medians = {}
     for name, label in (("cpp", "exported C++ header (OMPL 1.5.2, C++ validity)"),
                         ("python", "lc.LearnedConstraint (ompl 2.0.1 wheel, Python validity)")):
-        wall, cpu = times[name][:, 0], times[name][:, 1]
-        print(f"  {name:<7} {label:<58} solved {sum(ok for ok, _, _ in results[name]):>3}/{len(wall):<3} "
-              f"median {np.median(wall):.4f} s (quartiles {np.quantile(wall, 0.25):.4f}-{np.quantile(wall, 0.75):.4f}), "
-              f"CPU {np.median(cpu):.4f} s")
-    for column, what in ((0, "solve time (OMPL's, wall clock)"), (1, "CPU time of the solve")):
-        cpp, python = times["cpp"][:, column], times["python"][:, column]
-        pairs = python / np.maximum(cpp, 1e-9)
-        print(f"  ratio python / cpp, {what}: {np.median(python) / np.median(cpp):.2f}x of the medians, "
-              f"{np.median(pairs):.2f}x median of the {len(pairs)} same-seed pairs")
+        wall, cpu, projections = table[name].T
+        per_projection = cpu.sum() / projections.sum() * 1e6
+        medians[name] = (np.median(wall), np.median(cpu), per_projection)
+        print(f"  {name:<7} {label}\n          solved {sum(run[0] for run in results[name])}/{len(wall)}, "
+              f"median solve {np.median(wall):.4f} s (quartiles {np.quantile(wall, 0.25):.4f}-"
+              f"{np.quantile(wall, 0.75):.4f}), median CPU {np.median(cpu):.4f} s, median "
+              f"{np.median(projections):.0f} projections, {per_projection:.2f} us CPU per projection")
+    cpp, python = medians["cpp"], medians["python"]
+    print(f"  ratio python / cpp: median solve time {python[0] / cpp[0]:.2f}x, median CPU time "
+          f"{python[1] / cpp[1]:.2f}x, CPU per projection (work-normalised) {python[2] / cpp[2]:.2f}x")
 
 
 def main(argv: list[str] | None = None) -> int:

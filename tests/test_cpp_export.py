@@ -288,7 +288,8 @@ def test_cpp_serve_answers_one_solve_per_request(plan_sphere):
     answers = [line.split() for line in result.stdout.splitlines()]
     assert len(answers) == 2
     for words in answers:
-        assert words[:3] == ["solved", "1", "time"] and words[4] == "cpu" and float(words[3]) > 0 <= float(words[5])
+        assert words[:3] == ["solved", "1", "time"] and words[4] == "cpu" and words[6] == "projections"
+        assert float(words[3]) > 0 <= float(words[5]) and int(words[7]) > 0
 
 
 def test_cpp_program_rejects_bad_usage(plan_sphere):

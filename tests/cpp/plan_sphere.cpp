@@ -20,8 +20,9 @@
 //   plan_sphere plan SEED SECONDS   solve, simplify and interpolate; prints "solved 1", "time <s>",
 //                                   "states <n>", then one state per line (17 significant digits)
 //   plan_sphere serve SEED SECONDS  seeds OMPL's RNG once, then answers every "solve" line on stdin with one
-//                                   fresh solve: "solved <0|1> time <s> cpu <s>" (OMPL's solve time and
-//                                   the process CPU time of the solve; benchmarks/cpp_vs_python.py)
+//                                   fresh solve: "solved <0|1> time <s> cpu <s> projections <n>" (OMPL's
+//                                   solve time, the process CPU time of the solve, the number of
+//                                   projections made; benchmarks/cpp_vs_python.py)
 //   plan_sphere eval                reads points (d numbers each) from stdin; prints one line per point:
 //                                   h (l numbers) then J row by row (l * d numbers), 17 significant digits
 
@@ -35,6 +36,7 @@
 #include <iostream>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <ompl/base/ConstrainedSpaceInformation.h>
@@ -57,6 +59,43 @@ namespace
                   << " (usage: plan_sphere plan SEED SECONDS | plan_sphere serve SEED SECONDS | plan_sphere eval)\n";
         return 2;
     }
+
+    /** The learned constraint, counting its projections (the benchmark's measure of work done). */
+    class CountingConstraint : public ob::Constraint
+    {
+    public:
+        explicit CountingConstraint(ob::ConstraintPtr inner)
+          : ob::Constraint(inner->getAmbientDimension(), inner->getCoDimension(), inner->getTolerance())
+          , inner_(std::move(inner))
+        {
+            setMaxIterations(inner_->getMaxIterations());
+        }
+
+        using ob::Constraint::function;
+        using ob::Constraint::jacobian;
+        using ob::Constraint::project;
+
+        void function(const Eigen::Ref<const Eigen::VectorXd> &x, Eigen::Ref<Eigen::VectorXd> out) const override
+        {
+            inner_->function(x, out);
+        }
+
+        void jacobian(const Eigen::Ref<const Eigen::VectorXd> &x, Eigen::Ref<Eigen::MatrixXd> out) const override
+        {
+            inner_->jacobian(x, out);
+        }
+
+        bool project(Eigen::Ref<Eigen::VectorXd> x) const override
+        {
+            ++projections;
+            return inner_->project(x);
+        }
+
+        mutable unsigned long projections = 0;
+
+    private:
+        ob::ConstraintPtr inner_;
+    };
 
     /** The wall of the narrow passage: the ring |z| < 0.1 except the gap |atan2(y, x)| < 0.15. */
     bool isValid(const ob::State *state)
@@ -100,7 +139,7 @@ namespace
     /** One fresh SimpleSetup and RRTConnect solve; prints the result (and with printPath the path). */
     int plan(double seconds, bool printPath)
     {
-        const ob::ConstraintPtr constraint = makeLearnedConstraint();
+        const auto constraint = std::make_shared<CountingConstraint>(makeLearnedConstraint());
         const unsigned int d = constraint->getAmbientDimension();
         if (d != 3)
             return usage("the sphere problem needs a model with d = 3, this one has d = " + std::to_string(d));
@@ -128,14 +167,15 @@ namespace
         goalState->as<ob::ConstrainedStateSpace::StateType>()->copy(goal);
         setup.setStartAndGoalStates(startState, goalState);
 
+        constraint->projections = 0;
         const std::clock_t started = std::clock();
         const ob::PlannerStatus status = setup.solve(seconds);
         const double cpuSeconds = static_cast<double>(std::clock() - started) / CLOCKS_PER_SEC;
         const bool solved = status == ob::PlannerStatus::EXACT_SOLUTION;
         if (!printPath)
         {
-            std::printf("solved %d time %.9g cpu %.9g\n", solved ? 1 : 0, setup.getLastPlanComputationTime(),
-                        cpuSeconds);
+            std::printf("solved %d time %.9g cpu %.9g projections %lu\n", solved ? 1 : 0,
+                        setup.getLastPlanComputationTime(), cpuSeconds, constraint->projections);
             std::fflush(stdout);
             return solved ? 0 : 1;
         }
