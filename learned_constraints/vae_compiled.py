@@ -140,8 +140,7 @@ def _evaluate(x, h_out, jacobian_out, encoder, encoder_table, decoder, decoder_t
             step *= 0.5
         if not accepted:
             break
-    _decode_with_jacobian(latent, decoder, decoder_table, mean, scale, width, decoded, jacobian)
-    for i in range(d):
+    for i in range(d):  # decoded and jacobian are those of the final latent point
         residual[i] = x[i] - decoded[i]
     projector = np.eye(d) - jacobian @ np.linalg.solve(_damped_gram(jacobian, damping), jacobian.T)
     if d - m == 1:
