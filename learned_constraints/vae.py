@@ -52,7 +52,10 @@ PRESETS: dict[str, VAEPreset] = {
     "handover": VAEPreset((8, 6, 6, 4), 7, epochs=500),
 }
 """Per-dataset presets; ``VAE.from_preset(name)``. Nav's latent_dim equals its d = 2: that model
-is a generator of the region only (see :class:`VAE`)."""
+is a generator of the region only (see :class:`VAE`). The paper's latents for Orient (5) and
+Handover (7) exceed the dimensions of this project's manifolds (4 and 3), so those presets
+reproduce the paper's generators, but as constraints they have too few equations (l = 1); for
+planning fit ``VAE(latent_dim=d - l)``."""
 
 DEFAULT_HIDDEN_SIZES = (64, 64)
 GRAM_DAMPING = 1e-10
