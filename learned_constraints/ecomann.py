@@ -2,8 +2,9 @@
 
 ``ECoMaNN(...).fit(X)`` normalises the samples, estimates local tangent and normal spaces (local
 PCA), orients the normal frames consistently (spanning-tree Procrustes alignment), augments the
-data with labelled off-manifold points along the normals, and trains a tanh MLP h with the norm-
-level, Jacobian-alignment and siamese losses, selecting the epoch by validation loss. The result
+data with labelled off-manifold points along the normals (plus far-field points over the
+bounding box), and trains a tanh MLP h with the norm-level, Jacobian-alignment and siamese losses
+(see :mod:`.ecomann_losses`), selecting the epoch by validation loss. The result
 behaves as a learned constraint: ``h``, ``jacobian``, ``project``, ``save`` (from
 :class:`LearnedManifold`) and ``mlp_layers`` for compiled evaluation.
 
