@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import torch
+from scipy.spatial import cKDTree
 
 from .augmentation import augment, far_field_points
 from .checkpoints import register_model_kind
@@ -41,6 +42,8 @@ RMS spread per axis is 1), before clipping n_levels to [MIN_LEVELS, MAX_LEVELS].
 MIN_LEVELS, MAX_LEVELS = 2, 9
 FAR_POINTS_PER_SAMPLE = 4
 """Far-field points (uniform in the bounding box, labelled with the distance to the data) per sample."""
+MINING_PROBES = 2000
+"""Box probes projected per mining round."""
 MIN_STEPS, MIN_EPOCHS = 10_000, 30
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs."""
 
@@ -69,6 +72,9 @@ class ECoMaNN(LearnedManifold):
         validation_fraction: Share of the samples (with their copies) held out to pick the epoch.
         patience: Early stopping after this many epochs without improvement; ``None`` never.
         loss_weights: Term weights; ``None``: all 1.
+        mining_rounds: After training, this many rounds of: project random box points with the
+            model, turn the zeros found far from the data into far-field points, train on (a
+            third of ``epochs`` more). Experimental, off by default.
         progress: Show a progress bar on stderr.
         seed: Seeds initialisation, augmentation, split and batch order.
 
@@ -104,6 +110,7 @@ class ECoMaNN(LearnedManifold):
         validation_fraction: float = 0.15,
         patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
+        mining_rounds: int = 0,
         progress: bool = True,
         seed: int = 0,
     ) -> None:
@@ -120,6 +127,7 @@ class ECoMaNN(LearnedManifold):
         self.validation_fraction = validation_fraction
         self.patience = patience
         self.loss_weights = loss_weights
+        self.mining_rounds = mining_rounds
         self.progress = progress
         self.seed = seed
 
@@ -153,6 +161,7 @@ class ECoMaNN(LearnedManifold):
             "validation_fraction": self.validation_fraction,
             "patience": self.patience,
             "loss_weights": None if weights is None else asdict(weights),
+            "mining_rounds": self.mining_rounds,
             "progress": self.progress,
             "seed": self.seed,
         }
@@ -169,6 +178,8 @@ class ECoMaNN(LearnedManifold):
             raise InvalidOption(f"n_levels must be an integer >= 1 or None, got {self.n_levels!r}.")
         if self.loss_weights is not None and not isinstance(self.loss_weights, ECoMaNNLossWeights):
             raise InvalidOption(f"loss_weights must be an ECoMaNNLossWeights or None, got {self.loss_weights!r}.")
+        if not (isinstance(self.mining_rounds, (int, np.integer)) and self.mining_rounds >= 0):
+            raise InvalidOption(f"mining_rounds must be an integer >= 0, got {self.mining_rounds!r}.")
         if not isinstance(self.seed, (int, np.integer)):
             raise InvalidOption(f"seed must be an integer, got {self.seed!r}.")
         n_neighbors = default_n_neighbors(ambient_dim) if self.n_neighbors is None else self.n_neighbors
@@ -265,28 +276,68 @@ class ECoMaNN(LearnedManifold):
         training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
         # One unit of network output stands for the full reach n_levels * epsilon, so that the
         # targets are O(1) whatever the dataset's epsilon.
-        result = train_module(
-            network, lambda batch: ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights), data, training_options
-        )
+        def loss(batch):
+            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights)
 
+        result = train_module(network, loss, data, training_options)
         self.network_ = network
         self.input_offset_ = offset
         self.input_scale_ = scale
         self.output_scale_ = float(scale * epsilon * n_levels)
         self.ambient_dim_ = ambient_dim
         self.codim_ = pca.codim_
+        history, best_epoch = list(result.history), result.best_epoch
+        for _ in range(int(self.mining_rounds)):
+            if result.interrupted:
+                break
+            n_mined = self._mine_spurious_zeros(X, normalised, data, epsilon * n_levels, rng)
+            extra = replace(training_options, epochs=max(MIN_EPOCHS // 3, training_options.epochs // 3))
+            result = train_module(network, loss, data, extra)
+            offset_epochs = len(history)
+            if result.best_epoch >= 0:
+                best_epoch = offset_epochs + result.best_epoch
+            history.extend(
+                {**record, "epoch": offset_epochs + index, "mined_points": n_mined}
+                for index, record in enumerate(result.history)
+            )
         self.n_neighbors_ = pca.n_neighbors_
         self.codim_scores_ = pca.gap_scores_
         self.epsilon_ = float(epsilon * scale)
         self.n_levels_ = n_levels
         self.augmentation_kept_fraction_ = augmented.kept_fraction
-        self.history_ = result.history
-        self.best_epoch_ = result.best_epoch
+        self.history_ = history
+        self.best_epoch_ = best_epoch
         self.interrupted_ = result.interrupted
         self.data_hash_ = data_hash(X)
         self.n_samples_ = n_points
         self.training_seconds_ = time.perf_counter() - started
         return self
+
+    def _mine_spurious_zeros(
+        self, X: np.ndarray, normalised: np.ndarray, data: dict, reach: float, rng: np.random.Generator
+    ) -> int:
+        """Project box probes with the current model; zeros far from the data become far-field points.
+
+        Far-field points drawn at random rarely fall near a spurious zero set when l > 1 (it is
+        thin), but projections find it. Each converged probe farther than the augmentation reach
+        from every sample replaces a random far-field point, labelled with its distance to the
+        nearest sample. Returns the number of such points.
+        """
+        lower, upper = X.min(axis=0), X.max(axis=0)
+        probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
+        projected, converged = self.project(probes, max_iter=50)
+        spots = (projected[converged] - self.input_offset_) / self.input_scale_
+        distances, _ = cKDTree(normalised).query(spots, k=1)
+        far = distances > reach
+        spots, distances = spots[far], distances[far]
+        far_points, far_distances = data["far_points"], data["far_distances"]
+        n_rows, n_far = far_distances.shape
+        count = min(len(spots), n_rows * n_far // 2)
+        rows = rng.integers(0, n_rows, count)
+        columns = rng.integers(0, n_far, count)
+        far_points[rows, columns] = torch.from_numpy(spots[:count])
+        far_distances[rows, columns] = torch.from_numpy(distances[:count])
+        return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:

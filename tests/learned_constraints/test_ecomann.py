@@ -114,6 +114,14 @@ def test_circle_gets_two_constraints_and_codim_can_be_forced():
     assert forced.codim == 1
 
 
+def test_mining_rounds_add_epochs_on_mined_far_points():
+    X = sphere_points(400, seed=2)
+    model = lc.ECoMaNN(epochs=2, mining_rounds=1, progress=False).fit(X)
+    assert len(model.history_) == 2 + 10  # a third of the epochs, at least 10
+    assert model.history_[-1]["mined_points"] >= 0 and model.history_[-1]["epoch"] == 11
+    assert 2 <= model.best_epoch_ < 12
+
+
 def test_codim_before_fit_is_the_requested_value():
     assert lc.ECoMaNN().codim is None
     assert lc.ECoMaNN(codim=2).codim == 2
@@ -135,6 +143,7 @@ def test_codim_before_fit_is_the_requested_value():
         (sphere_points(50), {"epochs": 0}, InvalidOption, "epochs must be"),
         (sphere_points(50), {"optimizer": "lbfgs"}, InvalidOption, "Unknown optimizer"),
         (sphere_points(50), {"loss_weights": {"norm_level": 1}}, InvalidOption, "ECoMaNNLossWeights"),
+        (sphere_points(50), {"mining_rounds": -1}, InvalidOption, "mining_rounds must be"),
     ],
 )
 def test_bad_input_is_refused(X, options, error, match):
