@@ -171,23 +171,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
     records = {}
     for name in args.datasets:
         records[name] = run_dataset(name, args.seed, args.n_generated, not args.no_ecomann, not args.no_progress)
-        vae = records[name]["vae"]
+        vae, ecomann = records[name]["vae"], records[name].get("ecomann")
         print(
             f"{name}: VAE A {vae['reconstruction_mean']:.3f}±{vae['reconstruction_std']:.3f}  "
             f"B {vae['generated_mean']:.3f}±{vae['generated_std']:.3f} (paper {PAPER[name].vae_generated[0]})  "
-            f"coverage {vae['coverage']:.3f} range {min(vae['range_ratio']):.2f}",
+            f"coverage {vae['coverage']:.3f} range {min(vae['range_ratio']):.2f}"
+            + ("" if ecomann is None else f"  ECoMaNN ||h|| {ecomann['learned_h_mean']:.3f}±{ecomann['learned_h_std']:.3f} "
+               f"success {ecomann['success_fraction']:.3f}"),
             file=sys.stderr,
             flush=True,
         )
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(out, "w") as handle:
-        handle.write(markdown(records, args.seed, args.n_generated))
-    with atomic_write(out.with_suffix(".json"), "w") as handle:
-        json.dump({"records": records, "versions": package_versions()}, handle, indent=1, default=float)
+        # Rewrite after every dataset, so that a long run leaves its finished part behind.
+        with atomic_write(out, "w") as handle:
+            handle.write(markdown(records, args.seed, args.n_generated))
+        with atomic_write(out.with_suffix(".json"), "w") as handle:
+            json.dump({"records": records, "versions": package_versions()}, handle, indent=1, default=float)
     print(out)
     return 0
 
