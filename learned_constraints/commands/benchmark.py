@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from pathlib import Path
 
@@ -80,7 +81,18 @@ def run(args: argparse.Namespace) -> int:
         start_method=args.start_method,
         progress=not args.no_progress,
     )
-    report = runner.run_benchmark(options)
+    try:
+        report = runner.run_benchmark(options)
+    except KeyboardInterrupt:
+        # The finished runs are already in results.csv. Exit at once: after an interrupt the
+        # process pool's manager thread can block the interpreter's exit (CPython joins it).
+        sys.stderr.write(
+            f"learned-constraints benchmark: interrupted; the finished runs are kept in {options.out}/results.csv: "
+            "run the same command with --resume to finish.\n"
+        )
+        sys.stderr.flush()
+        sys.stdout.flush()
+        os._exit(130)
     crashed = sum(bool(r.get("error")) for r in report.rows)
     solved = sum(bool(r.get("solved")) for r in report.rows)
     sys.stdout.write(
