@@ -1,0 +1,83 @@
+"""Interrupted and killed commands leave earlier results intact."""
+
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import learned_constraints as lc
+
+
+def _sphere_points(path, n=600, seed=0):
+    X = np.random.default_rng(seed).normal(size=(n, 3))
+    np.save(path, X / np.linalg.norm(X, axis=1, keepdims=True))
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "learned_constraints", *args]
+
+
+def _wait_for_training(log_path, process, timeout=240.0):
+    """Block until the training progress bar shows a finished epoch."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise AssertionError(f"training ended early: {log_path.read_text()}")
+        text = log_path.read_text(errors="replace")
+        if "it/s" in text or "s/it" in text:
+            return
+        time.sleep(0.2)
+    raise AssertionError("training never showed progress")
+
+
+def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path):
+    data, model = tmp_path / "sphere.npy", tmp_path / "model.npz"
+    _sphere_points(data)
+    subprocess.run(_cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "2"),
+                   check=True, capture_output=True)
+    before = model.read_bytes()
+    reference = lc.load(model).h(np.eye(3))
+    log = tmp_path / "stderr.txt"
+    with open(log, "w") as stderr:
+        process = subprocess.Popen(
+            _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500", "--seed", "1"),
+            stdout=subprocess.DEVNULL, stderr=stderr,
+        )
+        _wait_for_training(log, process)
+        process.send_signal(signal.SIGKILL)
+        process.wait()
+    assert model.read_bytes() == before
+    np.testing.assert_array_equal(lc.load(model).h(np.eye(3)), reference)
+
+
+PLAN_FOREVER = """
+import sys, time
+import ompl.util as ou
+ou.setLogLevel(ou.LOG_NONE)
+from planners import SMPOptions, plan
+from problems import get_problem
+problem = get_problem("hourglass")
+options = SMPOptions(max_iterations=10**9, patience=10**9, time_limit=600.0)
+print("planning", flush=True)
+started = time.monotonic()
+try:
+    plan(problem, options)
+except KeyboardInterrupt:
+    print(f"interrupted {time.monotonic() - started:.3f}", flush=True)
+    sys.exit(130)
+"""
+
+
+def test_ctrl_c_during_planning_returns_promptly():
+    process = subprocess.Popen([sys.executable, "-c", PLAN_FOREVER], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == "planning"
+    time.sleep(2.0)
+    sent = time.monotonic()
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stdout
+    assert time.monotonic() - sent < 5.0
