@@ -214,6 +214,9 @@ class SequentialManifoldPlanner:
         """Plan stage ``index`` from ``start``; returns (interpolated path (M, d), length) per kept end."""
         problem, options = self.problem, self.options
         d = problem.ambient_dim
+        last = index == problem.n_stages - 1
+        if self._already_there(index, start):
+            return [(start[None, :], 0.0)]
         constraint = self.constraints[index]
         space, si = projected_space(constraint, problem.lower, problem.upper, options.delta)
         setup = og.SimpleSetup(si)
@@ -221,7 +224,6 @@ class SequentialManifoldPlanner:
         setup.setStateValidityChecker(checker)
         setup.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
         setup.setStartState(state_from_array(si, start))
-        last = index == problem.n_stages - 1
         if last:
             goal_state = state_from_array(si, _onto(constraint, problem.goal))
             setup.setGoalState(goal_state, options.goal_tolerance)
@@ -250,6 +252,15 @@ class SequentialManifoldPlanner:
             points = path_to_array(path, d)
             results.append((points, polyline_length(points)))
         return results
+
+    def _already_there(self, index: int, start: np.ndarray) -> bool:
+        """Whether stage ``index`` starts on its own goal (e.g. a grasp stage entered at the grasp)."""
+        if index == self.problem.n_stages - 1:
+            return bool(np.linalg.norm(start - self.problem.goal) <= self.options.goal_tolerance)
+        following = self.constraints[index + 1]
+        value = np.zeros(int(following.getCoDimension()))
+        following.function(start, value)
+        return bool(np.linalg.norm(value) <= 1e-6)
 
     def _tree_paths(self, si, planner, following: ob.Constraint, d: int) -> list[og.PathGeometric]:
         """Paths from the root to the most promising transition points of an RRT* tree."""
