@@ -17,7 +17,7 @@ import torch
 
 from .checkpoints import register_model_kind
 from .data_files import data_hash
-from .exceptions import InvalidOption, unknown_name_error
+from .exceptions import InvalidData, InvalidOption, unknown_name_error
 from .learned_manifold import LearnedManifold
 from .networks import TanhMLP
 from .training import TrainingOptions, train_module
@@ -211,6 +211,8 @@ class VAE(LearnedManifold):
     def _training_options(self) -> TrainingOptions:
         if not (isinstance(self.beta, (int, float)) and np.isfinite(self.beta) and self.beta >= 0):
             raise InvalidOption(f"beta must be a finite number >= 0, got {self.beta!r}.")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
+            raise InvalidOption(f"seed must be an integer, got {self.seed!r}.")
         epochs = DEFAULT_EPOCHS if self.epochs is None else self.epochs
         return TrainingOptions(
             epochs=int(epochs) if isinstance(epochs, np.integer) else epochs,
@@ -258,7 +260,7 @@ class VAE(LearnedManifold):
 
         Raises:
             InvalidOption: latent_dim outside 1..d, or a bad training option.
-            InvalidData: Bad samples.
+            InvalidData: Bad samples (wrong shape, NaN or inf, fewer than 10, all equal).
         """
         from .validation import check_samples
 
@@ -270,6 +272,8 @@ class VAE(LearnedManifold):
         if not all(isinstance(width, (int, np.integer)) and width >= 1 for width in hidden):
             raise InvalidOption(f"hidden_sizes must be positive integers, got {self.hidden_sizes!r}.")
         X = check_samples(X, min_samples=10)
+        if (X == X[0]).all():
+            raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
         self._compiled_evaluator = None
