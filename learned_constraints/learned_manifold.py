@@ -14,7 +14,7 @@ import numpy.typing as npt
 import torch
 
 from .checkpoints import save_checkpoint
-from .exceptions import NotFitted
+from .exceptions import InvalidOption, NotFitted
 from .projection import project_points
 from .validation import check_samples
 
@@ -104,7 +104,14 @@ class LearnedManifold:
 
         Returns:
             ``(X_projected (N, d), converged (N,) bool)``.
+
+        Raises:
+            InvalidOption: ``tol`` not a finite number > 0, or ``max_iter`` not an integer >= 0.
         """
+        if not (np.isfinite(tol) and tol > 0):
+            raise InvalidOption(f"tol must be a finite number > 0, got {tol!r}.")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+            raise InvalidOption(f"max_iter must be an integer >= 0, got {max_iter!r}.")
         X = self._points(X)
         return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter)
 
