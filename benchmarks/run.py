@@ -200,6 +200,10 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
         check_constraint_spec(spec)
     time_limits = {s.problem: float(options.time_limit or s.time_limit) for s in scenarios}
     config = _config(options, scenarios, time_limits)
+    for scenario in scenarios:  # before the folder is touched: a wrong model leaves no results folder behind
+        for spec in options.constraints:
+            if spec != "analytic" and spec not in LEARNED_KINDS:
+                _check_model(scenario.problem, spec)
     finished = prepare_folder(options.out, config, options.resume)
     out = Path(options.out)
     cache_dir = Path(options.cache_dir) if options.cache_dir is not None else out / "models"
@@ -211,7 +215,6 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
             elif spec in LEARNED_KINDS:
                 models[(scenario.problem, spec)] = str(cached_model_path(spec, scenario, cache_dir, options.progress))
             else:
-                _check_model(scenario.problem, spec)
                 models[(scenario.problem, spec)] = str(Path(spec).resolve())
     jobs = plan_jobs(options, scenarios, models)
     done = {(r["problem"], r["constraint"], int(r["run"])) for r in finished}
