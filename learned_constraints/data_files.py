@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -70,7 +71,9 @@ def read_points(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, Any]]:
         elif suffix == ".npy":
             X = np.load(path, allow_pickle=False)
         elif suffix == ".csv":
-            X = np.loadtxt(path, delimiter=",", ndmin=2)
+            with warnings.catch_warnings():  # an empty file: check_samples says so, in one line
+                warnings.filterwarnings("ignore", message="loadtxt: input contained no data")
+                X = np.loadtxt(path, delimiter=",", ndmin=2)
         else:
             raise CheckpointError(
                 f"Cannot read '{path}': unknown extension '{suffix}'. Use .npz (a dataset of this "
