@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
@@ -74,5 +75,5 @@ class SMPOptions:
             raise InvalidOption(f"goal_bias must be in [0, 1], got {self.goal_bias}.")
         if self.candidate_separation < 0 or self.improvement < 0:
             raise InvalidOption("candidate_separation and improvement must be >= 0.")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**64:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral) or not 0 <= self.seed < 2**64:
             raise InvalidOption(f"seed must be an integer in [0, 2**64), got {self.seed!r}.")
