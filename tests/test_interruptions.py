@@ -52,6 +52,28 @@ def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path
     np.testing.assert_array_equal(lc.load(model).h(np.eye(3)), reference)
 
 
+def test_ctrl_c_during_training_keeps_the_best_model_so_far_beside_the_output(tmp_path):
+    data, model = tmp_path / "sphere.npy", tmp_path / "model.npz"
+    _sphere_points(data)
+    model.write_bytes(b"an earlier result")
+    log = tmp_path / "stderr.txt"
+    with open(log, "w") as stderr:
+        process = subprocess.Popen(
+            _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500"),
+            stdout=subprocess.DEVNULL, stderr=stderr,
+        )
+        _wait_for_training(log, process)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=120) == 130
+    assert model.read_bytes() == b"an earlier result"
+    kept = tmp_path / "model.interrupted.npz"
+    message = log.read_text().replace("\r", "\n").strip().splitlines()[-1]
+    assert "interrupted" in message and str(kept) in message
+    restored = lc.load(kept)
+    assert restored.ambient_dim == 3 and restored.codim == 1
+    assert np.isfinite(restored.h(np.eye(3))).all()
+
+
 PLAN_FOREVER = """
 import sys, time
 import ompl.util as ou

@@ -11,6 +11,7 @@ import argparse
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..exceptions import InvalidOption
 
@@ -92,6 +93,18 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
+def _save_interrupted(model, out: Path) -> int:
+    """Ctrl-C: keep the best model so far beside ``out`` (never over it) and say where it is."""
+    kept = out.with_name(f"{out.stem}.interrupted{out.suffix or '.npz'}")
+    model.save(kept)
+    best = getattr(model, "best_epoch_", None)
+    sys.stderr.write(
+        f"learned-constraints train: interrupted; the best model so far (epoch {best}) is in {kept}; "
+        f"{out} was left as it was.\n"
+    )
+    return 130
+
+
 def run(args: argparse.Namespace) -> int:
     from ..atomic_files import check_writable_destination
     from ..data_files import read_points
@@ -107,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
     X, _ = read_points(args.data)
     model.fit(X)
     if getattr(model, "interrupted_", False):
-        raise KeyboardInterrupt
+        return _save_interrupted(model, Path(args.out))
     model.save(args.out)
     seconds = getattr(model, "training_seconds_", float("nan"))
     sys.stdout.write(
