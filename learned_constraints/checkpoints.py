@@ -73,7 +73,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
     """Read a checkpoint's metadata and arrays, refusing anything that is not ours.
 
     Raises:
-        CheckpointError: Missing, unreadable, corrupt, pickled or foreign file.
+        CheckpointError: Missing, unreadable, corrupt, pickled or foreign file, or one holding NaN or inf.
     """
     path = Path(path)
     if not path.is_file():
@@ -99,8 +99,9 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
             "learned-constraints model; retrain or pass the right file."
         ) from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        found = meta.get("format") if isinstance(meta, dict) else None
         raise CheckpointError(
-            f"'{path}' is not a learned-constraints model (format {meta.get('format')!r} "
+            f"'{path}' is not a learned-constraints model (format {found!r} "
             f"if any). Pass a file written by `learned-constraints train` or model.save()."
         )
     if meta.get("format_version", 0) > FORMAT_VERSION:
@@ -108,6 +109,12 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
             f"'{path}' uses checkpoint format {meta['format_version']}, newer than this "
             f"library's {FORMAT_VERSION}. Upgrade learned-constraints."
         )
+    for name, value in arrays.items():
+        if np.issubdtype(value.dtype, np.number) and not np.isfinite(value).all():
+            raise CheckpointError(
+                f"Model file '{path}' holds NaN or inf in '{name}': the training diverged or the file is "
+                "corrupt. Retrain the model."
+            )
     return meta, arrays
 
 
@@ -129,7 +136,8 @@ def load(path: str | os.PathLike):
     try:
         return _MODEL_KINDS[kind]._from_checkpoint(meta, arrays)
     except (KeyError, ValueError, RuntimeError, TypeError) as error:
-        raise CheckpointError(f"Model file '{path}' is incomplete or corrupt: {error}.") from None
+        detail = " ".join(str(error).split())  # one line: torch's state_dict errors span several
+        raise CheckpointError(f"Model file '{path}' is incomplete or corrupt: {detail}.") from None
 
 
 def model_kinds() -> list[str]:
