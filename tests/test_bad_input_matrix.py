@@ -468,18 +468,57 @@ def test_unfitted_model_says_fit_first(kind, method, tmp_path):
     CASES["model h/jacobian/project"] += 1
 
 
-def _write_checkpoint_variant(path, meta_update=None, drop_arrays=False, source=None):
-    """A copy of a real checkpoint with its meta changed or its arrays removed."""
+def _write_checkpoint_variant(path, source, case):
+    """A copy of a real checkpoint, corrupted as ``case`` says."""
     import json
 
     with np.load(source, allow_pickle=False) as archive:
         meta = json.loads(str(archive["meta"]))
         arrays = {name: archive[name] for name in archive.files if name != "meta"}
-    meta.update(meta_update or {})
-    if drop_arrays:
+    text = None
+    if case == "unknown_kind":
+        meta["kind"] = "svm"
+    elif case == "newer_format":
+        meta["format_version"] = 99
+    elif case == "no_arrays":
         arrays = {}
-    np.savez(path, meta=np.array(json.dumps(meta)), **arrays)
+    elif case == "meta_says_d5":  # torch's load_state_dict error spans several lines
+        meta["ambient_dim"] = 5
+    elif case == "codim_not_int":
+        meta["codim"] = "x"
+    elif case == "array_shape":
+        arrays["array/input_offset"] = np.zeros((2, 2, 2))
+    elif case == "nan_weights":
+        arrays["array/layer0_weight"] = np.full_like(arrays["array/layer0_weight"], np.nan)
+    elif case == "meta_is_a_list":
+        text = "[1, 2]"
+    elif case == "meta_not_json":
+        text = "{not json"
+    np.savez(path, meta=np.array(json.dumps(meta) if text is None else text), **arrays)
     return path
+
+
+CORRUPT_CHECKPOINTS = {
+    "unknown_kind": r"kind 'svm', which this version cannot load \(known: .*ecomann",
+    "newer_format": r"newer than this library's 1\. Upgrade",
+    "no_arrays": r"incomplete or corrupt",
+    "meta_says_d5": r"incomplete or corrupt: Error\(s\) in loading state_dict .*size mismatch",
+    "codim_not_int": r"incomplete or corrupt",
+    "array_shape": r"incomplete or corrupt: input_offset has shape \(2, 2, 2\), expected \(3,\)",
+    "nan_weights": r"holds NaN or inf in 'layer0_weight': the training diverged or the file is corrupt",
+    "meta_is_a_list": r"not a learned-constraints model \(format None",
+    "meta_not_json": r"Cannot read model file .*corrupt, truncated",
+}
+
+
+@pytest.mark.parametrize("case", sorted(CORRUPT_CHECKPOINTS))
+def test_corrupt_checkpoint_is_refused_in_one_line_by_load_and_the_cli(case, model_file, tmp_path, capsys):
+    path = _write_checkpoint_variant(tmp_path / f"{case}.npz", model_file, case)
+    with pytest.raises(CheckpointError, match=CORRUPT_CHECKPOINTS[case]):
+        lc.load(path)
+    CASES["lc.load"] += 1
+    _expect_cli_error(["evaluate", str(path), "--data", str(tmp_path / "unused.npy")], capsys, CORRUPT_CHECKPOINTS[case])
+    CASES["CLI evaluate"] += 1
 
 
 LOAD_CASES = [
@@ -491,22 +530,13 @@ LOAD_CASES = [
     ("text_npy", CheckpointError, r"Cannot read model file"),
     ("pickle_npy", CheckpointError, r"Cannot read model file|not a learned-constraints model"),
     ("pickle_npz", CheckpointError, r"Cannot read model file"),
-    ("unknown_kind", CheckpointError, r"kind 'svm', which this version cannot load \(known: .*ecomann"),
-    ("newer_format", CheckpointError, r"newer than this library's 1\. Upgrade"),
-    ("no_arrays", CheckpointError, r"incomplete or corrupt"),
     ("folder", CheckpointError, r"does not exist"),
 ]
 
 
 @pytest.mark.parametrize("case, error, match", LOAD_CASES, ids=[c[0] for c in LOAD_CASES])
 def test_load_refuses_bad_files_and_runs_nothing(case, error, match, files, model_file, tmp_path):
-    if case == "unknown_kind":
-        path = _write_checkpoint_variant(tmp_path / "k.npz", {"kind": "svm"}, source=model_file)
-    elif case == "newer_format":
-        path = _write_checkpoint_variant(tmp_path / "f.npz", {"format_version": 99}, source=model_file)
-    elif case == "no_arrays":
-        path = _write_checkpoint_variant(tmp_path / "a.npz", drop_arrays=True, source=model_file)
-    elif case == "folder":
+    if case == "folder":
         path = files["root"]
     else:
         path = files[case]
