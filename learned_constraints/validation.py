@@ -27,13 +27,17 @@ def check_samples(
         The points, shape (N, d), float64.
 
     Raises:
-        InvalidData: Not 2-D, non-numeric, NaN or inf, fewer than ``min_samples`` rows.
+        InvalidData: Not 2-D, non-numeric or complex, NaN or inf, fewer than ``min_samples`` rows.
         DimensionMismatch: d differs from ``ambient_dim``.
     """
     try:
-        X = np.asarray(X, dtype=np.float64)
+        X = np.asarray(X)
+        if not np.iscomplexobj(X):
+            X = X.astype(np.float64, copy=False)
     except (TypeError, ValueError) as error:
         raise InvalidData(f"{name} must be a numeric array of shape (N, d): {error}.") from None
+    if np.iscomplexobj(X):
+        raise InvalidData(f"{name} is complex; configurations must be real numbers, shape (N, d).")
     if X.ndim == 1 and ambient_dim is not None and X.shape[0] == ambient_dim:
         raise InvalidData(
             f"{name} has shape {X.shape}; expected (N, {ambient_dim}). "
