@@ -49,7 +49,7 @@ def read_points(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, Any]]:
         ``(X (N, d) float64, meta)``; ``meta`` is empty for ``.npy`` and ``.csv``.
 
     Raises:
-        CheckpointError: Missing, unreadable or foreign file.
+        CheckpointError: Missing, unreadable or foreign file, or metadata disagreeing with the points.
         InvalidData: The points have the wrong shape, NaN or inf.
     """
     path = Path(path)
@@ -83,7 +83,15 @@ def read_points(path: str | os.PathLike) -> tuple[np.ndarray, dict[str, Any]]:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as error:
         raise CheckpointError(f"Cannot read data file '{path}': {error}. Is it corrupt or truncated?") from None
-    return check_samples(X, name=f"the points in '{path.name}'"), meta
+    if not isinstance(meta, dict):
+        raise CheckpointError(f"'{path}' has a 'meta' that is not a JSON object; it is not a dataset of this project.")
+    X = check_samples(X, name=f"the points in '{path.name}'")
+    if meta.get("ambient_dim", X.shape[1]) != X.shape[1]:
+        raise CheckpointError(
+            f"'{path}' is inconsistent: its metadata says d={meta['ambient_dim']} but q has {X.shape[1]} columns. "
+            "Regenerate it with `learned-constraints dataset`."
+        )
+    return X, meta
 
 
 def data_hash(X: np.ndarray) -> str:
