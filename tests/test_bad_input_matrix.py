@@ -9,6 +9,7 @@ command leaves an existing output file byte-identical. The CLI runs in-process t
 from __future__ import annotations
 
 import collections
+import json
 import pickle
 import re
 import warnings
@@ -100,6 +101,13 @@ def files(tmp_path_factory):
     paths["words_csv"] = root / "words.csv"
     (root / "empty.csv").write_text("")
     paths["empty_csv"] = root / "empty.csv"
+    np.save(root / "complex.npy", _sphere_points(60, 7) + 1j)
+    paths["complex"] = root / "complex.npy"
+    np.savez(root / "list_meta.npz", q=_sphere_points(60, 8), meta=np.array("[1, 2]"))
+    paths["list_meta"] = root / "list_meta.npz"
+    meta = {"name": "orient", "ambient_dim": 6, "codim": 2, "kind": "equality", "seed": 0}
+    np.savez(root / "meta_d6.npz", q=_sphere_points(60, 9), meta=np.array(json.dumps(meta)))
+    paths["meta_d6"] = root / "meta_d6.npz"
     duplicated = np.repeat(_sphere_points(40, 5), 2, axis=0)
     np.save(root / "duplicated.npy", duplicated)
     paths["duplicated"] = root / "duplicated.npy"
@@ -196,6 +204,10 @@ CLI_CASES = [
     ("train", ["train", "ecomann", "--data", "@too_few", "--out", "@new:m.npz"], r"5 points.*needs at least 11"),
     ("train", ["train", "ecomann", "--data", "@zero_rows", "--out", "@new:m.npz"], r"0 points"),
     ("train", ["train", "ecomann", "--data", "@one_column", "--out", "@new:m.npz"], r"d=1; learning a constraint needs d >= 2"),
+    ("train", ["train", "ecomann", "--data", "@complex", "--out", "@new:m.npz"], r"is complex; configurations must be real"),
+    ("train", ["train", "ecomann", "--data", "@list_meta", "--out", "@new:m.npz"], r"'meta' that is not a JSON object"),
+    ("train", ["train", "ecomann", "--data", "@meta_d6", "--out", "@new:m.npz"], r"metadata says d=6 but q has 3 columns"),
+    ("train", ["train", "ecomann", "--data", "@model", "--out", "@new:m.npz"], r"has no array 'q'; it is not a dataset"),
     ("train", ["train", "vae", "--data", "@nan", "--out", "@new:m.npz", "--latent-dim", "2"], r"NaN or inf"),
     ("train", ["train", "vae", "--data", "@one_d", "--out", "@new:m.npz", "--latent-dim", "2"], r"must be 2-D"),
     # train: options
@@ -233,6 +245,11 @@ CLI_CASES = [
     ("evaluate", ["evaluate", "@model", "--data", "@nan"], r"NaN or inf"),
     ("evaluate", ["evaluate", "@model", "--data", "@d4"], r"d=4 columns, but the model or problem has d=3"),
     ("evaluate", ["evaluate", "@model", "--data", "@zero_rows"], r"0 points"),
+    ("evaluate", ["evaluate", "@model", "--data", "@complex"], r"is complex"),
+    ("evaluate", ["evaluate", "@model", "--data", "@list_meta"], r"'meta' that is not a JSON object"),
+    ("evaluate", ["evaluate", "@model", "--data", "@meta_d6"], r"metadata says d=6 but q has 3 columns"),
+    ("evaluate", ["evaluate", "@model", "--data", "@model"], r"has no array 'q'"),
+    ("evaluate", ["evaluate", "@vae", "--data", "@d4"], r"d=4 columns, but the model or problem has d=3"),
     ("evaluate", ["evaluate", "@model", "--data", "@dataset", "--probes", "0"], r"n_probes must be an integer >= 1"),
     ("evaluate", ["evaluate", "@model", "--data", "@dataset", "--probes", "-10"], r"n_probes must be an integer >= 1"),
     ("evaluate", ["evaluate", "@model", "--data", "@dataset", "--seed", "x"], r"invalid int value: 'x'"),
@@ -341,6 +358,7 @@ BAD_ARRAYS = {
     "strings": ([["a", "b", "c"]] * 20, InvalidData, r"numeric array"),
     "ragged": ([[1.0, 2.0, 3.0], [1.0, 2.0]], InvalidData, r"numeric array"),
     "empty": (np.zeros((0, 3)), InvalidData, r"0 points"),
+    "complex": (GOOD + 1j, InvalidData, r"X is complex"),
 }
 
 
@@ -433,6 +451,7 @@ MODEL_CALL_CASES = [
     ("h", np.zeros((2, 3, 3)), {}, InvalidData, r"must be 2-D"),
     ("h", np.array([[np.nan, 0.0, 0.0]]), {}, InvalidData, r"NaN or inf"),
     ("h", [["x", "y", "z"]], {}, InvalidData, r"numeric array"),
+    ("h", np.zeros((2, 3)) + 1j, {}, InvalidData, r"is complex"),
     ("jacobian", np.zeros(3), {}, InvalidData, r"reshape\(1, -1\)"),
     ("jacobian", np.zeros((5, 4)), {}, DimensionMismatch, r"d=4"),
     ("jacobian", np.array([[0.0, np.inf, 0.0]]), {}, InvalidData, r"NaN or inf"),
@@ -564,6 +583,9 @@ READ_CASES = [
     ("inf_csv", InvalidData, r"NaN or inf in 1 row\(s\) \(first: row 3\)"),
     ("zero_rows", InvalidData, r"0 points; at least 1"),
     ("root", CheckpointError, r"does not exist"),
+    ("complex", InvalidData, r"is complex; configurations must be real numbers"),
+    ("list_meta", CheckpointError, r"'meta' that is not a JSON object"),
+    ("meta_d6", CheckpointError, r"inconsistent: its metadata says d=6 but q has 3 columns"),
 ]
 
 
