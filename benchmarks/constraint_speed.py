@@ -37,15 +37,13 @@ import torch
 from tqdm import tqdm
 
 import learned_constraints as lc
+from benchmarks.sphere_gap import BOUND, cached_learned_sphere, is_state_valid
 from learned_constraints.atomic_files import atomic_write
 from learned_constraints.checkpoints import package_versions
 from problems.analytic import Sphere
 
 START = (0.0, 0.0, -1.0)
 GOAL = (0.0, 0.0, 1.0)
-BOUND = 2.0
-BAND_HALF_WIDTH = 0.1
-GAP_HALF_ANGLE = 0.15  # [rad]
 
 
 @dataclass(frozen=True)
@@ -68,31 +66,12 @@ class BenchmarkOptions:
             raise lc.InvalidOption(f"--time must be > 0, got {self.time_limit}.")
 
 
-def is_state_valid(state) -> bool:
-    """Free unless in the band |z| < 0.1 outside the gap |atan2(y, x)| < 0.15."""
-    if abs(state[2]) >= BAND_HALF_WIDTH:
-        return True
-    return bool(abs(np.arctan2(state[1], state[0])) < GAP_HALF_ANGLE)
-
-
 def learned_sphere(options: BenchmarkOptions):
     """The cached ECoMaNN of the unit sphere, trained and saved on first use."""
     path = options.model_path or Path(tempfile.gettempdir()) / "learned_constraints_bench" / (
         f"learned_sphere_ecomann_n{options.n_train}_seed{options.seed}.npz"
     )
-    if path.is_file():
-        print(f"learned sphere: {path} (cached)")
-        return lc.load(path)
-    rng = np.random.default_rng(options.seed)
-    samples = rng.standard_normal((options.n_train, 3))
-    samples /= np.linalg.norm(samples, axis=1, keepdims=True)
-    started = time.perf_counter()
-    model = lc.ECoMaNN(progress=options.progress, seed=options.seed).fit(samples)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
-    print(f"learned sphere: trained ECoMaNN on {options.n_train} points in {time.perf_counter() - started:.0f} s, "
-          f"saved to {path}")
-    return model
+    return cached_learned_sphere(path, options.n_train, options.seed, options.progress)
 
 
 def callback_rates(constraint, n_calls: int) -> tuple[float, float]:

@@ -44,6 +44,7 @@ import ompl.util as ou
 import torch
 
 import learned_constraints as lc
+from benchmarks.sphere_gap import BOUND, cached_learned_sphere, is_state_valid
 from learned_constraints.checkpoints import package_versions
 from learned_constraints.cpp_export import export_cpp
 
@@ -51,9 +52,6 @@ REPO = Path(__file__).resolve().parents[1]
 CPP_DIR = REPO / "tests" / "cpp"
 START = (0.0, 0.0, -1.0)
 GOAL = (0.0, 0.0, 1.0)
-BOUND = 2.0
-BAND_HALF_WIDTH = 0.1
-GAP_HALF_ANGLE = 0.15  # [rad]
 CLASS_NAME = "LearnedSphereConstraint"
 
 
@@ -86,31 +84,13 @@ class CountingConstraint(lc.LearnedConstraint):
         return super()._project(x)
 
 
-def is_state_valid(state) -> bool:
-    """Free unless in the ring |z| < 0.1 outside the gap |atan2(y, x)| < 0.15."""
-    if abs(state[2]) >= BAND_HALF_WIDTH:
-        return True
-    return bool(abs(np.arctan2(state[1], state[0])) < GAP_HALF_ANGLE)
-
-
 def learned_sphere(options: BenchmarkOptions):
     """The cached ECoMaNN of the unit sphere, trained and saved on first use."""
     path = options.model_path or Path(tempfile.gettempdir()) / "learned_constraints_bench" / (
         f"cpp_vs_python_sphere_n{options.n_train}_e{options.epochs}_seed{options.seed}.npz"
     )
-    if path.is_file():
-        print(f"learned sphere: {path} (cached)")
-        return lc.load(path)
-    points = np.random.default_rng(options.seed).standard_normal((options.n_train, 3))
-    points /= np.linalg.norm(points, axis=1, keepdims=True)
-    started = time.perf_counter()
-    model = lc.ECoMaNN(codim=1, epochs=options.epochs, batch_size=32, patience=None,
-                       progress=options.progress, seed=options.seed).fit(points)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    model.save(path)
-    print(f"learned sphere: ECoMaNN trained on {options.n_train} points in {time.perf_counter() - started:.0f} s, "
-          f"saved to {path}")
-    return model
+    return cached_learned_sphere(path, options.n_train, options.seed, options.progress,
+                                 codim=1, epochs=options.epochs, batch_size=32, patience=None)
 
 
 def build_cpp_planner(model, build_dir: Path) -> Path:
