@@ -169,11 +169,16 @@ class ECoMaNN(LearnedManifold):
     # -- fitting ----------------------------------------------------------------------------
     def _check_options(self, n_points: int, ambient_dim: int) -> TrainingOptions:
         check_codim(self._requested_codim, ambient_dim)
-        sizes = list(self.hidden_sizes)
+        try:
+            sizes = list(self.hidden_sizes)
+        except TypeError:  # not a sequence, e.g. a bare int
+            sizes = []
         if not sizes or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
             raise InvalidOption(f"hidden_sizes must be a non-empty sequence of integers >= 1, got {self.hidden_sizes!r}.")
-        if self.epsilon is not None and not (isinstance(self.epsilon, (int, float)) and self.epsilon > 0):
-            raise InvalidOption(f"epsilon must be > 0 or None, got {self.epsilon!r}.")
+        if self.epsilon is not None and not (
+            isinstance(self.epsilon, (int, float)) and np.isfinite(self.epsilon) and self.epsilon > 0
+        ):
+            raise InvalidOption(f"epsilon must be > 0 and finite, or None; got {self.epsilon!r}.")
         if self.n_levels is not None and not (isinstance(self.n_levels, (int, np.integer)) and self.n_levels >= 1):
             raise InvalidOption(f"n_levels must be an integer >= 1 or None, got {self.n_levels!r}.")
         if self.loss_weights is not None and not isinstance(self.loss_weights, ECoMaNNLossWeights):
