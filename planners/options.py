@@ -54,6 +54,15 @@ class SMPOptions:
     def __post_init__(self) -> None:
         if self.planner not in PLANNER_NAMES:
             raise unknown_name_error("planner", self.planner, PLANNER_NAMES)
+        for name in ("n_candidates", "max_iterations", "patience", "n_goal_samples"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                raise InvalidOption(f"{name} must be an integer, got {value!r}.")
+        for name in ("time_limit", "candidate_separation", "improvement", "delta", "goal_bias", "simplify_time",
+                     "goal_tolerance", "planner_range"):
+            value = getattr(self, name)
+            if not (isinstance(value, numbers.Real) or (value is None and name == "planner_range")):
+                raise InvalidOption(f"{name} must be a number, got {value!r}.")
         positive = {
             "time_limit": self.time_limit,
             "delta": self.delta,
