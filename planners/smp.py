@@ -112,6 +112,8 @@ def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint]) -> Non
     if len(constraints) != problem.n_stages:
         raise InvalidOption(f"Give one constraint per stage ({problem.n_stages}), got {len(constraints)}.")
     for name, constraint in zip(problem.names_of_stages(), constraints):
+        if not isinstance(constraint, ob.Constraint):
+            raise InvalidOption(f"The constraint of stage '{name}' is {constraint!r}, not an ompl.base.Constraint.")
         if int(constraint.getAmbientDimension()) != d:
             raise DimensionMismatch(
                 f"The constraint of stage '{name}' has d={constraint.getAmbientDimension()}, but problem "
