@@ -731,8 +731,13 @@ def test_learned_constraint_callbacks_reject_bad_states(model, x, error, match):
         ({"seed": -1}, InvalidOption, r"seed must be an integer in \[0, 2\*\*64\), got -1"),
         ({"seed": 2**64}, InvalidOption, r"seed must be an integer in \[0, 2\*\*64\)"),
         ({"seed": 1.5}, InvalidOption, r"seed must be an integer in \[0, 2\*\*64\), got 1\.5"),
+        ({"max_iterations": 2.5}, InvalidOption, r"max_iterations must be an integer, got 2\.5"),
+        ({"n_candidates": "3"}, InvalidOption, r"n_candidates must be an integer, got '3'"),
+        ({"time_limit": "5"}, InvalidOption, r"time_limit must be a number, got '5'"),
+        ({"planner_range": float("nan")}, InvalidOption, r"planner_range must be > 0 or None, got nan"),
     ],
-    ids=["time-neg", "time-0", "planner", "candidates", "iterations", "goal_bias", "delta", "seed-neg", "seed-big", "seed-float"],
+    ids=["time-neg", "time-0", "planner", "candidates", "iterations", "goal_bias", "delta", "seed-neg", "seed-big",
+         "seed-float", "iterations-float", "candidates-str", "time-str", "range-nan"],
 )
 def test_smp_options_reject_absurd_settings(kwargs, error, match):
     from planners import SMPOptions
@@ -751,6 +756,8 @@ def test_plan_rejects_wrong_constraints_for_the_problem(model):
     options = SMPOptions(time_limit=1.0)
     with pytest.raises(InvalidOption, match=rf"one constraint per stage \({problem.n_stages}\), got 1"):
         plan(problem, options, [problem.manifolds[0]])
+    with pytest.raises(InvalidOption, match=r"is None, not an ompl\.base\.Constraint"):
+        plan(problem, options, [None] * problem.n_stages)
     cup = get_problem("cup-carry")
     with pytest.raises(DimensionMismatch, match=r"d|dimension"):
         plan(cup, options, [lc.LearnedConstraint(model)] * cup.n_stages)
@@ -761,7 +768,7 @@ def test_plan_rejects_wrong_constraints_for_the_problem(model):
     with pytest.raises(CheckpointError, match=r"does not exist"):
         constraints_with_model(problem, "/nonexistent/model.npz")
     assert Sphere is not None
-    CASES["planners.plan"] += 4
+    CASES["planners.plan"] += 5
 
 
 @pytest.mark.parametrize(
