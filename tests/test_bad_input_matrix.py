@@ -791,6 +791,28 @@ def test_constrained_state_space_rejects_bad_bounds(model, bounds, kwargs, error
     CASES["lc.constrained_state_space"] += 1
 
 
+SUBPROCESS_CASES = [
+    ("plan", ["plan", "cup-carry", "--constraint", "@model"], r"trained with d=3, but problem 'cup-carry' has d=6"),
+    ("train", ["train", "ecomann", "--data", "@empty_csv", "--out", "@new:m.npz"], r"0 points"),
+    ("evaluate", ["evaluate", "@truncated", "--data", "@dataset"], r"corrupt|not a learned-constraints model"),
+]
+
+
+@pytest.mark.parametrize("entry, argv, match", SUBPROCESS_CASES, ids=[c[0] for c in SUBPROCESS_CASES])
+def test_real_process_stderr_is_one_line(entry, argv, match, files, model_file, vae_file):
+    """As a user sees it: warnings and exit-time messages (e.g. nanobind's) would show up here."""
+    import subprocess
+    import sys
+
+    argv = [_file(files, model_file, vae_file, token) for token in argv]
+    done = subprocess.run([sys.executable, "-m", "learned_constraints", *argv], capture_output=True, text=True,
+                          timeout=120, cwd=files["root"])
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert re.search(match, done.stderr) and "Traceback" not in done.stderr
+    CASES[f"CLI {entry}"] += 1
+
+
 def test_zz_case_counts(capsys):
     """Print the number of bad-input cases tested and handled per entry point (run last)."""
     with capsys.disabled():
