@@ -146,8 +146,8 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int) -> str:
     lines += [
         "",
         "Range ratio: 1st-99th percentile range of the samples over the data's, per dimension (minimum shown). "
-        "Coverage: share of data points with a generated sample within the data's median nearest-neighbour "
-        "distance. Collapsed: range ratio < 0.8 or coverage < 0.9.",
+        "Coverage: share of data points whose reconstruction has a generated sample within the data's median "
+        "nearest-neighbour distance. Collapsed: range ratio < 0.8 or coverage < 0.9.",
         "Inequality datasets (nav, tilt): our h is the violation (0 inside), the paper's h_M the raw implicit "
         "function, so the means are not the same quantity; the inside share is the comparable figure.",
         "",
