@@ -29,11 +29,8 @@ INSTALL_SCRIPT = REPO / "scripts" / "install_cpp_deps.sh"
 CLASS_NAME = "LearnedSphereConstraint"
 GAP_HALF_WIDTH = 0.15  # [rad], the passage through the blocked ring |z| < 0.1
 SPHERE_FIT = 1e-2
-"""Typical distance of the learned sphere from the unit sphere: the median along the path must be below it."""
-SPHERE_FIT_WORST = 3e-2
-"""Worst distance allowed anywhere on the path: a 15-epoch ECoMaNN fits the unit sphere to ~2e-2 at its
-worst (measured 0.019-0.026 over the whole sphere for several seeds and settings); 1e-2 everywhere needs a
-longer-trained model."""
+"""Largest distance of the planned path from the true unit sphere. ECoMaNN with its defaults on 3000
+points fits the whole sphere to 5.4e-3 at worst (seed 1; 44 s of CPU)."""
 
 
 # -- tool chain -----------------------------------------------------------------------------------
@@ -133,10 +130,10 @@ def _sphere_points(n: int, seed: int) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def sphere_model_path(tmp_path_factory) -> Path:
-    """A real ECoMaNN fitted on unit-sphere samples for a few epochs, saved to disk."""
+    """A real ECoMaNN fitted with its defaults on unit-sphere samples, saved to disk."""
     torch.set_num_threads(1)
-    model = lc.ECoMaNN(codim=1, epochs=15, batch_size=32, patience=None, progress=False, seed=1)
-    model.fit(_sphere_points(2000, seed=0))
+    model = lc.ECoMaNN(codim=1, progress=False, seed=1)
+    model.fit(_sphere_points(3000, seed=0))
     path = tmp_path_factory.mktemp("model") / "sphere.npz"
     model.save(path)
     return path
@@ -259,8 +256,7 @@ def test_cpp_planner_finds_a_path_on_the_learned_sphere(plan_sphere, sphere_mode
     learned_violation = np.abs(sphere_model.h(path)).max()
     assert learned_violation < 1e-4  # on the Python model's manifold, to OMPL's projection tolerance
     radius_error = np.abs(np.linalg.norm(path, axis=1) - 1.0)
-    assert np.median(radius_error) < SPHERE_FIT, f"median distance from the unit sphere {np.median(radius_error):.3g}"
-    assert radius_error.max() < SPHERE_FIT_WORST, f"path leaves the unit sphere by {radius_error.max():.3g}"
+    assert radius_error.max() < SPHERE_FIT, f"path leaves the unit sphere by {radius_error.max():.3g}"
     np.testing.assert_allclose(path[0], [0, 0, -1], atol=3e-2)
     np.testing.assert_allclose(path[-1], [0, 0, 1], atol=3e-2)
     in_ring = np.abs(path[:, 2]) < 0.1
