@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
 
-PLANNER_NAMES = ("rrtstar", "informedrrtstar", "rrtconnect")
+from .ompl_setup import PLANNERS
+
 
 
 @dataclass(frozen=True)
@@ -52,8 +53,8 @@ class SMPOptions:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.planner not in PLANNER_NAMES:
-            raise unknown_name_error("planner", self.planner, PLANNER_NAMES)
+        if self.planner not in PLANNERS:
+            raise unknown_name_error("planner", self.planner, PLANNERS)
         for name in ("n_candidates", "max_iterations", "patience", "n_goal_samples"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
