@@ -10,8 +10,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from learned_constraints.exceptions import InvalidOption
 from learned_constraints.validation import check_samples
+
+from .analytic.sphere import Sphere
 
 
 class Inequality:
@@ -66,17 +67,13 @@ class WithinBall(Inequality):
     """
 
     def __init__(self, center: npt.ArrayLike = (0.0, 0.0), radius: float = 1.0) -> None:
-        center = np.asarray(center, dtype=np.float64)
-        if center.ndim != 1 or not np.isfinite(center).all():
-            raise InvalidOption(f"Ball center must be a finite vector, got {center!r}.")
-        if not radius > 0:
-            raise InvalidOption(f"Ball radius must be > 0, got {radius}.")
-        super().__init__(center.size, 1, "within-ball")
-        self.center = center
-        self.radius = float(radius)
+        self.boundary = Sphere(center, radius)  # checks center and radius
+        super().__init__(self.boundary.ambient_dim, 1, "within-ball")
+        self.center = self.boundary.center
+        self.radius = self.boundary.radius
 
     def g(self, X: np.ndarray) -> np.ndarray:
-        return (np.linalg.norm(X - self.center, axis=1) - self.radius)[:, None]
+        return self.boundary.h(X)
 
     def g_jacobians(self, X: np.ndarray) -> np.ndarray:
         offset = X - self.center
