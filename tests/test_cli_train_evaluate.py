@@ -52,6 +52,18 @@ def test_training_on_a_csv_with_a_given_codim(tmp_path, capsys):
     assert "learned l=2" in capsys.readouterr().out
 
 
+def test_hidden_widths_and_beta_reach_the_models(sphere_dataset, tmp_path):
+    import learned_constraints as lc
+
+    ecomann, vae = tmp_path / "ecomann.npz", tmp_path / "vae.npz"
+    common = ["--data", str(sphere_dataset), "--epochs", "1", "--quiet"]
+    assert main(["train", "ecomann", "--out", str(ecomann), "--hidden", "12,7", *common]) == 0
+    assert main(["train", "vae", "--out", str(vae), "--latent-dim", "2", "--hidden", "9,5", "--beta", "0.01", *common]) == 0
+    assert tuple(lc.load(ecomann).hidden_sizes) == (12, 7)
+    loaded = lc.load(vae)
+    assert tuple(loaded.hidden_sizes) == (9, 5) and loaded.beta == 0.01
+
+
 @pytest.mark.parametrize(
     "arguments, match",
     [

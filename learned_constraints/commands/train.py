@@ -24,6 +24,8 @@ class TrainCommandOptions:
         codim: ``--codim L`` or ``None``.
         latent_dim: ``--latent-dim M`` or ``None``.
         epochs: ``--epochs E`` or ``None`` (the estimator's default).
+        hidden_sizes: ``--hidden W,W,...`` (hidden layer widths) or ``None`` (the estimator's default).
+        beta: ``--beta B``, the VAE's KL weight, or ``None``.
         seed: ``--seed S``.
         progress: Show progress bars (off with ``--quiet``).
     """
@@ -31,6 +33,8 @@ class TrainCommandOptions:
     codim: int | None = None
     latent_dim: int | None = None
     epochs: int | None = None
+    hidden_sizes: tuple[int, ...] | None = None
+    beta: float | None = None
     seed: int = 0
     progress: bool = True
 
@@ -40,6 +44,8 @@ class TrainCommandOptions:
             if value is not None and value < 1:
                 flag = "--" + name.replace("_", "-")
                 raise InvalidOption(f"{flag} must be >= 1, got {value}.")
+        if self.beta is not None and not (self.beta >= 0 and self.beta != float("inf")):
+            raise InvalidOption(f"--beta must be a finite number >= 0, got {self.beta}.")
         if self.seed < 0:
             raise InvalidOption(f"--seed must be a non-negative integer, got {self.seed}.")
 
@@ -53,9 +59,13 @@ def build_ecomann(options: TrainCommandOptions):
             "--latent-dim is a VAE option; ECoMaNN learns l constraints instead. Use --codim L "
             "(or leave it out to estimate l), or train a vae."
         )
+    if options.beta is not None:
+        raise InvalidOption("--beta is the VAE's KL weight; ECoMaNN has no such option.")
     kwargs = {"codim": options.codim, "seed": options.seed, "progress": options.progress}
     if options.epochs is not None:
         kwargs["epochs"] = options.epochs
+    if options.hidden_sizes is not None:
+        kwargs["hidden_sizes"] = options.hidden_sizes
     return ECoMaNN(**kwargs)
 
 
@@ -69,7 +79,12 @@ def build_vae(options: TrainCommandOptions):
         )
     if options.latent_dim is None:
         raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
-    return VAE(latent_dim=options.latent_dim, epochs=options.epochs, seed=options.seed, progress=options.progress)
+    kwargs = {"hidden_sizes": options.hidden_sizes}
+    if options.beta is not None:
+        kwargs["beta"] = options.beta
+    return VAE(
+        latent_dim=options.latent_dim, epochs=options.epochs, seed=options.seed, progress=options.progress, **kwargs
+    )
 
 
 MODEL_BUILDERS: dict[str, Callable[[TrainCommandOptions], object]] = {"ecomann": build_ecomann, "vae": build_vae}
@@ -88,9 +103,26 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--codim", type=int, default=None, metavar="L", help="number of constraints l (default: estimated)")
     parser.add_argument("--latent-dim", type=int, default=None, metavar="M", help="latent dimension m (VAE)")
     parser.add_argument("--epochs", type=int, default=None, metavar="E", help="maximum training epochs")
+    parser.add_argument(
+        "--hidden", type=_widths, default=None, metavar="W,W,...", help="hidden layer widths, e.g. 64,64,64"
+    )
+    parser.add_argument("--beta", type=float, default=None, metavar="B", help="KL weight of the VAE (default 0.25)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
+
+
+def _widths(text: str) -> tuple[int, ...]:
+    """``"64,64,32"`` -> ``(64, 64, 32)``."""
+    try:
+        widths = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        widths = ()
+    if not widths or min(widths) < 1:
+        raise argparse.ArgumentTypeError(
+            f"hidden layer widths must be integers >= 1 separated by commas, e.g. 64,64,32; got '{text}'"
+        )
+    return widths
 
 
 def _save_interrupted(model, out: Path) -> int:
@@ -113,7 +145,13 @@ def run(args: argparse.Namespace) -> int:
     if args.kind not in MODEL_BUILDERS:
         raise unknown_name_error("model kind", args.kind, MODEL_BUILDERS)
     options = TrainCommandOptions(
-        codim=args.codim, latent_dim=args.latent_dim, epochs=args.epochs, seed=args.seed, progress=not args.quiet
+        codim=args.codim,
+        latent_dim=args.latent_dim,
+        epochs=args.epochs,
+        hidden_sizes=args.hidden,
+        beta=args.beta,
+        seed=args.seed,
+        progress=not args.quiet,
     )
     model = MODEL_BUILDERS[args.kind](options)
     check_writable_destination(args.out)  # fail before training, not after it
