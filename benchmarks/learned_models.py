@@ -8,6 +8,8 @@ process) then loads that same file, so all runs plan on one model.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 from pathlib import Path
 
@@ -36,23 +38,28 @@ def check_constraint_spec(spec: str) -> None:
         )
 
 
-def _train(kind: str, q, scenario: Scenario, codim: int, progress: bool):
-    import torch
-
-    torch.set_num_threads(1)
+def _estimator(kind: str, q, scenario: Scenario, codim: int, progress: bool):
+    """The unfitted model that ``kind`` trains on the scenario's points q (N, d)."""
     if kind == "ecomann":
         from learned_constraints.ecomann import ECoMaNN
 
-        return ECoMaNN(codim=codim, seed=scenario.training_seed, progress=progress).fit(q)
+        return ECoMaNN(codim=codim, seed=scenario.training_seed, progress=progress)
     from learned_constraints.vae import PRESETS, VAE
 
     latent_dim = q.shape[1] - codim
     preset = PRESETS.get(scenario.dataset)
     if preset is not None and preset.latent_dim == latent_dim:
-        model = VAE.from_preset(scenario.dataset, seed=scenario.training_seed, progress=progress)
-    else:
-        model = VAE(latent_dim=latent_dim, seed=scenario.training_seed, progress=progress)
-    return model.fit(q)
+        return VAE.from_preset(scenario.dataset, seed=scenario.training_seed, progress=progress)
+    return VAE(latent_dim=latent_dim, seed=scenario.training_seed, progress=progress)
+
+
+def _settings_hash(estimator) -> str:
+    """Hash of the estimator's settings and the library version: new defaults mean a new model."""
+    from learned_constraints.checkpoints import package_versions
+
+    settings = {name: value for name, value in vars(estimator).items() if name != "progress"}
+    text = json.dumps([type(estimator).__name__, settings, package_versions()["learned-constraints"]], sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLike, progress: bool = True) -> Path:
@@ -65,7 +72,7 @@ def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLik
         progress: Show the dataset and training progress bars.
 
     Returns:
-        Path of the ``.npz`` checkpoint, ``<kind>-<dataset>-n<N>-s<seed>-<hash>.npz``.
+        Path of the ``.npz`` checkpoint, ``<kind>-<dataset>-n<N>-s<seed>-<data hash>-<settings hash>.npz``.
     """
     from learned_constraints.data_files import data_hash
     from problems.datasets import generate_dataset
@@ -75,12 +82,18 @@ def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLik
         raise InvalidOption(f"Can only train {' or '.join(LEARNED_KINDS)} models, got '{kind}'.")
     problem = get_problem(scenario.problem)
     codim = problem.manifolds[problem.learnable].codim
-    # The data's hash names the model, so a changed generator or size retrains.
+    # The hashes of the data and of the training settings name the model, so a changed generator,
+    # size, default or library version retrains.
     q, _ = generate_dataset(scenario.dataset, scenario.training_points, seed=scenario.training_seed, progress=progress)
+    estimator = _estimator(kind, q, scenario, codim, progress)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    path = cache_dir / f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}-{data_hash(q)[:16]}.npz"
+    name = f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}-{data_hash(q)[:12]}-{_settings_hash(estimator)[:8]}"
+    path = cache_dir / f"{name}.npz"
     if not path.is_file():
-        model = _train(kind, q, scenario, codim, progress)
-        model.save(path)
+        import torch
+
+        torch.set_num_threads(1)
+        estimator.fit(q)
+        estimator.save(path)
     return path

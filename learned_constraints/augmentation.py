@@ -20,8 +20,10 @@ Far field: off-manifold copies only label a thin shell around the data (n_levels
 and a network is free to have further zeros elsewhere, where a projection then ends. In high
 dimensions (Handover: d = 8, 2002 samples) most of the bounding box is outside the shell. So
 each sample also carries a few points drawn uniformly in the (slightly widened) bounding box,
-labelled with their distance to the nearest sample, which over-estimates the distance to the
-manifold by at most the sampling gap. The authors have no such term.
+labelled with their offset from the nearest sample: its norm over-estimates the distance to the
+manifold by at most the sampling gap, and its direction is where a projection step should go
+(see the ``far_field`` and ``far_step`` terms of :mod:`.ecomann_losses`). The authors have no
+such term.
 
 The arrays are laid out source-major, shape (N, P, ...) with P = 1 + n_levels * n_directions
 slots per sample (slot 0 is the sample itself), so a mini-batch of sources carries every siamese
@@ -160,7 +162,7 @@ def augment(
 def far_field_points(
     X: np.ndarray, n_per_sample: int, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Uniform points in the widened bounding box of X, with their distance to the nearest sample.
+    """Uniform points in the widened bounding box of X, with their offsets from the nearest sample.
 
     Args:
         X: On-manifold samples, shape (N, d).
@@ -168,11 +170,18 @@ def far_field_points(
         rng: Random source.
 
     Returns:
-        ``(points (N, n_per_sample, d), distances (N, n_per_sample))``.
+        ``(points (N, n_per_sample, d), offsets (N, n_per_sample, d))``: offset = point minus its
+        nearest sample, so the distance to the data is the offset's norm.
     """
     n_points, ambient_dim = X.shape
     lower, upper = X.min(axis=0), X.max(axis=0)
     margin = FAR_FIELD_MARGIN * (upper - lower)
     points = rng.uniform(lower - margin, upper + margin, size=(n_points, n_per_sample, ambient_dim))
-    distances, _ = cKDTree(X).query(points.reshape(-1, ambient_dim), k=1)
-    return points, distances.reshape(n_points, n_per_sample)
+    offsets = nearest_sample_offsets(cKDTree(X), X, points.reshape(-1, ambient_dim))
+    return points, offsets.reshape(points.shape)
+
+
+def nearest_sample_offsets(tree: cKDTree, X: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``points - X[nearest sample]``: (M, d) points, ``tree`` built on X (N, d) -> (M, d)."""
+    _, nearest = tree.query(points, k=1)
+    return points - X[nearest]

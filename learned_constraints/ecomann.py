@@ -4,7 +4,9 @@
 PCA), orients the normal frames consistently (spanning-tree Procrustes alignment), augments the
 data with labelled off-manifold points along the normals (plus far-field points over the
 bounding box), and trains a tanh MLP h with the norm-level, Jacobian-alignment and siamese losses
-(see :mod:`.ecomann_losses`), selecting the epoch by validation loss. The result
+(see :mod:`.ecomann_losses`), selecting the epoch by validation loss. Then it mines spurious
+zeros: random box points are projected with the model, those that end far from the data become
+far-field points, and training goes on (a few rounds, until hardly any are found). The result
 behaves as a learned constraint: ``h``, ``jacobian``, ``project``, ``save`` (from
 :class:`LearnedManifold`) and ``mlp_layers`` for compiled evaluation.
 
@@ -24,7 +26,7 @@ import numpy.typing as npt
 import torch
 from scipy.spatial import cKDTree
 
-from .augmentation import augment, far_field_points
+from .augmentation import augment, far_field_points, nearest_sample_offsets
 from .checkpoints import register_model_kind
 from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss
@@ -40,10 +42,15 @@ AUGMENTATION_REACH = 1.0
 """Default reach of the off-manifold copies, n_levels * epsilon, in normalised units (the data's
 RMS spread per axis is 1), before clipping n_levels to [MIN_LEVELS, MAX_LEVELS]."""
 MIN_LEVELS, MAX_LEVELS = 2, 9
-FAR_POINTS_PER_SAMPLE = 4
-"""Far-field points (uniform in the bounding box, labelled with the distance to the data) per sample."""
+AUTHORS_HIDDEN_SIZES = (36, 24, 18, 10)
+"""The authors' widths, the default for d <= 3."""
+WIDE_HIDDEN_SIZES = (64, 64, 64)
+"""The default for d > 3 (robot joint spaces): measured on Handover (d = 8, l = 5), 50 epochs,
+projection success 1.9 % with the authors' widths against 18.8 % with these."""
 MINING_PROBES = 2000
 """Box probes projected per mining round."""
+MINING_STOP_SHARE = 0.01
+"""Mining stops once fewer than this share of the probes converge far from the data."""
 MIN_STEPS, MIN_EPOCHS = 10_000, 30
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs."""
 
@@ -54,7 +61,8 @@ class ECoMaNN(LearnedManifold):
 
     Args:
         codim: l, the number of constraints; ``None`` estimates it from local PCA.
-        hidden_sizes: Widths of the tanh hidden layers.
+        hidden_sizes: Widths of the tanh hidden layers; ``None``: the authors' (36, 24, 18, 10)
+            for d <= 3, (64, 64, 64) for d > 3 (see :func:`default_hidden_sizes`).
         n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
             :func:`~learned_constraints.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
@@ -72,9 +80,11 @@ class ECoMaNN(LearnedManifold):
         validation_fraction: Share of the samples (with their copies) held out to pick the epoch.
         patience: Early stopping after this many epochs without improvement; ``None`` never.
         loss_weights: Term weights; ``None``: all 1.
-        mining_rounds: After training, this many rounds of: project random box points with the
-            model, turn the zeros found far from the data into far-field points, train on (a
-            third of ``epochs`` more). Experimental, off by default.
+        mining_rounds: After training, at most this many rounds of: project 2000 random box
+            points with the model, turn the zeros found far from the data into far-field points,
+            train on (a third of the epochs more). Stops as soon as fewer than 1 % of the probes
+            end far from the data, so a model without spurious zeros costs one batch of
+            projections. 0 turns mining off.
         progress: Show a progress bar on stderr.
         seed: Seeds initialisation, augmentation, split and batch order.
 
@@ -98,7 +108,7 @@ class ECoMaNN(LearnedManifold):
     def __init__(
         self,
         codim: int | None = None,
-        hidden_sizes: Sequence[int] = (36, 24, 18, 10),
+        hidden_sizes: Sequence[int] | None = None,
         n_neighbors: int | None = None,
         epsilon: float | None = None,
         n_levels: int | None = None,
@@ -110,7 +120,7 @@ class ECoMaNN(LearnedManifold):
         validation_fraction: float = 0.15,
         patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
-        mining_rounds: int = 0,
+        mining_rounds: int = 4,
         progress: bool = True,
         seed: int = 0,
     ) -> None:
@@ -149,7 +159,7 @@ class ECoMaNN(LearnedManifold):
         weights = self.loss_weights
         return {
             "codim": self._requested_codim,
-            "hidden_sizes": [int(size) for size in self.hidden_sizes],
+            "hidden_sizes": None if self.hidden_sizes is None else [int(size) for size in self.hidden_sizes],
             "n_neighbors": self.n_neighbors,
             "epsilon": self.epsilon,
             "n_levels": self.n_levels,
@@ -170,7 +180,7 @@ class ECoMaNN(LearnedManifold):
     def _check_options(self, n_points: int, ambient_dim: int) -> TrainingOptions:
         check_codim(self._requested_codim, ambient_dim)
         try:
-            sizes = list(self.hidden_sizes)
+            sizes = list(default_hidden_sizes(ambient_dim) if self.hidden_sizes is None else self.hidden_sizes)
         except TypeError:  # not a sequence, e.g. a bare int
             sizes = []
         if not sizes or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
@@ -245,10 +255,11 @@ class ECoMaNN(LearnedManifold):
             n_levels = int(self.n_levels)
         rng = np.random.default_rng(self.seed)
         augmented = augment(normalised, aligned, epsilon, n_levels, rng)
-        far_points, far_distances = far_field_points(normalised, FAR_POINTS_PER_SAMPLE, rng)
+        far_points, far_offsets = far_field_points(normalised, far_points_per_sample(augmented.n_slots), rng)
 
         generator = torch.Generator().manual_seed(int(self.seed))
-        network = TanhMLP(ambient_dim, list(self.hidden_sizes), pca.codim_, generator=generator)
+        hidden_sizes = list(default_hidden_sizes(ambient_dim) if self.hidden_sizes is None else self.hidden_sizes)
+        network = TanhMLP(ambient_dim, hidden_sizes, pca.codim_, generator=generator)
         _randomise_biases(network, generator)
         data = {
             "points": torch.from_numpy(augmented.points),
@@ -256,7 +267,7 @@ class ECoMaNN(LearnedManifold):
             "tangent_bases": torch.from_numpy(pca.tangent_bases_),
             "normal_bases": torch.from_numpy(aligned),
             "far_points": torch.from_numpy(far_points),
-            "far_distances": torch.from_numpy(far_distances),
+            "far_offsets": torch.from_numpy(far_offsets),
         }
         slots = {
             "targets": torch.from_numpy(augmented.targets),
@@ -292,11 +303,15 @@ class ECoMaNN(LearnedManifold):
         self.ambient_dim_ = ambient_dim
         self.codim_ = pca.codim_
         history, best_epoch = list(result.history), result.best_epoch
+        mined = []
         for _ in range(int(self.mining_rounds)):
             if result.interrupted:
                 break
             n_mined = self._mine_spurious_zeros(X, normalised, data, epsilon * n_levels, rng)
-            extra = replace(training_options, epochs=max(MIN_EPOCHS // 3, training_options.epochs // 3))
+            mined.append(n_mined)
+            if n_mined < MINING_STOP_SHARE * MINING_PROBES:
+                break
+            extra = replace(training_options, epochs=max(1, training_options.epochs // 3))
             result = train_module(network, loss, data, extra)
             offset_epochs = len(history)
             if result.best_epoch >= 0:
@@ -305,6 +320,8 @@ class ECoMaNN(LearnedManifold):
                 {**record, "epoch": offset_epochs + index, "mined_points": n_mined}
                 for index, record in enumerate(result.history)
             )
+        self.hidden_sizes_ = tuple(int(size) for size in hidden_sizes)
+        self.mined_points_ = mined
         self.n_neighbors_ = pca.n_neighbors_
         self.codim_scores_ = pca.gap_scores_
         self.epsilon_ = float(epsilon * scale)
@@ -325,23 +342,23 @@ class ECoMaNN(LearnedManifold):
 
         Far-field points drawn at random rarely fall near a spurious zero set when l > 1 (it is
         thin), but projections find it. Each converged probe farther than the augmentation reach
-        from every sample replaces a random far-field point, labelled with its distance to the
+        from every sample replaces a random far-field point, labelled with its offset from the
         nearest sample. Returns the number of such points.
         """
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
         projected, converged = self.project(probes, max_iter=50)
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
-        distances, _ = cKDTree(normalised).query(spots, k=1)
-        far = distances > reach
-        spots, distances = spots[far], distances[far]
-        far_points, far_distances = data["far_points"], data["far_distances"]
-        n_rows, n_far = far_distances.shape
+        offsets = nearest_sample_offsets(cKDTree(normalised), normalised, spots)
+        far = np.linalg.norm(offsets, axis=1) > reach
+        spots, offsets = spots[far], offsets[far]
+        far_points, far_offsets = data["far_points"], data["far_offsets"]
+        n_rows, n_far = far_points.shape[:2]
         count = min(len(spots), n_rows * n_far // 2)
         rows = rng.integers(0, n_rows, count)
         columns = rng.integers(0, n_far, count)
         far_points[rows, columns] = torch.from_numpy(spots[:count])
-        far_distances[rows, columns] = torch.from_numpy(distances[:count])
+        far_offsets[rows, columns] = torch.from_numpy(offsets[:count])
         return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------
@@ -372,6 +389,8 @@ class ECoMaNN(LearnedManifold):
     def _checkpoint_meta(self) -> dict:
         return {
             "hyperparameters": self.get_params(),
+            "network_hidden_sizes": list(self.hidden_sizes_),
+            "mined_points": list(self.mined_points_),
             "normalisation": {
                 "offset": self.input_offset_.tolist(),
                 "scale": self.input_scale_,
@@ -398,12 +417,14 @@ class ECoMaNN(LearnedManifold):
     @classmethod
     def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "ECoMaNN":
         params = dict(meta["hyperparameters"])
-        params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        if params.get("hidden_sizes") is not None:
+            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        hidden_sizes = tuple(meta.get("network_hidden_sizes") or params["hidden_sizes"])
         if params.get("loss_weights") is not None:
             params["loss_weights"] = ECoMaNNLossWeights(**params["loss_weights"])
         model = cls(**params)
         ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
-        network = TanhMLP(ambient_dim, params["hidden_sizes"], codim)
+        network = TanhMLP(ambient_dim, hidden_sizes, codim)
         state = {}
         for index in range(len(network.layers)):
             state[f"layers.{index}.weight"] = torch.from_numpy(np.asarray(arrays[f"layer{index}_weight"], np.float64))
@@ -413,6 +434,8 @@ class ECoMaNN(LearnedManifold):
         if offset.shape != (ambient_dim,):
             raise ValueError(f"input_offset has shape {offset.shape}, expected ({ambient_dim},)")
         model.network_ = network
+        model.hidden_sizes_ = hidden_sizes
+        model.mined_points_ = list(meta.get("mined_points") or [])
         model.input_offset_ = offset
         model.input_scale_ = float(meta["normalisation"]["scale"])
         model.output_scale_ = float(meta["normalisation"]["output_scale"])
@@ -428,6 +451,16 @@ class ECoMaNN(LearnedManifold):
         model.training_seconds_ = float(meta["training_seconds"])
         model.history_ = list(meta.get("history") or [])
         return model
+
+
+def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:
+    """Hidden widths for d = ``ambient_dim``: the authors' for d <= 3, wider for more joints."""
+    return AUTHORS_HIDDEN_SIZES if ambient_dim <= 3 else WIDE_HIDDEN_SIZES
+
+
+def far_points_per_sample(n_slots: int) -> int:
+    """Far-field points per sample: a fifth of all training points (P shell slots per sample)."""
+    return max(4, n_slots // 4)
 
 
 def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:

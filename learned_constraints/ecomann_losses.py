@@ -22,6 +22,12 @@ so that every term is in "levels" and one set of weights fits every dataset):
 * ``far_field``: ((||h(p)|| - D(p)) / D(p))^2 for points p spread over the bounding box, D the
   distance to the nearest sample (see :func:`.augmentation.far_field_points`): no zeros of h far
   from the data. A relative error, so that the far points do not outweigh the shell.
+* ``far_step``: log(1 + ||s(p) - o(p)||^2 / D(p)^2) at the same points, with s = J^+ h the
+  Gauss-Newton step of a projection and o the offset from the nearest sample: a projection
+  started far away heads for the data in one step rather than for wherever h happens to vanish.
+  Random far points seldom land on a spurious zero set when l > 1 (it is thin), but a step field
+  that points at the data everywhere leaves no basin for one. The log keeps the rare
+  near-singular J from dominating.
 
 The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
 total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).
@@ -51,6 +57,7 @@ class ECoMaNNLossWeights:
     same_level: float = 1.0
     fraction: float = 1.0
     far_field: float = 1.0
+    far_step: float = 1.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -97,13 +104,13 @@ def ecomann_loss(
     Args:
         network: Maps normalised points (M, d) to h (M, l).
         batch: ``points`` (B, P, d), ``valid`` (B, P) float 0/1, ``tangent_bases`` (B, d, d-l),
-            ``normal_bases`` (B, d, l), ``far_points`` (B, F, d) and ``far_distances`` (B, F), all
-            in normalised coordinates.
+            ``normal_bases`` (B, d, l), ``far_points`` (B, F, d) and ``far_offsets`` (B, F, d) (from the
+            nearest sample), all in normalised coordinates.
         slots: Shared slot layout: ``levels`` (P,) int, ``mirror_slots`` (P,) int and
             ``coefficients`` (P, l), the unit offset direction c_k of each slot in the aligned
             normal frame (zeros for slot 0); see :mod:`.augmentation`.
         output_levels: How many levels one unit of network output stands for.
-        level_size: epsilon [normalised units], to express ``far_distances`` in levels.
+        level_size: epsilon [normalised units], to express far-field distances in levels.
         weights: Term weights.
 
     Returns:
@@ -156,13 +163,22 @@ def ecomann_loss(
         for name in ("reflection", "same_level", "fraction"):
             terms[name] = outputs.new_zeros(())
 
-    far_points, far_distances = batch["far_points"], batch["far_distances"]
+    far_points, far_offsets = batch["far_points"], batch["far_offsets"]
     if far_points.shape[1]:
-        far_norms = torch.linalg.vector_norm(network(far_points.reshape(-1, ambient_dim)), dim=-1) * output_levels
-        far_levels = far_distances.reshape(-1) / level_size
+        far_outputs, far_jacobians = mlp_value_and_jacobian(network, far_points.reshape(-1, ambient_dim))
+        far_offsets = far_offsets.reshape(-1, ambient_dim)
+        far_distances = torch.linalg.vector_norm(far_offsets, dim=-1).clamp_min(level_size)
+        far_norms = torch.linalg.vector_norm(far_outputs, dim=-1) * output_levels
+        far_levels = far_distances / level_size
         terms["far_field"] = (((far_norms - far_levels) / far_levels.clamp_min(1.0)) ** 2).mean()
+        gram = far_jacobians @ far_jacobians.transpose(-1, -2)
+        ridge = 1e-9 * torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1).clamp_min(_TINY)
+        gram = gram + ridge[:, None, None] * torch.eye(codim, dtype=gram.dtype)
+        steps = (far_jacobians.transpose(-1, -2) @ torch.linalg.solve(gram, far_outputs[..., None]))[..., 0]
+        relative = ((steps - far_offsets) ** 2).sum(-1) / far_distances**2
+        terms["far_step"] = torch.log1p(relative).mean()
     else:
-        terms["far_field"] = outputs.new_zeros(())
+        terms["far_field"] = terms["far_step"] = outputs.new_zeros(())
 
     total = sum(getattr(weights, name) * value for name, value in terms.items())
     return total, terms

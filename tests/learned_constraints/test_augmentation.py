@@ -56,13 +56,14 @@ def test_coefficients_are_unit_and_signed_pairs():
     np.testing.assert_allclose(coefficients[6:], -coefficients[:6])
 
 
-def test_far_field_points_fill_the_box_with_nearest_sample_distances():
+def test_far_field_points_fill_the_box_with_offsets_from_the_nearest_sample():
     X, _ = sphere_with_normals(500)
-    points, distances = far_field_points(X, 3, np.random.default_rng(0))
-    assert points.shape == (500, 3, 3) and distances.shape == (500, 3)
+    points, offsets = far_field_points(X, 3, np.random.default_rng(0))
+    assert points.shape == (500, 3, 3) and offsets.shape == (500, 3, 3)
     assert points.min() >= -1.2 - 1e-9 and points.max() <= 1.2 + 1e-9
-    brute = np.linalg.norm(points.reshape(-1, 1, 3) - X[None], axis=2).min(axis=1)
-    np.testing.assert_allclose(distances.ravel(), brute)
+    pairwise = np.linalg.norm(points.reshape(-1, 1, 3) - X[None], axis=2)
+    np.testing.assert_allclose(np.linalg.norm(offsets, axis=2).ravel(), pairwise.min(axis=1))
+    np.testing.assert_allclose(offsets.reshape(-1, 3), points.reshape(-1, 3) - X[pairwise.argmin(axis=1)])
 
 
 @pytest.mark.parametrize(

@@ -114,12 +114,40 @@ def test_circle_gets_two_constraints_and_codim_can_be_forced():
     assert forced.codim == 1
 
 
-def test_mining_rounds_add_epochs_on_mined_far_points():
+def test_mining_rounds_add_a_third_of_the_epochs_until_no_spurious_zeros_are_found():
     X = sphere_points(400, seed=2)
-    model = lc.ECoMaNN(epochs=2, mining_rounds=1, progress=False).fit(X)
-    assert len(model.history_) == 2 + 10  # a third of the epochs, at least 10
-    assert model.history_[-1]["mined_points"] >= 0 and model.history_[-1]["epoch"] == 11
-    assert 2 <= model.best_epoch_ < 12
+    model = lc.ECoMaNN(epochs=6, mining_rounds=3, progress=False).fit(X)
+    mined = model.mined_points_
+    assert 1 <= len(mined) <= 3
+    # Every round but a last one below 1 % of the 2000 probes trains 6 // 3 = 2 epochs more.
+    trained_rounds = len(mined) if mined[-1] >= 20 else len(mined) - 1
+    assert all(count >= 20 for count in mined[:trained_rounds])
+    assert len(model.history_) == 6 + 2 * trained_rounds
+    assert 0 <= model.best_epoch_ < len(model.history_)
+    assert lc.ECoMaNN(epochs=2, mining_rounds=0, progress=False).fit(X).mined_points_ == []
+
+
+def test_far_step_term_measures_the_projection_step_against_the_offset_to_the_data():
+    from learned_constraints.ecomann_losses import ecomann_loss
+
+    torch.manual_seed(0)
+    network = TanhMLP(3, [8], 2)
+    far_points = torch.randn(1, 5, 3, dtype=torch.float64)
+    values, jacobians = mlp_value_and_jacobian(network, far_points[0])
+    steps = torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
+    batch = {
+        "points": torch.zeros(1, 1, 3, dtype=torch.float64),
+        "valid": torch.ones(1, 1, dtype=torch.float64),
+        "tangent_bases": torch.eye(3, dtype=torch.float64)[None, :, :1],
+        "normal_bases": torch.eye(3, dtype=torch.float64)[None, :, 1:],
+        "far_points": far_points,
+    }
+    slots = {"levels": torch.zeros(1), "coefficients": torch.zeros(1, 2), "mirror_slots": torch.zeros(1, dtype=torch.long)}
+    weights = ECoMaNNLossWeights()
+    exact = ecomann_loss(network, {**batch, "far_offsets": steps[None]}, slots, 1.0, 1e-3, weights)[1]["far_step"]
+    assert float(exact.detach()) < 1e-12  # offsets equal to the pseudo-inverse steps: nothing to learn
+    wrong = ecomann_loss(network, {**batch, "far_offsets": -steps[None]}, slots, 1.0, 1e-3, weights)[1]["far_step"]
+    assert float(wrong.detach()) == pytest.approx(np.log(5.0), rel=1e-6)  # ||s - (-s)||^2 / ||s||^2 = 4
 
 
 def test_codim_before_fit_is_the_requested_value():
