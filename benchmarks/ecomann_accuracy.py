@@ -43,6 +43,7 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
         "epsilon": model.epsilon_,
         "n_levels": model.n_levels_,
         "epochs_run": len(model.history_),
+        "mined_points": list(model.mined_points_),
         "best_epoch": model.best_epoch_,
         "train_seconds": seconds,
         **report.to_dict(),
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{name:9s} N={row['n_samples']:6d} d={row['ambient_dim']} l={row['codim_true']} "
             f"l_est={row['codim_estimated']} train {row['train_seconds']:7.1f} s "
-            f"({row['epochs_run']} epochs, best {row['best_epoch']})  success {100 * row['success_fraction']:5.1f} %  "
+            f"({row['epochs_run']} epochs, best {row['best_epoch']}, mined {row['mined_points']})  success {100 * row['success_fraction']:5.1f} %  "
             f"median err {row['median_true_error'] if row['median_true_error'] is None else round(row['median_true_error'], 4)}  "
             f"learned |h| {row['learned_h_mean']:.4f} +- {row['learned_h_std']:.4f}",
             flush=True,
