@@ -293,14 +293,14 @@ class ECoMaNN(LearnedManifold):
             steps_per_epoch = max(1, -(-n_training // int(self.batch_size)))
             epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
         training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
-        # One unit of network output stands for the full reach n_levels * epsilon, so that the
-        # targets are O(1) whatever the dataset's epsilon.
         # Mined spurious zeros (see _mine_spurious_zeros) join every training mini-batch: half as
         # many as the batch's own far-field points, drawn from the pool of all rounds so far.
         mined_pool = {"points": torch.zeros(0, ambient_dim, dtype=torch.float64)}
         mined_pool["offsets"] = mined_pool["points"]
         mined_generator = torch.Generator().manual_seed(int(self.seed) + 1)
 
+        # One unit of network output stands for the full reach n_levels * epsilon, so that the
+        # targets are O(1) whatever the dataset's epsilon.
         def loss(batch):
             pool_size = mined_pool["points"].shape[0]
             if pool_size and torch.is_grad_enabled():
