@@ -49,9 +49,6 @@ WIDE_HIDDEN_SIZES = (64, 64, 64)
 projection success 1.9 % with the authors' widths against 18.8 % with these."""
 MINING_PROBES = 2000
 """Box probes projected per mining round."""
-MINING_GAPS = 2.0
-"""A projection that ends farther than this many sampling gaps (the median distance of a sample to
-its nearest neighbour) from every sample is on a spurious zero: the data say nothing there."""
 MINING_STOP_SHARE = 0.01
 """Mining stops once fewer than this share of the probes converge far from the data."""
 MIN_STEPS, MIN_EPOCHS = 10_000, 30
@@ -84,8 +81,8 @@ class ECoMaNN(LearnedManifold):
         patience: Early stopping after this many epochs without improvement; ``None`` never.
         loss_weights: Term weights; ``None``: all 1.
         mining_rounds: After training, at most this many rounds of: project 2000 random box
-            points with the model, turn the zeros found far from the data (over 2 sampling gaps
-            from every sample) into far-field points, train on (a third of the epochs more). Stops as soon as fewer than 1 % of the probes
+            points with the model, turn the zeros found far from the data into far-field points,
+            train on (a third of the epochs more). Stops as soon as fewer than 1 % of the probes
             end far from the data, so a model without spurious zeros costs one batch of
             projections. 0 turns mining off.
         progress: Show a progress bar on stderr.
@@ -293,24 +290,9 @@ class ECoMaNN(LearnedManifold):
             steps_per_epoch = max(1, -(-n_training // int(self.batch_size)))
             epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
         training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
-        # Mined spurious zeros (see _mine_spurious_zeros) join every training mini-batch: half as
-        # many as the batch's own far-field points, drawn from the pool of all rounds so far.
-        mined_pool = {"points": torch.zeros(0, ambient_dim, dtype=torch.float64)}
-        mined_pool["offsets"] = mined_pool["points"]
-        mined_generator = torch.Generator().manual_seed(int(self.seed) + 1)
-
         # One unit of network output stands for the full reach n_levels * epsilon, so that the
         # targets are O(1) whatever the dataset's epsilon.
         def loss(batch):
-            pool_size = mined_pool["points"].shape[0]
-            if pool_size and torch.is_grad_enabled():
-                n_far = batch["far_points"].shape[0] * batch["far_points"].shape[1]
-                pick = torch.randint(0, pool_size, (max(1, n_far // 2),), generator=mined_generator)
-                batch = {
-                    **batch,
-                    "far_points": torch.cat([batch["far_points"].reshape(-1, ambient_dim), mined_pool["points"][pick]])[None],
-                    "far_offsets": torch.cat([batch["far_offsets"].reshape(-1, ambient_dim), mined_pool["offsets"][pick]])[None],
-                }
             return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights)
 
         result = train_module(network, loss, data, training_options)
@@ -322,11 +304,10 @@ class ECoMaNN(LearnedManifold):
         self.codim_ = pca.codim_
         history, best_epoch = list(result.history), result.best_epoch
         mined = []
-        far_from_data = MINING_GAPS * float(np.median(pca.neighbor_distances_[:, 0]))
         for _ in range(int(self.mining_rounds)):
             if result.interrupted:
                 break
-            n_mined = self._mine_spurious_zeros(X, normalised, mined_pool, far_from_data, rng)
+            n_mined = self._mine_spurious_zeros(X, normalised, data, epsilon * n_levels, rng)
             mined.append(n_mined)
             if n_mined < MINING_STOP_SHARE * MINING_PROBES:
                 break
@@ -355,37 +336,30 @@ class ECoMaNN(LearnedManifold):
         return self
 
     def _mine_spurious_zeros(
-        self,
-        X: np.ndarray,
-        normalised: np.ndarray,
-        mined_pool: dict[str, torch.Tensor],
-        far_from_data: float,
-        rng: np.random.Generator,
+        self, X: np.ndarray, normalised: np.ndarray, data: dict, reach: float, rng: np.random.Generator
     ) -> int:
-        """Project box probes with the current model; zeros far from the data join the mined pool.
+        """Project box probes with the current model; zeros far from the data become far-field points.
 
         Far-field points drawn at random rarely fall near a spurious zero set when l > 1 (it is
-        thin), but projections find it. Each converged probe farther than ``far_from_data``
-        [normalised units] from every sample is added to ``mined_pool`` (``points`` and
-        ``offsets`` from the nearest sample, (M, d) each, normalised), which every later
-        mini-batch draws from. Returns the number of points added.
-
-        Args:
-            X: The samples [data units], shape (N, d): the probes' box.
-            normalised: The same samples normalised, shape (N, d).
-            mined_pool: Updated in place.
-            far_from_data: Distance from the data beyond which a zero is spurious.
-            rng: Random source of the probes.
+        thin), but projections find it. Each converged probe farther than the augmentation reach
+        from every sample replaces a random far-field point, labelled with its offset from the
+        nearest sample. Returns the number of such points.
         """
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
         projected, converged = self.project(probes, max_iter=50)
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
         offsets = nearest_sample_offsets(cKDTree(normalised), normalised, spots)
-        far = np.linalg.norm(offsets, axis=1) > far_from_data
-        mined_pool["points"] = torch.cat([mined_pool["points"], torch.from_numpy(spots[far])])
-        mined_pool["offsets"] = torch.cat([mined_pool["offsets"], torch.from_numpy(offsets[far])])
-        return int(far.sum())
+        far = np.linalg.norm(offsets, axis=1) > reach
+        spots, offsets = spots[far], offsets[far]
+        far_points, far_offsets = data["far_points"], data["far_offsets"]
+        n_rows, n_far = far_points.shape[:2]
+        count = min(len(spots), n_rows * n_far // 2)
+        rows = rng.integers(0, n_rows, count)
+        columns = rng.integers(0, n_far, count)
+        far_points[rows, columns] = torch.from_numpy(spots[:count])
+        far_offsets[rows, columns] = torch.from_numpy(offsets[:count])
+        return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:

@@ -23,7 +23,7 @@ def sphere_points(n, seed=0, radius=1.0, center=(0.0, 0.0, 0.0)):
 def sphere_model():
     # Off-centre and not of unit radius: the input normalisation must handle it.
     X = sphere_points(2000, radius=2.0, center=(1.0, -3.0, 0.5))
-    return lc.ECoMaNN(epochs=6, mining_rounds=0, progress=False, seed=0).fit(X), X
+    return lc.ECoMaNN(epochs=6, progress=False, seed=0).fit(X), X
 
 
 def test_a_short_training_learns_the_sphere(sphere_model):
