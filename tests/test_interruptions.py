@@ -19,6 +19,12 @@ def _cli(*args):
     return [sys.executable, "-m", "learned_constraints", *args]
 
 
+def _default_sigint():
+    """In the child before exec: a job started in the background (``cmd &``) inherits SIGINT
+    ignored, and Python then never raises KeyboardInterrupt; Ctrl-C tests need it delivered."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for_training(log_path, process, timeout=240.0):
     """Block until the training progress bar shows a finished epoch."""
     deadline = time.monotonic() + timeout
@@ -60,7 +66,7 @@ def test_ctrl_c_during_training_keeps_the_best_model_so_far_beside_the_output(tm
     with open(log, "w") as stderr:
         process = subprocess.Popen(
             _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500"),
-            stdout=subprocess.DEVNULL, stderr=stderr,
+            stdout=subprocess.DEVNULL, stderr=stderr, preexec_fn=_default_sigint,
         )
         _wait_for_training(log, process)
         process.send_signal(signal.SIGINT)
@@ -94,7 +100,7 @@ except KeyboardInterrupt:
 
 def test_ctrl_c_during_planning_returns_promptly():
     process = subprocess.Popen([sys.executable, "-c", PLAN_FOREVER], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     assert process.stdout.readline().strip() == "planning"
     time.sleep(2.0)
     sent = time.monotonic()
