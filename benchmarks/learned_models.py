@@ -58,7 +58,8 @@ def _settings_hash(estimator) -> str:
     from learned_constraints.checkpoints import package_versions
 
     settings = {name: value for name, value in vars(estimator).items() if name != "progress"}
-    text = json.dumps([type(estimator).__name__, settings, package_versions()["learned-constraints"]], sort_keys=True, default=repr)
+    version = package_versions()["learned-constraints"]
+    text = json.dumps([type(estimator).__name__, settings, version], sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -88,8 +89,8 @@ def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLik
     estimator = _estimator(kind, q, scenario, codim, progress)
     cache_dir = Path(cache_dir)
     cache_dir.mkdir(parents=True, exist_ok=True)
-    name = f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}-{data_hash(q)[:12]}-{_settings_hash(estimator)[:8]}"
-    path = cache_dir / f"{name}.npz"
+    name = f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}"
+    path = cache_dir / f"{name}-{data_hash(q)[:12]}-{_settings_hash(estimator)[:8]}.npz"
     if not path.is_file():
         import torch
 

@@ -133,3 +133,14 @@ def test_projection_counter_counts_each_projection_once(problem_name):
     far = np.array(problem.start, dtype=np.float64) + 0.5
     assert manifold.project(far) is False
     assert (counter.calls, counter.failures) == (2, 1)
+
+
+def test_cached_models_are_named_by_their_training_settings():
+    from benchmarks.learned_models import _settings_hash
+    from learned_constraints import VAE, ECoMaNN
+
+    reference = _settings_hash(ECoMaNN(seed=0))
+    assert _settings_hash(ECoMaNN(seed=0, progress=False)) == reference  # the progress bar trains nothing
+    assert _settings_hash(ECoMaNN(seed=1)) != reference
+    assert _settings_hash(ECoMaNN(seed=0, hidden_sizes=(8, 8))) != reference
+    assert _settings_hash(VAE(2, seed=0)) != _settings_hash(VAE(2, seed=0, beta=0.01))
