@@ -98,6 +98,8 @@ class ECoMaNN(LearnedManifold):
         n_neighbors_: K used.
         epsilon_: Level step used [data units].
         n_levels_: Levels used.
+        hidden_sizes_: The hidden widths used (``hidden_sizes`` or the default for d).
+        mined_points_: Spurious zeros found per mining round, list of ints.
         history_: Per-epoch losses, list of dicts (``train_loss``, ``validation_loss``, terms).
         best_epoch_: The epoch kept (0-based).
         training_seconds_: Wall time of ``fit`` [s].
@@ -177,10 +179,14 @@ class ECoMaNN(LearnedManifold):
         }
 
     # -- fitting ----------------------------------------------------------------------------
+    def _hidden_sizes_for(self, ambient_dim: int):
+        """``hidden_sizes``, or the default widths for d = ``ambient_dim`` when it is ``None``."""
+        return default_hidden_sizes(ambient_dim) if self.hidden_sizes is None else self.hidden_sizes
+
     def _check_options(self, n_points: int, ambient_dim: int) -> TrainingOptions:
         check_codim(self._requested_codim, ambient_dim)
         try:
-            sizes = list(default_hidden_sizes(ambient_dim) if self.hidden_sizes is None else self.hidden_sizes)
+            sizes = list(self._hidden_sizes_for(ambient_dim))
         except TypeError:  # not a sequence, e.g. a bare int
             sizes = []
         if not sizes or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
@@ -258,7 +264,7 @@ class ECoMaNN(LearnedManifold):
         far_points, far_offsets = far_field_points(normalised, far_points_per_sample(augmented.n_slots), rng)
 
         generator = torch.Generator().manual_seed(int(self.seed))
-        hidden_sizes = list(default_hidden_sizes(ambient_dim) if self.hidden_sizes is None else self.hidden_sizes)
+        hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         network = TanhMLP(ambient_dim, hidden_sizes, pca.codim_, generator=generator)
         _randomise_biases(network, generator)
         data = {
