@@ -47,12 +47,16 @@ AUTHORS_HIDDEN_SIZES = (36, 24, 18, 10)
 WIDE_HIDDEN_SIZES = (64, 64, 64)
 """The default for d > 3 (robot joint spaces): measured on Handover (d = 8, l = 5), 50 epochs,
 projection success 1.9 % with the authors' widths against 18.8 % with these."""
+TRAINING_DTYPE = np.float32
+"""Training runs in float32 (the fitted network is float64): measured 2.5x faster per step than
+float64 on this project's CPU, and the losses need no more than float32's 1e-7 resolution."""
 MINING_PROBES = 2000
 """Box probes projected per mining round."""
 MINING_STOP_SHARE = 0.01
 """Mining stops once fewer than this share of the probes converge far from the data."""
-MIN_STEPS, MIN_EPOCHS = 10_000, 30
-"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs."""
+MIN_STEPS, MIN_EPOCHS = 30_000, 30
+"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Orient
+with 10 000 steps stopped improving only because it ran out of epochs (best epoch = last)."""
 
 
 @register_model_kind("ecomann")
@@ -69,7 +73,7 @@ class ECoMaNN(LearnedManifold):
             spread of the data (sqrt of the mean tangent eigenvalue).
         n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
             clipped to [2, 9].
-        epochs: Maximum training epochs; ``None``: enough for at least 10 000 mini-batch steps,
+        epochs: Maximum training epochs; ``None``: enough for at least 30 000 mini-batch steps,
             and at least 30 epochs (small datasets get more epochs, each of fewer steps).
         max_points_per_epoch: An epoch visits a fresh random subset of the samples holding at
             most this many points (samples times their copies), which bounds the time per epoch
@@ -122,7 +126,7 @@ class ECoMaNN(LearnedManifold):
         validation_fraction: float = 0.15,
         patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
-        mining_rounds: int = 4,
+        mining_rounds: int = 8,
         progress: bool = True,
         seed: int = 0,
     ) -> None:
@@ -267,20 +271,21 @@ class ECoMaNN(LearnedManifold):
         hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         network = TanhMLP(ambient_dim, hidden_sizes, pca.codim_, generator=generator)
         _randomise_biases(network, generator)
+        def training_tensor(array: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(np.ascontiguousarray(array, dtype=TRAINING_DTYPE))
+
         data = {
-            "points": torch.from_numpy(augmented.points),
-            "valid": torch.from_numpy(augmented.valid.astype(np.float64)),
-            "tangent_bases": torch.from_numpy(pca.tangent_bases_),
-            "normal_bases": torch.from_numpy(aligned),
-            "far_points": torch.from_numpy(far_points),
-            "far_offsets": torch.from_numpy(far_offsets),
+            "points": training_tensor(augmented.points),
+            "valid": training_tensor(augmented.valid),
+            "tangent_bases": training_tensor(pca.tangent_bases_),
+            "normal_bases": training_tensor(aligned),
+            "far_points": training_tensor(far_points),
+            "far_offsets": training_tensor(far_offsets),
         }
         slots = {
-            "targets": torch.from_numpy(augmented.targets),
             "mirror_slots": torch.from_numpy(augmented.mirror_slots),
-            "levels": torch.from_numpy(augmented.levels),
-            "directions": torch.from_numpy(augmented.directions),
-            "coefficients": torch.from_numpy(
+            "levels": training_tensor(augmented.levels),
+            "coefficients": training_tensor(
                 np.concatenate([np.zeros((1, pca.codim_)), augmented.coefficients[augmented.directions[1:]]])
             ),
         }
@@ -296,12 +301,20 @@ class ECoMaNN(LearnedManifold):
             steps_per_epoch = max(1, -(-n_training // int(self.batch_size)))
             epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
         training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
+        tree = cKDTree(normalised)
+        samples = training_tensor(normalised)
+
+        def nearest_sample(points: torch.Tensor) -> torch.Tensor:
+            _, index = tree.query(points.numpy(), k=1)
+            return samples[torch.from_numpy(index)]
+
         # One unit of network output stands for the full reach n_levels * epsilon, so that the
         # targets are O(1) whatever the dataset's epsilon.
         def loss(batch):
-            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights)
+            landing = nearest_sample if weights.far_landing > 0 else None
+            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights, landing)
 
-        result = train_module(network, loss, data, training_options)
+        result = _train_in_training_dtype(network, loss, data, training_options)
         self.network_ = network
         self.input_offset_ = offset
         self.input_scale_ = scale
@@ -318,7 +331,7 @@ class ECoMaNN(LearnedManifold):
             if n_mined < MINING_STOP_SHARE * MINING_PROBES:
                 break
             extra = replace(training_options, epochs=max(1, training_options.epochs // 3))
-            result = train_module(network, loss, data, extra)
+            result = _train_in_training_dtype(network, loss, data, extra)
             offset_epochs = len(history)
             if result.best_epoch >= 0:
                 best_epoch = offset_epochs + result.best_epoch
@@ -363,8 +376,8 @@ class ECoMaNN(LearnedManifold):
         count = min(len(spots), n_rows * n_far // 2)
         rows = rng.integers(0, n_rows, count)
         columns = rng.integers(0, n_far, count)
-        far_points[rows, columns] = torch.from_numpy(spots[:count])
-        far_offsets[rows, columns] = torch.from_numpy(offsets[:count])
+        far_points[rows, columns] = torch.from_numpy(spots[:count]).to(far_points.dtype)
+        far_offsets[rows, columns] = torch.from_numpy(offsets[:count]).to(far_offsets.dtype)
         return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------
@@ -457,6 +470,15 @@ class ECoMaNN(LearnedManifold):
         model.training_seconds_ = float(meta["training_seconds"])
         model.history_ = list(meta.get("history") or [])
         return model
+
+
+def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: TrainingOptions):
+    """:func:`train_module` with the network in :data:`TRAINING_DTYPE`; it is float64 again after."""
+    network.to(torch.float32 if TRAINING_DTYPE == np.float32 else torch.float64)
+    try:
+        return train_module(network, loss, data, options)
+    finally:
+        network.to(torch.float64)
 
 
 def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:

@@ -22,12 +22,21 @@ so that every term is in "levels" and one set of weights fits every dataset):
 * ``far_field``: ((||h(p)|| - D(p)) / D(p))^2 for points p spread over the bounding box, D the
   distance to the nearest sample (see :func:`.augmentation.far_field_points`): no zeros of h far
   from the data. A relative error, so that the far points do not outweigh the shell.
+* ``on_manifold``: ||h(q)||^2 at the samples themselves. ``norm_level`` holds them too, but as
+  one slot in P; the zero set is what a projection ends on, so it gets a term of its own.
 * ``far_step``: log(1 + ||s(p) - o(p)||^2 / D(p)^2) at the same points, with s = J^+ h the
-  Gauss-Newton step of a projection and o the offset from the nearest sample: a projection
-  started far away heads for the data in one step rather than for wherever h happens to vanish.
-  Random far points seldom land on a spurious zero set when l > 1 (it is thin), but a step field
-  that points at the data everywhere leaves no basin for one. The log keeps the rare
-  near-singular J from dominating.
+  Gauss-Newton step of a projection and o the offset from the nearest sample: the step should
+  land on that sample. Off by default (weight 0), superseded by ``far_landing``.
+* ``far_landing``: the same idea, but a step may land on *any* sample, and after each of
+  ``LANDING_STEPS`` Gauss-Newton steps: log(1 + ||q_k - x(q_k)||^2 / D(p)^2), q_0 = p,
+  q_(k+1) = q_k - J^+ h(q_k), x(q) the sample nearest to q (held constant in the gradient).
+  The nearest-sample target of ``far_step`` jumps where p crosses from one sample's Voronoi cell
+  into the next, which a smooth network cannot follow; "land near the data" has a smooth
+  solution (head for the closest point of the manifold). Random far points seldom land on a
+  spurious zero set when l > 1 (it is thin), but a step field that leads to the data from
+  everywhere leaves no basin for one. The log keeps the rare near-singular J from dominating.
+  Measured with the defaults otherwise (seed 0, 1000 box probes): Handover projection success
+  35.8 % with ``far_step`` against 50.5 % with a one-step ``far_landing`` and 52.5 % with two.
 
 The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
 total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).
@@ -35,6 +44,7 @@ total is differentiated by ordinary backpropagation (no double backward, no per-
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import torch
@@ -47,7 +57,7 @@ _TINY = 1e-12
 
 @dataclass(frozen=True)
 class ECoMaNNLossWeights:
-    """Weights of the loss terms (the authors use 1 for every term)."""
+    """Weights of the loss terms (the authors use 1 for each of theirs; see the module docstring)."""
 
     norm_level: float = 1.0
     signed_level: float = 1.0
@@ -57,7 +67,9 @@ class ECoMaNNLossWeights:
     same_level: float = 1.0
     fraction: float = 1.0
     far_field: float = 1.0
-    far_step: float = 1.0
+    far_step: float = 0.0
+    far_landing: float = 1.0
+    on_manifold: float = 3.0
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -87,6 +99,20 @@ def mlp_value_and_jacobian(network: TanhMLP, inputs: torch.Tensor) -> tuple[torc
     return last(hidden), (tangents @ last.weight.T).permute(1, 2, 0)
 
 
+LANDING_STEPS = 2
+"""Gauss-Newton steps rolled out from each far point by the ``far_landing`` term."""
+
+
+def _gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.Tensor:
+    """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d) (a tiny ridge)."""
+    codim = outputs.shape[1]
+    gram = jacobians @ jacobians.transpose(-1, -2)
+    relative_ridge = 1e-9 if gram.dtype == torch.float64 else 1e-5
+    ridge = relative_ridge * torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1).clamp_min(_TINY)
+    gram = gram + ridge[:, None, None] * torch.eye(codim, dtype=gram.dtype)
+    return (jacobians.transpose(-1, -2) @ torch.linalg.solve(gram, outputs[..., None]))[..., 0]
+
+
 def _weighted_mean(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
     return (values * weights).sum() / weights.sum().clamp_min(1.0)
 
@@ -98,6 +124,7 @@ def ecomann_loss(
     output_levels: float,
     level_size: float,
     weights: ECoMaNNLossWeights,
+    nearest_sample: Callable[[torch.Tensor], torch.Tensor] | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The weighted total loss on a mini-batch of sources and every term separately.
 
@@ -112,6 +139,8 @@ def ecomann_loss(
         output_levels: How many levels one unit of network output stands for.
         level_size: epsilon [normalised units], to express far-field distances in levels.
         weights: Term weights.
+        nearest_sample: Maps points (M, d) to the nearest samples (M, d), normalised; ``None``
+            leaves ``far_landing`` at 0 (it needs the data).
 
     Returns:
         ``(total, terms)``: the scalar loss and a dict of the unweighted terms.
@@ -125,6 +154,7 @@ def ecomann_loss(
     norms = torch.sqrt((outputs**2).sum(-1) + _TINY)
     terms: dict[str, torch.Tensor] = {}
     terms["norm_level"] = _weighted_mean((norms - slots["levels"]) ** 2, valid)
+    terms["on_manifold"] = (outputs[:, 0] ** 2).sum(-1).mean()
     signed_targets = slots["levels"][:, None] * slots["coefficients"]  # (P, l), in levels
     terms["signed_level"] = _weighted_mean(((outputs - signed_targets) ** 2).sum(-1), valid)
 
@@ -171,14 +201,22 @@ def ecomann_loss(
         far_norms = torch.linalg.vector_norm(far_outputs, dim=-1) * output_levels
         far_levels = far_distances / level_size
         terms["far_field"] = (((far_norms - far_levels) / far_levels.clamp_min(1.0)) ** 2).mean()
-        gram = far_jacobians @ far_jacobians.transpose(-1, -2)
-        ridge = 1e-9 * torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1).clamp_min(_TINY)
-        gram = gram + ridge[:, None, None] * torch.eye(codim, dtype=gram.dtype)
-        steps = (far_jacobians.transpose(-1, -2) @ torch.linalg.solve(gram, far_outputs[..., None]))[..., 0]
+        steps = _gauss_newton_steps(far_outputs, far_jacobians)
         relative = ((steps - far_offsets) ** 2).sum(-1) / far_distances**2
         terms["far_step"] = torch.log1p(relative).mean()
+        if nearest_sample is not None:
+            landed = far_points.reshape(-1, ambient_dim) - steps
+            landings = []
+            for step_index in range(LANDING_STEPS):
+                if step_index:
+                    landed = landed - _gauss_newton_steps(*mlp_value_and_jacobian(network, landed))
+                target = nearest_sample(landed.detach())
+                landings.append(torch.log1p(((landed - target) ** 2).sum(-1) / far_distances**2).mean())
+            terms["far_landing"] = sum(landings) / len(landings)
+        else:
+            terms["far_landing"] = outputs.new_zeros(())
     else:
-        terms["far_field"] = terms["far_step"] = outputs.new_zeros(())
+        terms["far_field"] = terms["far_step"] = terms["far_landing"] = outputs.new_zeros(())
 
     total = sum(getattr(weights, name) * value for name, value in terms.items())
     return total, terms

@@ -150,6 +150,47 @@ def test_far_step_term_measures_the_projection_step_against_the_offset_to_the_da
     assert float(wrong.detach()) == pytest.approx(np.log(5.0), rel=1e-6)  # ||s - (-s)||^2 / ||s||^2 = 4
 
 
+def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_manifold_the_samples():
+    from learned_constraints import ecomann_losses
+    from learned_constraints.ecomann_losses import ecomann_loss
+
+    torch.manual_seed(1)
+    network = TanhMLP(3, [8], 2)
+    far_points = torch.randn(1, 4, 3, dtype=torch.float64)
+    samples = torch.randn(1, 1, 3, dtype=torch.float64)
+    distances = torch.full((4, 3), 0.5, dtype=torch.float64)  # offsets: ||o|| = sqrt(0.75)
+    batch = {
+        "points": samples,
+        "valid": torch.ones(1, 1, dtype=torch.float64),
+        "tangent_bases": torch.eye(3, dtype=torch.float64)[None, :, :1],
+        "normal_bases": torch.eye(3, dtype=torch.float64)[None, :, 1:],
+        "far_points": far_points,
+        "far_offsets": distances[None],
+    }
+    slots = {"levels": torch.zeros(1), "coefficients": torch.zeros(1, 2), "mirror_slots": torch.zeros(1, dtype=torch.long)}
+    weights = ECoMaNNLossWeights()
+    visited = []
+
+    def exactly_on_a_sample(points):  # every landing point is a sample: nothing to learn
+        visited.append(points.clone())
+        return points
+
+    terms = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, exactly_on_a_sample)[1]
+    assert float(terms["far_landing"].detach()) == 0.0
+    assert len(visited) == ecomann_losses.LANDING_STEPS
+    values, jacobians = mlp_value_and_jacobian(network, far_points[0])
+    first = far_points[0] - torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
+    assert torch.allclose(visited[0], first, atol=1e-9)  # the first landing is one Gauss-Newton step
+    assert not torch.allclose(visited[1], first)  # the second is another step from there
+    shifted = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, lambda points: points + 0.5)[1]
+    # ||q_k - x|| = sqrt(3) * 0.5 after every step, D = sqrt(0.75): log(1 + 1) each.
+    assert float(shifted["far_landing"].detach()) == pytest.approx(np.log(2.0), rel=1e-9)
+    assert float(ecomann_loss(network, batch, slots, 2.0, 1e-3, weights)[1]["far_landing"]) == 0.0
+    on_manifold = float(terms["on_manifold"].detach())
+    assert on_manifold == pytest.approx(float((2.0 * network(samples[0])).detach().pow(2).sum()), rel=1e-9)
+    assert on_manifold > 0
+
+
 def test_codim_before_fit_is_the_requested_value():
     assert lc.ECoMaNN().codim is None
     assert lc.ECoMaNN(codim=2).codim == 2
