@@ -54,13 +54,26 @@ def _estimator(kind: str, q, scenario: Scenario, codim: int, progress: bool):
 
 
 def _settings_hash(estimator) -> str:
-    """Hash of the estimator's settings and the library version: new defaults mean a new model."""
-    from learned_constraints.checkpoints import package_versions
+    """Hash of the estimator's settings and of the library's source: new defaults mean a new model.
+
+    The settings alone miss defaults that live in the code (``loss_weights=None`` stands for
+    whatever the library's default weights are), so every ``.py`` file of the package counts.
+    """
+    import learned_constraints
 
     settings = {name: value for name, value in vars(estimator).items() if name != "progress"}
-    version = package_versions()["learned-constraints"]
-    text = json.dumps([type(estimator).__name__, settings, version], sort_keys=True, default=repr)
+    text = json.dumps([type(estimator).__name__, settings, _source_hash(Path(learned_constraints.__file__).parent)],
+                      sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _source_hash(package: Path) -> str:
+    """SHA-256 over the relative paths and bytes of every ``.py`` file under ``package``."""
+    digest = hashlib.sha256()
+    for source in sorted(package.rglob("*.py")):
+        digest.update(source.relative_to(package).as_posix().encode())
+        digest.update(source.read_bytes())
+    return digest.hexdigest()
 
 
 def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLike, progress: bool = True) -> Path:

@@ -144,3 +144,15 @@ def test_cached_models_are_named_by_their_training_settings():
     assert _settings_hash(ECoMaNN(seed=1)) != reference
     assert _settings_hash(ECoMaNN(seed=0, hidden_sizes=(8, 8))) != reference
     assert _settings_hash(VAE(2, seed=0)) != _settings_hash(VAE(2, seed=0, beta=0.01))
+
+
+def test_the_source_hash_follows_every_edit_of_the_library(tmp_path):
+    from benchmarks.learned_models import _source_hash
+
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.py").write_text("WEIGHT = 1.0\n")
+    (tmp_path / "sub" / "b.py").write_text("x = 1\n")
+    reference = _source_hash(tmp_path)
+    assert _source_hash(tmp_path) == reference
+    (tmp_path / "a.py").write_text("WEIGHT = 3.0\n")  # a default changed in the code
+    assert _source_hash(tmp_path) != reference
