@@ -47,7 +47,7 @@ AUTHORS_HIDDEN_SIZES = (36, 24, 18, 10)
 WIDE_HIDDEN_SIZES = (64, 64, 64)
 """The default for d > 3 (robot joint spaces): measured on Handover (d = 8, l = 5), 50 epochs,
 projection success 1.9 % with the authors' widths against 18.8 % with these."""
-TRAINING_DTYPE = np.float32
+TRAINING_DTYPE = torch.float32
 """Training runs in float32 (the fitted network is float64): measured 2.5x faster per step than
 float64 on this project's CPU, and the losses need no more than float32's 1e-7 resolution."""
 MINING_PROBES = 2000
@@ -271,8 +271,9 @@ class ECoMaNN(LearnedManifold):
         hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         network = TanhMLP(ambient_dim, hidden_sizes, pca.codim_, generator=generator)
         _randomise_biases(network, generator)
+
         def training_tensor(array: np.ndarray) -> torch.Tensor:
-            return torch.from_numpy(np.ascontiguousarray(array, dtype=TRAINING_DTYPE))
+            return torch.from_numpy(np.ascontiguousarray(array)).to(TRAINING_DTYPE)
 
         data = {
             "points": training_tensor(augmented.points),
@@ -474,7 +475,7 @@ class ECoMaNN(LearnedManifold):
 
 def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: TrainingOptions):
     """:func:`train_module` with the network in :data:`TRAINING_DTYPE`; it is float64 again after."""
-    network.to(torch.float32 if TRAINING_DTYPE == np.float32 else torch.float64)
+    network.to(TRAINING_DTYPE)
     try:
         return train_module(network, loss, data, options)
     finally:

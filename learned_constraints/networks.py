@@ -1,7 +1,8 @@
 """Tanh multilayer perceptrons, the networks behind every learned model.
 
 No batch normalisation: ECoMaNN trains the network's input Jacobian, and batch statistics would
-couple samples in it (and differ between training and planning). Everything is float64.
+couple samples in it (and differ between training and planning). The networks are float64 (ECoMaNN
+trains in float32 and converts back).
 """
 
 from __future__ import annotations
