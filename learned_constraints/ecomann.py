@@ -303,17 +303,19 @@ class ECoMaNN(LearnedManifold):
             epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
         training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
         tree = cKDTree(normalised)
+        sample_spacing = _sample_spacing(pca.neighbor_distances_, epsilon)
         samples = training_tensor(normalised)
 
-        def nearest_sample(points: torch.Tensor) -> torch.Tensor:
+        def nearest_sample(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             _, index = tree.query(points.numpy(), k=1)
-            return samples[torch.from_numpy(index)]
+            index = torch.from_numpy(index)
+            return samples[index], data["normal_bases"][index]
 
         # One unit of network output stands for the full reach n_levels * epsilon, so that the
         # targets are O(1) whatever the dataset's epsilon.
         def loss(batch):
             landing = nearest_sample if weights.far_landing > 0 else None
-            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights, landing)
+            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights, landing, sample_spacing)
 
         result = _train_in_training_dtype(network, loss, data, training_options)
         self.network_ = network
@@ -490,6 +492,18 @@ def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:
 def far_points_per_sample(n_slots: int) -> int:
     """Far-field points per sample: a fifth of all training points (P shell slots per sample)."""
     return max(4, n_slots // 4)
+
+
+def _sample_spacing(neighbor_distances: np.ndarray, fallback: float) -> float:
+    """Median distance from a sample to its nearest *distinct* neighbour.
+
+    Args:
+        neighbor_distances: Distances to the K nearest neighbours, increasing, shape (N, K).
+        fallback: Returned when no sample has a distinct neighbour among its K.
+    """
+    nearest_distinct = np.where(neighbor_distances > 0, neighbor_distances, np.inf).min(axis=1)
+    finite = nearest_distinct[np.isfinite(nearest_distinct)]
+    return float(np.median(finite)) if finite.size else float(fallback)
 
 
 def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:

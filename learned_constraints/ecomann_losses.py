@@ -28,8 +28,13 @@ so that every term is in "levels" and one set of weights fits every dataset):
   Gauss-Newton step of a projection and o the offset from the nearest sample: the step should
   land on that sample. Off by default (weight 0), superseded by ``far_landing``.
 * ``far_landing``: the same idea, but a step may land on *any* sample, and after each of
-  ``LANDING_STEPS`` Gauss-Newton steps: log(1 + ||q_k - x(q_k)||^2 / D(p)^2), q_0 = p,
-  q_(k+1) = q_k - J^+ h(q_k), x(q) the sample nearest to q (held constant in the gradient).
+  ``LANDING_STEPS`` Gauss-Newton steps: log(1 + ||N_x^T m||^2 / epsilon^2 + ||m||^2 / s^2),
+  q_0 = p, q_(k+1) = q_k - J^+ h(q_k), x(q) the sample nearest to q, N_x its aligned normal
+  basis (both held constant in the gradient), m = q_k - x(q_k) the miss and s the median
+  distance between neighbouring samples. The first part is the distance off the manifold (to
+  first order), in levels: a landing between samples costs nothing there, one beside the
+  manifold costs as much however far p started. The second keeps the landing among the data,
+  where h was taught, instead of on an extrapolated zero set beyond them.
   The nearest-sample target of ``far_step`` jumps where p crosses from one sample's Voronoi cell
   into the next, which a smooth network cannot follow; "land near the data" has a smooth
   solution (head for the closest point of the manifold). Random far points seldom land on a
@@ -68,7 +73,7 @@ class ECoMaNNLossWeights:
     fraction: float = 1.0
     far_field: float = 1.0
     far_step: float = 0.0
-    far_landing: float = 1.0
+    far_landing: float = 3.0
     on_manifold: float = 3.0
 
     def __post_init__(self) -> None:
@@ -124,7 +129,8 @@ def ecomann_loss(
     output_levels: float,
     level_size: float,
     weights: ECoMaNNLossWeights,
-    nearest_sample: Callable[[torch.Tensor], torch.Tensor] | None = None,
+    nearest_sample: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]] | None = None,
+    sample_spacing: float = 1.0,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The weighted total loss on a mini-batch of sources and every term separately.
 
@@ -139,8 +145,11 @@ def ecomann_loss(
         output_levels: How many levels one unit of network output stands for.
         level_size: epsilon [normalised units], to express far-field distances in levels.
         weights: Term weights.
-        nearest_sample: Maps points (M, d) to the nearest samples (M, d), normalised; ``None``
-            leaves ``far_landing`` at 0 (it needs the data).
+        nearest_sample: Maps points (M, d) to the nearest samples (M, d) and their aligned
+            normal bases (M, d, l), normalised; ``None`` leaves ``far_landing`` at 0 (it needs
+            the data).
+        sample_spacing: The typical distance between neighbouring samples [normalised units]:
+            how far from the data a landing may end before ``far_landing`` counts it as a miss.
 
     Returns:
         ``(total, terms)``: the scalar loss and a dict of the unweighted terms.
@@ -210,8 +219,11 @@ def ecomann_loss(
             for step_index in range(LANDING_STEPS):
                 if step_index:
                     landed = landed - _gauss_newton_steps(*mlp_value_and_jacobian(network, landed))
-                target = nearest_sample(landed.detach())
-                landings.append(torch.log1p(((landed - target) ** 2).sum(-1) / far_distances**2).mean())
+                target, target_normals = nearest_sample(landed.detach())
+                miss = landed - target
+                off_manifold = (torch.einsum("md,mdk->mk", miss, target_normals) ** 2).sum(-1) / level_size**2
+                spread = (miss**2).sum(-1) / sample_spacing**2
+                landings.append(torch.log1p(off_manifold + spread).mean())
             terms["far_landing"] = sum(landings) / len(landings)
         else:
             terms["far_landing"] = outputs.new_zeros(())

@@ -171,9 +171,14 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
     weights = ECoMaNNLossWeights()
     visited = []
 
+    normals = torch.eye(3, dtype=torch.float64)[:, :2].expand(4, 3, 2)  # e_x, e_y normal; e_z tangent
+
     def exactly_on_a_sample(points):  # every landing point is a sample: nothing to learn
         visited.append(points.clone())
-        return points
+        return points, normals
+
+    def shifted_by(offset):
+        return lambda points: (points + torch.tensor(offset, dtype=torch.float64), normals)
 
     terms = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, exactly_on_a_sample)[1]
     assert float(terms["far_landing"].detach()) == 0.0
@@ -182,9 +187,15 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
     first = far_points[0] - torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
     assert torch.allclose(visited[0], first, atol=1e-9)  # the first landing is one Gauss-Newton step
     assert not torch.allclose(visited[1], first)  # the second is another step from there
-    shifted = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, lambda points: points + 0.5)[1]
-    # ||q_k - x|| = sqrt(3) * 0.5 after every step, D = sqrt(0.75): log(1 + 1) each.
-    assert float(shifted["far_landing"].detach()) == pytest.approx(np.log(2.0), rel=1e-9)
+    def far_landing(offset, spacing):
+        terms = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, shifted_by(offset), spacing)[1]
+        return float(terms["far_landing"].detach())
+
+    # Landing 0.5 along the tangent, with samples 0.25 apart: log(1 + (0.5 / 0.25)^2) after every step.
+    assert far_landing([0, 0, 0.5], 0.25) == pytest.approx(np.log(5.0), rel=1e-9)
+    assert far_landing([0, 0, 0.5], 1.0) == pytest.approx(np.log(1.25), rel=1e-9)
+    # Landing two levels (epsilon = 1e-3) off along a normal: log(1 + 4 + (2e-3 / 0.25)^2).
+    assert far_landing([2e-3, 0, 0], 0.25) == pytest.approx(np.log(5.0 + 6.4e-5), rel=1e-9)
     assert float(ecomann_loss(network, batch, slots, 2.0, 1e-3, weights)[1]["far_landing"]) == 0.0
     on_manifold = float(terms["on_manifold"].detach())
     assert on_manifold == pytest.approx(float((2.0 * network(samples[0])).detach().pow(2).sum()), rel=1e-9)
