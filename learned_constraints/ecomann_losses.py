@@ -42,6 +42,8 @@ so that every term is in "levels" and one set of weights fits every dataset):
   everywhere leaves no basin for one. The log keeps the rare near-singular J from dominating.
   Measured with the defaults otherwise (seed 0, 1000 box probes): Handover projection success
   35.8 % with ``far_step`` against 50.5 % with a one-step ``far_landing`` and 52.5 % with two.
+  The miss off the tangent plane and in sample spacings (weight 3) took Orient from 95.3 % (the
+  whole miss over D(p)^2) to 96.6 %; Handover stayed at 64 %.
 
 The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
 total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).
