@@ -234,3 +234,11 @@ def test_bad_input_is_refused(X, options, error, match):
 def test_negative_loss_weights_are_refused():
     with pytest.raises(InvalidOption, match="'same_level' must be a number >= 0"):
         ECoMaNNLossWeights(same_level=-1.0)
+
+
+def test_sample_spacing_is_the_median_distance_to_the_nearest_distinct_neighbour():
+    from learned_constraints.ecomann import _sample_spacing
+
+    distances = np.array([[0.0, 0.2, 0.5], [0.1, 0.3, 0.4], [0.0, 0.0, 0.7], [0.0, 0.0, 0.0]])
+    assert _sample_spacing(distances, fallback=9.0) == pytest.approx(0.2)  # median of 0.2, 0.1, 0.7
+    assert _sample_spacing(np.zeros((3, 2)), fallback=9.0) == 9.0  # every neighbour a duplicate
