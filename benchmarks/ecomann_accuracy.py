@@ -50,6 +50,10 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
     }
 
 
+def _percent(fraction: float | None) -> str:
+    return "n/a" if fraction is None else f"{100 * fraction:.1f} %"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--datasets", nargs="+", default=list(DEFAULT_DATASETS))
@@ -66,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
             f"l_est={row['codim_estimated']} train {row['train_seconds']:7.1f} s "
             f"({row['epochs_run']} epochs, best {row['best_epoch']}, mined {row['mined_points']})  success {100 * row['success_fraction']:5.1f} %  "
             f"median err {row['median_true_error'] if row['median_true_error'] is None else round(row['median_true_error'], 4)}  "
+            f"(true projection in the box for {_percent(row['true_in_box_fraction'])} of the probes; success there "
+            f"{_percent(row['success_fraction_in_box'])}, elsewhere {_percent(row['success_fraction_outside_box'])})  "
             f"learned |h| {row['learned_h_mean']:.4f} +- {row['learned_h_std']:.4f}",
             flush=True,
         )

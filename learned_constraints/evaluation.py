@@ -6,6 +6,13 @@ its projection converged and the ground-truth violation ||h_true|| at the result
 threshold (0.1, as the authors use). Also reported: the median ground-truth error of the
 successes and the paper's Table I statistic, the mean and standard deviation of ||learned h||
 over the data (which is 0 for a perfect model).
+
+When the ground truth can project too (it has ``value_and_jacobian``), every probe is also
+projected with the *true* h, and the report splits the success by where that projection ends:
+inside the data's box or outside it. Data that cover only part of a manifold (a robot's joint
+limits and collisions cut it) leave the nearest manifold point of many probes where no sample
+was: there a learned model can only extrapolate, and the split shows how much of the failure
+comes from that.
 """
 
 from __future__ import annotations
@@ -18,11 +25,16 @@ import numpy.typing as npt
 
 from .exceptions import InvalidOption
 from .learned_manifold import LearnedManifold
+from .projection import project_points
 from .validation import check_samples
 
 
 class GroundTruth(Protocol):
-    """Anything with a batched true constraint ``h(X)``: (N, d) -> (N, l)."""
+    """Anything with a batched true constraint ``h(X)``: (N, d) -> (N, l).
+
+    Optionally also ``value_and_jacobian(X) -> (h (N, l), J (N, l, d))``, which lets the
+    evaluation project the probes with the true constraint (see the module docstring).
+    """
 
     def h(self, X: np.ndarray) -> np.ndarray: ...
 
@@ -42,6 +54,10 @@ class ProjectionReport:
         learned_h_std: Its standard deviation.
         threshold: Success threshold on ||h_true||.
         seed: Seed of the probes.
+        true_in_box_fraction: Share of probes whose projection with the true h converged inside
+            the data's bounding box; ``None`` when the ground truth cannot project.
+        success_fraction_in_box: Success among those probes (``None`` if there are none).
+        success_fraction_outside_box: Success among the others (``None`` if there are none).
     """
 
     n_probes: int
@@ -52,6 +68,9 @@ class ProjectionReport:
     learned_h_std: float
     threshold: float
     seed: int
+    true_in_box_fraction: float | None = None
+    success_fraction_in_box: float | None = None
+    success_fraction_outside_box: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a JSON-friendly dict."""
@@ -111,11 +130,14 @@ def evaluate_projection(
     probes = sample_bounding_box(X, int(n_probes), seed)
     projected, converged = model.project(probes, tol=tol, max_iter=max_iter)
     success_fraction = median_error = None
+    split: dict[str, float | None] = {}
     if ground_truth is not None:
         true_errors = np.linalg.norm(np.asarray(ground_truth.h(projected), dtype=np.float64).reshape(len(probes), -1), axis=1)
         success = converged & (true_errors < threshold)
         success_fraction = float(success.mean())
         median_error = float(np.median(true_errors[success])) if success.any() else None
+        if hasattr(ground_truth, "value_and_jacobian"):
+            split = _split_by_true_projection(ground_truth, X, probes, success)
     return ProjectionReport(
         n_probes=int(n_probes),
         converged_fraction=float(converged.mean()),
@@ -125,4 +147,33 @@ def evaluate_projection(
         learned_h_std=float(learned_norms.std()),
         threshold=float(threshold),
         seed=int(seed),
+        **split,
     )
+
+
+def _split_by_true_projection(
+    ground_truth: GroundTruth, X: np.ndarray, probes: np.ndarray, success: np.ndarray
+) -> dict[str, float | None]:
+    """Success split by whether the true projection of each probe ends in the data's box.
+
+    Args:
+        ground_truth: With ``value_and_jacobian``.
+        X: The data, shape (N, d).
+        probes: Shape (M, d).
+        success: Per-probe success of the learned projection, shape (M,) bool.
+
+    Returns:
+        The three ``ProjectionReport`` fields ``true_in_box_fraction``,
+        ``success_fraction_in_box`` and ``success_fraction_outside_box``.
+    """
+    truly_projected, truly_converged = project_points(ground_truth.value_and_jacobian, probes)
+    in_box = truly_converged & np.all((truly_projected >= X.min(axis=0)) & (truly_projected <= X.max(axis=0)), axis=1)
+
+    def share(mask: np.ndarray) -> float | None:
+        return float(success[mask].mean()) if mask.any() else None
+
+    return {
+        "true_in_box_fraction": float(in_box.mean()),
+        "success_fraction_in_box": share(in_box),
+        "success_fraction_outside_box": share(~in_box),
+    }

@@ -63,3 +63,31 @@ def test_bad_arguments_are_refused(kwargs, error, match):
     arguments = {"X": sphere_points(50), **kwargs}
     with pytest.raises(error, match=match):
         evaluate_projection(ExactSphere(), ground_truth=Sphere(), **arguments)
+
+
+class HOnly:
+    """A ground truth that can evaluate h but not project."""
+
+    def h(self, X):
+        return Sphere().h(X)
+
+
+def test_success_is_split_by_where_the_true_projection_ends():
+    # Data on a cap of the unit sphere: the radial (true) projection of many box probes leaves the
+    # cap's box, and which ones is known in closed form.
+    X = sphere_points(4000, seed=2)
+    X = X[X[:, 2] > 0.8]
+    report = evaluate_projection(ExactSphere(), X, Sphere(), n_probes=300, seed=4)
+    probes = sample_bounding_box(X, 300, seed=4)
+    radial = probes / np.linalg.norm(probes, axis=1, keepdims=True)
+    in_box = np.all((radial >= X.min(0)) & (radial <= X.max(0)), axis=1)
+    assert 0.05 < in_box.mean() < 0.95
+    assert report.true_in_box_fraction == pytest.approx(in_box.mean())
+    # The exact model lands on the true sphere from every probe, so it succeeds in both parts.
+    assert report.success_fraction_in_box == 1.0 and report.success_fraction_outside_box == 1.0
+
+
+def test_the_split_is_left_out_when_the_ground_truth_cannot_project():
+    report = evaluate_projection(ExactSphere(), sphere_points(200), HOnly(), n_probes=50)
+    assert report.success_fraction == 1.0
+    assert report.true_in_box_fraction is None and report.success_fraction_in_box is None
