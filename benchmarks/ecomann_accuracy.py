@@ -35,6 +35,7 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
     seconds = time.perf_counter() - started
     report = evaluate_projection(model, X, ground_truth_for(meta), seed=seed)
     return {
+        "split_summary": report.split_summary(),
         "dataset": name,
         "n_samples": int(X.shape[0]),
         "ambient_dim": int(X.shape[1]),
@@ -48,10 +49,6 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
         "train_seconds": seconds,
         **report.to_dict(),
     }
-
-
-def _percent(fraction: float | None) -> str:
-    return "n/a" if fraction is None else f"{100 * fraction:.1f} %"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,8 +67,7 @@ def main(argv: list[str] | None = None) -> int:
             f"l_est={row['codim_estimated']} train {row['train_seconds']:7.1f} s "
             f"({row['epochs_run']} epochs, best {row['best_epoch']}, mined {row['mined_points']})  success {100 * row['success_fraction']:5.1f} %  "
             f"median err {row['median_true_error'] if row['median_true_error'] is None else round(row['median_true_error'], 4)}  "
-            f"(true projection in the box for {_percent(row['true_in_box_fraction'])} of the probes; success there "
-            f"{_percent(row['success_fraction_in_box'])}, elsewhere {_percent(row['success_fraction_outside_box'])})  "
+            f"({row['split_summary']})  "
             f"learned |h| {row['learned_h_mean']:.4f} +- {row['learned_h_std']:.4f}",
             flush=True,
         )

@@ -76,6 +76,19 @@ class ProjectionReport:
         """The fields as a JSON-friendly dict."""
         return asdict(self)
 
+    def split_summary(self) -> str | None:
+        """The success split by true projection as one line of text; ``None`` without the split."""
+        if self.true_in_box_fraction is None:
+            return None
+
+        def percent(fraction: float | None) -> str:
+            return "n/a" if fraction is None else f"{100 * fraction:.1f} %"
+
+        return (
+            f"true projection inside the data's box for {percent(self.true_in_box_fraction)} of the probes; "
+            f"success there {percent(self.success_fraction_in_box)}, elsewhere {percent(self.success_fraction_outside_box)}"
+        )
+
 
 def sample_bounding_box(X: np.ndarray, n_probes: int, seed: int) -> np.ndarray:
     """Points uniformly distributed in the axis-aligned bounding box of X.

@@ -83,12 +83,8 @@ def run(args: argparse.Namespace) -> int:
         lines.append(f"  success:          {100 * report.success_fraction:.1f} % (||h_true|| < {report.threshold})")
         median = "n/a" if report.median_true_error is None else f"{report.median_true_error:.3g}"
         lines.append(f"  median true error of successes: {median}")
-        if report.true_in_box_fraction is not None:
-            lines.append(
-                f"  true projection inside the data's box: {100 * report.true_in_box_fraction:.1f} % of the probes; "
-                f"success there {_percent(report.success_fraction_in_box)}, elsewhere "
-                f"{_percent(report.success_fraction_outside_box)}"
-            )
+        if report.split_summary() is not None:
+            lines.append(f"  {report.split_summary()}")
     lines.append(f"  learned ||h|| on the data: {report.learned_h_mean:.3g} +- {report.learned_h_std:.3g}")
     if vae_report is not None:
         lines.append(
@@ -102,7 +98,3 @@ def run(args: argparse.Namespace) -> int:
         )
     sys.stdout.write("\n".join(lines) + "\n")
     return 0
-
-
-def _percent(fraction: float | None) -> str:
-    return "n/a" if fraction is None else f"{100 * fraction:.1f} %"

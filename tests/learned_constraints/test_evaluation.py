@@ -85,9 +85,37 @@ def test_success_is_split_by_where_the_true_projection_ends():
     assert report.true_in_box_fraction == pytest.approx(in_box.mean())
     # The exact model lands on the true sphere from every probe, so it succeeds in both parts.
     assert report.success_fraction_in_box == 1.0 and report.success_fraction_outside_box == 1.0
+    assert "for {:.1f} % of the probes".format(100 * in_box.mean()) in report.split_summary()
+
+
+class PlaneAtZ(LearnedManifold):
+    """h(q) = q_z - 0.9: projections move straight down or up onto that plane (in one step)."""
+
+    def __init__(self):
+        self.ambient_dim_, self.codim_ = 3, 1
+
+    def _h_torch(self, Q):
+        return Q[:, 2:3] - 0.9
+
+
+def test_the_split_success_counts_each_part_separately():
+    # The plane z = 0.9 is within 0.1 of the unit sphere only near the z axis, so which probes
+    # succeed is known in closed form, and so is where their radial (true) projections end.
+    X = sphere_points(4000, seed=2)
+    X = X[X[:, 2] > 0.8]
+    report = evaluate_projection(PlaneAtZ(), X, Sphere(), n_probes=400, seed=5)
+    probes = sample_bounding_box(X, 400, seed=5)
+    radial = probes / np.linalg.norm(probes, axis=1, keepdims=True)
+    in_box = np.all((radial >= X.min(0)) & (radial <= X.max(0)), axis=1)
+    success = np.abs(np.sqrt((probes[:, :2] ** 2).sum(1) + 0.81) - 1.0) < 0.1
+    assert 0.05 < success.mean() < 0.95 and 0.05 < in_box.mean() < 0.95
+    assert report.success_fraction == pytest.approx(success.mean())
+    assert report.success_fraction_in_box == pytest.approx(success[in_box].mean())
+    assert report.success_fraction_outside_box == pytest.approx(success[~in_box].mean())
 
 
 def test_the_split_is_left_out_when_the_ground_truth_cannot_project():
     report = evaluate_projection(ExactSphere(), sphere_points(200), HOnly(), n_probes=50)
     assert report.success_fraction == 1.0
     assert report.true_in_box_fraction is None and report.success_fraction_in_box is None
+    assert report.split_summary() is None
