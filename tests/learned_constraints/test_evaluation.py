@@ -72,15 +72,19 @@ class HOnly:
         return Sphere().h(X)
 
 
-def test_success_is_split_by_where_the_true_projection_ends():
-    # Data on a cap of the unit sphere: the radial (true) projection of many box probes leaves the
-    # cap's box, and which ones is known in closed form.
+def cap_probes(n_probes, seed):
+    """Data on a cap of the unit sphere (z > 0.8), the evaluation's box probes, and which of them
+    the radial (true) projection keeps inside the cap's box: ``(X, probes, in_box)``."""
     X = sphere_points(4000, seed=2)
     X = X[X[:, 2] > 0.8]
-    report = evaluate_projection(ExactSphere(), X, Sphere(), n_probes=300, seed=4)
-    probes = sample_bounding_box(X, 300, seed=4)
+    probes = sample_bounding_box(X, n_probes, seed=seed)
     radial = probes / np.linalg.norm(probes, axis=1, keepdims=True)
-    in_box = np.all((radial >= X.min(0)) & (radial <= X.max(0)), axis=1)
+    return X, probes, np.all((radial >= X.min(0)) & (radial <= X.max(0)), axis=1)
+
+
+def test_success_is_split_by_where_the_true_projection_ends():
+    X, _, in_box = cap_probes(300, seed=4)
+    report = evaluate_projection(ExactSphere(), X, Sphere(), n_probes=300, seed=4)
     assert 0.05 < in_box.mean() < 0.95
     assert report.true_in_box_fraction == pytest.approx(in_box.mean())
     # The exact model lands on the true sphere from every probe, so it succeeds in both parts.
@@ -101,12 +105,8 @@ class PlaneAtZ(LearnedManifold):
 def test_the_split_success_counts_each_part_separately():
     # The plane z = 0.9 is within 0.1 of the unit sphere only near the z axis, so which probes
     # succeed is known in closed form, and so is where their radial (true) projections end.
-    X = sphere_points(4000, seed=2)
-    X = X[X[:, 2] > 0.8]
+    X, probes, in_box = cap_probes(400, seed=5)
     report = evaluate_projection(PlaneAtZ(), X, Sphere(), n_probes=400, seed=5)
-    probes = sample_bounding_box(X, 400, seed=5)
-    radial = probes / np.linalg.norm(probes, axis=1, keepdims=True)
-    in_box = np.all((radial >= X.min(0)) & (radial <= X.max(0)), axis=1)
     success = np.abs(np.sqrt((probes[:, :2] ** 2).sum(1) + 0.81) - 1.0) < 0.1
     assert 0.05 < success.mean() < 0.95 and 0.05 < in_box.mean() < 0.95
     assert report.success_fraction == pytest.approx(success.mean())
