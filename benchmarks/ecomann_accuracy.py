@@ -35,7 +35,6 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
     seconds = time.perf_counter() - started
     report = evaluate_projection(model, X, ground_truth_for(meta), seed=seed)
     return {
-        "split_summary": report.split_summary(),
         "dataset": name,
         "n_samples": int(X.shape[0]),
         "ambient_dim": int(X.shape[1]),
@@ -48,6 +47,7 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
         "best_epoch": model.best_epoch_,
         "train_seconds": seconds,
         **report.to_dict(),
+        "split_summary": report.split_summary(),
     }
 
 

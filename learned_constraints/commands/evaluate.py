@@ -83,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
         lines.append(f"  success:          {100 * report.success_fraction:.1f} % (||h_true|| < {report.threshold})")
         median = "n/a" if report.median_true_error is None else f"{report.median_true_error:.3g}"
         lines.append(f"  median true error of successes: {median}")
-        if report.split_summary() is not None:
-            lines.append(f"  {report.split_summary()}")
+        split = report.split_summary()
+        if split is not None:
+            lines.append(f"  {split}")
     lines.append(f"  learned ||h|| on the data: {report.learned_h_mean:.3g} +- {report.learned_h_std:.3g}")
     if vae_report is not None:
         lines.append(
