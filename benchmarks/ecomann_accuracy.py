@@ -7,7 +7,8 @@ Usage::
 
 For each dataset: generate it (``problems.datasets``), fit ``lc.ECoMaNN(seed=S)`` with the
 defaults (one torch thread), and run the evaluation protocol (1000 probes uniform in the data's
-bounding box, success = converged and ||h_true|| < 0.1). Prints one line per dataset and, with
+bounding box, success = converged and ||h_true|| < 0.1), once with the default projection (kept
+to the data's box) and once without the box. Prints one line per dataset and, with
 ``--json``, writes all figures with the seed, d, l and package versions.
 """
 
@@ -34,6 +35,7 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
     model = lc.ECoMaNN(seed=seed, progress=False).fit(X)
     seconds = time.perf_counter() - started
     report = evaluate_projection(model, X, ground_truth_for(meta), seed=seed)
+    unbounded = evaluate_projection(model, X, ground_truth_for(meta), seed=seed, bounds=None)
     return {
         "dataset": name,
         "n_samples": int(X.shape[0]),
@@ -48,6 +50,8 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
         "train_seconds": seconds,
         **report.to_dict(),
         "split_summary": report.split_summary(),
+        "unbounded_success_fraction": unbounded.success_fraction,
+        "unbounded_split_summary": unbounded.split_summary(),
     }
 
 
@@ -68,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             f"({row['epochs_run']} epochs, best {row['best_epoch']}, mined {row['mined_points']})  success {100 * row['success_fraction']:5.1f} %  "
             f"median err {row['median_true_error'] if row['median_true_error'] is None else round(row['median_true_error'], 4)}  "
             f"({row['split_summary']})  "
+            f"projection not kept to the box: {100 * row['unbounded_success_fraction']:5.1f} % ({row['unbounded_split_summary']})  "
             f"learned |h| {row['learned_h_mean']:.4f} +- {row['learned_h_std']:.4f}",
             flush=True,
         )

@@ -303,7 +303,6 @@ class ECoMaNN(LearnedManifold):
             epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
         training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
         tree = cKDTree(normalised)
-        sample_spacing = _sample_spacing(pca.neighbor_distances_, epsilon)
         samples = training_tensor(normalised)
 
         def nearest_sample(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -315,7 +314,7 @@ class ECoMaNN(LearnedManifold):
         # targets are O(1) whatever the dataset's epsilon.
         def loss(batch):
             landing = nearest_sample if weights.far_landing > 0 else None
-            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights, landing, sample_spacing)
+            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights, landing)
 
         result = _train_in_training_dtype(network, loss, data, training_options)
         self.network_ = network
@@ -324,6 +323,7 @@ class ECoMaNN(LearnedManifold):
         self.output_scale_ = float(scale * epsilon * n_levels)
         self.ambient_dim_ = ambient_dim
         self.codim_ = pca.codim_
+        self._set_domain(X)
         history, best_epoch = list(result.history), result.best_epoch
         mined = []
         for _ in range(int(self.mining_rounds)):
@@ -369,7 +369,7 @@ class ECoMaNN(LearnedManifold):
         """
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
-        projected, converged = self.project(probes, max_iter=50)
+        projected, converged = self.project(probes, max_iter=50, bounds=None)  # spurious zeros anywhere
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
         offsets = nearest_sample_offsets(cKDTree(normalised), normalised, spots)
         far = np.linalg.norm(offsets, axis=1) > reach
@@ -463,6 +463,7 @@ class ECoMaNN(LearnedManifold):
         model.output_scale_ = float(meta["normalisation"]["output_scale"])
         model.ambient_dim_ = ambient_dim
         model.codim_ = codim
+        model._read_domain(meta)
         model.n_neighbors_ = int(meta["n_neighbors"])
         model.epsilon_ = float(meta["epsilon"])
         model.n_levels_ = int(meta["n_levels"])
@@ -492,18 +493,6 @@ def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:
 def far_points_per_sample(n_slots: int) -> int:
     """Far-field points per sample: a fifth of all training points (P shell slots per sample)."""
     return max(4, n_slots // 4)
-
-
-def _sample_spacing(neighbor_distances: np.ndarray, fallback: float) -> float:
-    """Median distance from a sample to its nearest *distinct* neighbour.
-
-    Args:
-        neighbor_distances: Distances to the K nearest neighbours, increasing, shape (N, K).
-        fallback: Returned when no sample has a distinct neighbour among its K.
-    """
-    nearest_distinct = np.where(neighbor_distances > 0, neighbor_distances, np.inf).min(axis=1)
-    finite = nearest_distinct[np.isfinite(nearest_distinct)]
-    return float(np.median(finite)) if finite.size else float(fallback)
 
 
 def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:

@@ -132,7 +132,6 @@ def ecomann_loss(
     level_size: float,
     weights: ECoMaNNLossWeights,
     nearest_sample: Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]] | None = None,
-    sample_spacing: float = 1.0,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """The weighted total loss on a mini-batch of sources and every term separately.
 
@@ -150,8 +149,6 @@ def ecomann_loss(
         nearest_sample: Maps points (M, d) to the nearest samples (M, d) and their aligned
             normal bases (M, d, l), normalised; ``None`` leaves ``far_landing`` at 0 (it needs
             the data).
-        sample_spacing: The typical distance between neighbouring samples [normalised units]:
-            how far from the data a landing may end before ``far_landing`` counts it as a miss.
 
     Returns:
         ``(total, terms)``: the scalar loss and a dict of the unweighted terms.
@@ -224,7 +221,7 @@ def ecomann_loss(
                 target, target_normals = nearest_sample(landed.detach())
                 miss = landed - target
                 off_manifold = (torch.einsum("md,mdk->mk", miss, target_normals) ** 2).sum(-1) / level_size**2
-                spread = (miss**2).sum(-1) / sample_spacing**2
+                spread = (miss**2).sum(-1) / far_distances**2
                 landings.append(torch.log1p(off_manifold + spread).mean())
             terms["far_landing"] = sum(landings) / len(landings)
         else:

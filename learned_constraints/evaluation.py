@@ -114,6 +114,7 @@ def evaluate_projection(
     threshold: float = 0.1,
     tol: float = 1e-5,
     max_iter: int = 200,
+    bounds: str | tuple | None = "data",
 ) -> ProjectionReport:
     """Project random box points with the learned model and score them with the ground truth.
 
@@ -126,6 +127,8 @@ def evaluate_projection(
         threshold: Success when ||h_true|| < threshold at the projection.
         tol: Projection tolerance on ||learned h||.
         max_iter: Projection iteration limit.
+        bounds: The box the projection keeps to, as in :meth:`LearnedManifold.project`
+            (default: the training data's).
 
     Returns:
         The :class:`ProjectionReport`.
@@ -141,7 +144,7 @@ def evaluate_projection(
     X = check_samples(X, ambient_dim=model.ambient_dim)
     learned_norms = np.linalg.norm(model.h(X), axis=1)
     probes = sample_bounding_box(X, int(n_probes), seed)
-    projected, converged = model.project(probes, tol=tol, max_iter=max_iter)
+    projected, converged = model.project(probes, tol=tol, max_iter=max_iter, bounds=bounds)
     success_fraction = median_error = None
     split: dict[str, float | None] = {}
     if ground_truth is not None:

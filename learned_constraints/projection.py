@@ -39,22 +39,32 @@ def project_points(
     tol: float = 1e-5,
     max_iter: int = 200,
     max_halvings: int = 6,
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Project every point onto ``h = 0`` by Gauss-Newton steps with backtracking.
 
     A step is halved (up to ``max_halvings`` times) while it does not reduce ||h||; a point
     whose step cannot reduce ||h|| stops and is reported as not converged.
 
+    With ``bounds`` the projection stays in the box: start points are clipped into it, a
+    coordinate that sits on a bound and whose step would leave the box is held there (its
+    Jacobian column is dropped and the step recomputed, an active set), and every trial point is
+    clipped. The result is then a zero of h inside the box, not the nearest zero.
+
     Args:
         value_and_jacobian: The constraint, see :data:`ValueAndJacobian`.
         X: Start points, shape (N, d).
         tol: Success when ||h(x)|| <= tol.
         max_iter: Gauss-Newton iterations at most.
+        bounds: ``(lower (d,), upper (d,))`` with lower <= upper, or ``None`` for no box.
 
     Returns:
         ``(X_projected (N, d), converged (N,) bool)``.
     """
     X = np.array(X, dtype=np.float64)
+    if bounds is not None:
+        lower, upper = bounds
+        X = np.clip(X, lower, upper)
     values, jacobians = value_and_jacobian(X)
     norms = np.linalg.norm(values, axis=1)
     converged = norms <= tol
@@ -63,13 +73,18 @@ def project_points(
         if not active.any():
             break
         index = np.flatnonzero(active)
-        step = gauss_newton_step(values[index], jacobians[index])
+        if bounds is None:
+            step = gauss_newton_step(values[index], jacobians[index])
+        else:
+            step = _step_within(values[index], jacobians[index], X[index], lower, upper)
         step[~np.isfinite(step).all(axis=1)] = 0.0  # J == 0 (e.g. saturated tanh): the point is stuck
         step_size = np.ones(index.size)
         pending = np.ones(index.size, dtype=bool)
         for _ in range(max_halvings + 1):
             rows = index[pending]
             trial = X[rows] - step_size[pending, None] * step[pending]
+            if bounds is not None:
+                trial = np.clip(trial, lower, upper)
             trial_values, trial_jacobians = value_and_jacobian(trial)
             trial_norms = np.linalg.norm(trial_values, axis=1)
             better = np.isfinite(trial_norms) & (trial_norms < norms[rows])
@@ -89,3 +104,30 @@ def project_points(
         converged = norms <= tol
         active &= ~converged
     return X, converged
+
+
+def _step_within(
+    values: np.ndarray, jacobians: np.ndarray, X: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> np.ndarray:
+    """The minimum-norm step over the coordinates that may move: those on a bound whose step
+    would leave the box are held, until no held coordinate is left to add (at most d rounds).
+
+    Args:
+        values: h, shape (N, l). jacobians: J, shape (N, l, d). X: the points, shape (N, d),
+        inside ``[lower, upper]`` (each (d,)).
+
+    Returns:
+        Steps to subtract from the points, shape (N, d); 0 in the held coordinates.
+    """
+    at_lower, at_upper = X <= lower, X >= upper
+    held = np.zeros(X.shape, dtype=bool)
+    step = gauss_newton_step(values, jacobians)
+    for _ in range(X.shape[1]):
+        leaving = ~held & ((at_lower & (step > 0)) | (at_upper & (step < 0)))  # X - step leaves the box
+        rows = np.flatnonzero(leaving.any(axis=1))
+        if not rows.size:
+            break
+        held[rows] |= leaving[rows]
+        free = jacobians[rows] * ~held[rows, None, :]
+        step[rows] = gauss_newton_step(values[rows], free)
+    return step

@@ -279,6 +279,7 @@ class VAE(LearnedManifold):
         self._compiled_evaluator = None
         self.ambient_dim_ = d
         self.codim_ = d - m
+        self._set_domain(X)
         self.mean_ = X.mean(axis=0)
         spread = X.std(axis=0)
         self.scale_ = np.where(spread > 1e-12 * max(spread.max(), 1e-300), spread, 1.0)
@@ -507,6 +508,7 @@ class VAE(LearnedManifold):
         d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])
         hidden = model.hidden_sizes
         model.ambient_dim_, model.codim_ = d, int(meta["codim"])
+        model._read_domain(meta)
         if model.codim_ != d - m:
             raise ValueError(f"codim {model.codim_} != ambient_dim {d} - latent_dim {m}")
         model.mean_ = np.asarray(arrays["mean"], dtype=np.float64)

@@ -33,6 +33,23 @@ def test_evaluate_json_reports_success_against_the_ground_truth(trained_model, s
     assert 0 <= result["success_fraction"] <= 1 and result["n_probes"] == 100
 
 
+@pytest.mark.parametrize("flags, box, bounds", [([], "training data", "data"), (["--no-box"], None, None)])
+def test_evaluate_projects_within_the_training_box_unless_no_box(trained_model, sphere_dataset, capsys, flags, box, bounds):
+    import learned_constraints as lc
+    from learned_constraints.data_files import read_points
+    from learned_constraints.evaluation import evaluate_projection
+    from problems.datasets import ground_truth_for
+
+    capsys.readouterr()
+    assert main(["evaluate", str(trained_model), "--data", str(sphere_dataset), "--json", "--probes", "50", *flags]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["projection_box"] == box
+    X, meta = read_points(sphere_dataset)
+    report = evaluate_projection(lc.load(trained_model), X, ground_truth_for(meta), n_probes=50, bounds=bounds)
+    assert result["converged_fraction"] == report.converged_fraction
+    assert result["success_fraction"] == report.success_fraction
+
+
 def test_evaluate_on_a_plain_array_reports_learned_statistics_only(trained_model, tmp_path, capsys):
     array = tmp_path / "points.npy"
     x = np.random.default_rng(0).normal(size=(200, 3))

@@ -24,6 +24,8 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
     parser.add_argument("--probes", type=int, default=1000, metavar="N", help="probe points (default 1000)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the probes (default 0)")
+    parser.add_argument("--no-box", action="store_true",
+                        help="let projections leave the training data's bounding box (the default keeps them in it)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
 
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
         from ..vae_evaluation import evaluate_vae
 
         vae_report = evaluate_vae(model, X, ground_truth, kind=meta.get("kind", "equality"), seed=args.seed)
-    report = evaluate_projection(model, X, ground_truth, n_probes=args.probes, seed=args.seed)
+    bounds = None if args.no_box else "data"
+    report = evaluate_projection(model, X, ground_truth, n_probes=args.probes, seed=args.seed, bounds=bounds)
     result = {
         "model": str(args.model),
         "data": str(args.data),
@@ -68,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
         "ambient_dim": model.ambient_dim,
         "codim": model.codim,
         "ground_truth": ground_truth is not None,
+        "projection_box": None if args.no_box or model.domain_ is None else "training data",
         **report.to_dict(),
     }
     if vae_report is not None:
@@ -76,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(json.dumps(result) + "\n")
         return 0
     lines = [f"{args.model} on {args.data} (d={model.ambient_dim}, l={model.codim}, {report.n_probes} probes)"]
+    box = "kept to the training data's box" if result["projection_box"] else "not kept to a box"
+    lines.append(f"  projection:       {box}")
     lines.append(f"  converged:        {100 * report.converged_fraction:.1f} %")
     if report.success_fraction is None:
         lines.append("  success:          n/a (no known ground truth for this data)")

@@ -86,6 +86,50 @@ def test_save_and_load_round_trip(sphere_model, tmp_path):
     assert meta["normalisation"]["scale"] == model.input_scale_
 
 
+def test_projection_keeps_to_the_training_data_box_unless_told_otherwise(sphere_model):
+    model, X = sphere_model
+    lower, upper = model.domain_
+    np.testing.assert_array_equal(lower, X.min(axis=0))
+    np.testing.assert_array_equal(upper, X.max(axis=0))
+    center = np.array([1.0, -3.0, 0.5])
+    starts = center + np.random.default_rng(2).normal(size=(200, 3)) * 3.0  # many outside the box
+    kept, _ = model.project(starts)
+    assert ((kept >= lower) & (kept <= upper)).all()
+    free, free_converged = model.project(starts, bounds=None)
+    assert ((free < lower) | (free > upper)).any(axis=1)[free_converged].any()  # the sphere reaches past the data
+    narrow = (center - 0.5, center + 0.5)
+    inside, _ = model.project(starts, bounds=narrow)
+    assert ((inside >= narrow[0]) & (inside <= narrow[1])).all()
+
+
+@pytest.mark.parametrize(
+    "bounds, match",
+    [("everywhere", "'data', None or"), ((np.zeros(2), np.ones(2)), "shape \\(3,\\)"),
+     ((np.ones(3), np.zeros(3)), "lower <= upper"), (5, "'data', None or")],
+)
+def test_bad_projection_bounds_are_refused(sphere_model, bounds, match):
+    with pytest.raises(InvalidOption, match=match):
+        sphere_model[0].project(np.zeros((1, 3)), bounds=bounds)
+
+
+def test_the_data_box_survives_a_checkpoint_and_an_older_checkpoint_projects_without_one(sphere_model, tmp_path):
+    from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
+
+    model, X = sphere_model
+    path = tmp_path / "sphere.npz"
+    model.save(path)
+    loaded = lc.load(path)
+    for mine, theirs in zip(loaded.domain_, model.domain_):
+        np.testing.assert_array_equal(mine, theirs)
+    meta, arrays = read_checkpoint(path)
+    del meta["domain"]
+    save_checkpoint(path, meta, arrays)
+    older = lc.load(path)
+    assert older.domain_ is None
+    starts = np.random.default_rng(3).normal(size=(50, 3)) * 4.0
+    np.testing.assert_array_equal(older.project(starts)[0], model.project(starts, bounds=None)[0])
+
+
 def test_a_crafted_pickle_is_refused(tmp_path):
     path = tmp_path / "evil.npz"
     np.savez(path, meta=np.array([{"kind": "ecomann"}], dtype=object))
@@ -187,11 +231,12 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
     first = far_points[0] - torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
     assert torch.allclose(visited[0], first, atol=1e-9)  # the first landing is one Gauss-Newton step
     assert not torch.allclose(visited[1], first)  # the second is another step from there
-    def far_landing(offset, spacing):
-        terms = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, shifted_by(offset), spacing)[1]
+    def far_landing(offset, start_distance):
+        offsets = torch.full((1, 4, 3), start_distance / np.sqrt(3.0), dtype=torch.float64)  # ||o|| = D(p)
+        terms = ecomann_loss(network, {**batch, "far_offsets": offsets}, slots, 2.0, 1e-3, weights, shifted_by(offset))[1]
         return float(terms["far_landing"].detach())
 
-    # Landing 0.5 along the tangent, with samples 0.25 apart: log(1 + (0.5 / 0.25)^2) after every step.
+    # Landing 0.5 along the tangent from 0.25 away: log(1 + (0.5 / 0.25)^2) after every step.
     assert far_landing([0, 0, 0.5], 0.25) == pytest.approx(np.log(5.0), rel=1e-9)
     assert far_landing([0, 0, 0.5], 1.0) == pytest.approx(np.log(1.25), rel=1e-9)
     # Landing two levels (epsilon = 1e-3) off along a normal: log(1 + 4 + (2e-3 / 0.25)^2).
@@ -234,11 +279,3 @@ def test_bad_input_is_refused(X, options, error, match):
 def test_negative_loss_weights_are_refused():
     with pytest.raises(InvalidOption, match="'same_level' must be a number >= 0"):
         ECoMaNNLossWeights(same_level=-1.0)
-
-
-def test_sample_spacing_is_the_median_distance_to_the_nearest_distinct_neighbour():
-    from learned_constraints.ecomann import _sample_spacing
-
-    distances = np.array([[0.0, 0.2, 0.5], [0.1, 0.3, 0.4], [0.0, 0.0, 0.7], [0.0, 0.0, 0.0]])
-    assert _sample_spacing(distances, fallback=9.0) == pytest.approx(0.2)  # median of 0.2, 0.1, 0.7
-    assert _sample_spacing(np.zeros((3, 2)), fallback=9.0) == 9.0  # every neighbour a duplicate

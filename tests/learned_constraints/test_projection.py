@@ -48,3 +48,43 @@ def test_iteration_limit_reports_non_convergence():
     projected, converged = project_points(sphere.value_and_jacobian, X, tol=1e-14, max_iter=0)
     assert not converged.any()
     np.testing.assert_array_equal(projected, X)
+
+
+def line_x0_plus_x1(offset):
+    """h(x) = x0 + x1 - offset in the plane: value (N, 1), Jacobian (N, 1, 2)."""
+
+    def value_and_jacobian(X):
+        return (X[:, :1] + X[:, 1:] - offset), np.ones((len(X), 1, 2))
+
+    return value_and_jacobian
+
+
+def test_bounded_projection_holds_a_coordinate_that_would_leave_the_box():
+    box = (np.zeros(2), np.ones(2))
+    start = np.array([[1.0, -0.5], [0.2, 0.3]])  # the first is clipped to (1, 0) first
+    free, _ = project_points(line_x0_plus_x1(1.5), start, tol=1e-12)
+    np.testing.assert_allclose(free, [[1.5, 0.0], [0.7, 0.8]], atol=1e-12)  # the nearest points of the line
+    kept, converged = project_points(line_x0_plus_x1(1.5), start, tol=1e-12, bounds=box)
+    assert converged.all()
+    # From (1, 0) the step (-0.25, -0.25) would take x0 to 1.25: x0 is held at 1 and x1 does the rest.
+    np.testing.assert_allclose(kept, [[1.0, 0.5], [0.7, 0.8]], atol=1e-12)
+
+
+def test_bounded_projection_with_no_zero_in_the_box_fails_inside_it():
+    box = (np.zeros(2), np.ones(2))
+    start = np.random.default_rng(0).uniform(-1, 2, size=(20, 2))
+    projected, converged = project_points(line_x0_plus_x1(3.0), start, bounds=box)
+    assert not converged.any()
+    assert ((projected >= 0) & (projected <= 1)).all()
+
+
+@settings(max_examples=25, deadline=None)
+@given(half_width=st.floats(0.6, 2.0), seed=st.integers(0, 10_000))
+def test_bounded_projection_onto_a_sphere_ends_in_the_box_and_on_the_sphere(half_width, seed):
+    sphere = Sphere()
+    box = (np.full(3, -half_width), np.full(3, half_width))
+    X = np.random.default_rng(seed).uniform(-2, 2, size=(100, 3))
+    projected, converged = project_points(sphere.value_and_jacobian, X, tol=1e-9, bounds=box)
+    assert ((projected >= box[0]) & (projected <= box[1])).all()
+    assert sphere.error(projected[converged]).max(initial=0.0) <= 1e-9
+    assert converged.mean() > 0.9  # the active set walks a start along the faces to a corner cap

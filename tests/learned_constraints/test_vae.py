@@ -141,6 +141,8 @@ def test_save_load_round_trip(sphere_vae, tmp_path):
     np.testing.assert_array_equal(loaded.h(X), sphere_vae.h(X))
     np.testing.assert_array_equal(loaded.reconstruct(X), sphere_vae.reconstruct(X))
     np.testing.assert_array_equal(loaded.sample(9, random_state=2), sphere_vae.sample(9, random_state=2))
+    for mine, theirs in zip(loaded.domain_, sphere_vae.domain_):  # the box projections keep to
+        np.testing.assert_array_equal(mine, theirs)
 
 
 def test_presets_have_the_papers_settings():
