@@ -28,22 +28,24 @@ so that every term is in "levels" and one set of weights fits every dataset):
   Gauss-Newton step of a projection and o the offset from the nearest sample: the step should
   land on that sample. Off by default (weight 0), superseded by ``far_landing``.
 * ``far_landing``: the same idea, but a step may land on *any* sample, and after each of
-  ``LANDING_STEPS`` Gauss-Newton steps: log(1 + ||N_x^T m||^2 / epsilon^2 + ||m||^2 / s^2),
+  ``LANDING_STEPS`` Gauss-Newton steps: log(1 + ||N_x^T m||^2 / epsilon^2 + ||m||^2 / D(p)^2),
   q_0 = p, q_(k+1) = q_k - J^+ h(q_k), x(q) the sample nearest to q, N_x its aligned normal
-  basis (both held constant in the gradient), m = q_k - x(q_k) the miss and s the median
-  distance between neighbouring samples. The first part is the distance off the manifold (to
-  first order), in levels: a landing between samples costs nothing there, one beside the
-  manifold costs as much however far p started. The second keeps the landing among the data,
-  where h was taught, instead of on an extrapolated zero set beyond them.
+  basis (both held constant in the gradient) and m = q_k - x(q_k) the miss. The first part is
+  the distance off the manifold (to first order), in levels: a landing between samples costs
+  nothing there, one beside the manifold costs as much however far p started. The second keeps
+  the landing among the data, where h was taught, relative to how far p started: a start far
+  from the data may land farther from a sample than one close by.
   The nearest-sample target of ``far_step`` jumps where p crosses from one sample's Voronoi cell
   into the next, which a smooth network cannot follow; "land near the data" has a smooth
   solution (head for the closest point of the manifold). Random far points seldom land on a
   spurious zero set when l > 1 (it is thin), but a step field that leads to the data from
   everywhere leaves no basin for one. The log keeps the rare near-singular J from dominating.
-  Measured with the defaults otherwise (seed 0, 1000 box probes): Handover projection success
-  35.8 % with ``far_step`` against 50.5 % with a one-step ``far_landing`` and 52.5 % with two.
-  The miss off the tangent plane and in sample spacings (weight 3) took Orient from 95.3 % (the
-  whole miss over D(p)^2) to 96.6 %; Handover stayed at 64 %.
+  Measured with the defaults otherwise (seed 0, 1000 box probes, projections not kept to the
+  box): Handover projection success 35.8 % with ``far_step`` against 50.5 % with a one-step
+  ``far_landing`` and 52.5 % with two. With the second part in sample spacings s instead of
+  D(p) (the default before): Orient 96.6 % against 95.3 %, but Handover 63.8 % against 76.3 %,
+  because the network gave up one constraint direction to land near the data (smallest singular
+  value of J at the samples, median: 0.03 against 0.81).
 
 The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
 total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).

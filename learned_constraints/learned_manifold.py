@@ -19,6 +19,8 @@ from .projection import project_points
 from .validation import check_samples
 
 _CHUNK = 65536
+MIN_DOMAIN_WIDTH = 0.01
+"""Narrowest side of the projection box ``domain_``, as a fraction of its widest side."""
 
 
 class LearnedManifold:
@@ -150,14 +152,20 @@ class LearnedManifold:
 
     @property
     def domain_(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The training data's bounding box ``(lower (d,), upper (d,))``; ``None`` for a model
-        saved before checkpoints stored it."""
+        """The training data's bounding box ``(lower (d,), upper (d,))``, no side narrower than
+        :data:`MIN_DOMAIN_WIDTH` of the widest; ``None`` for a model saved before checkpoints
+        stored it."""
         self._check_fitted()
         return getattr(self, "_domain", None)
 
     def _set_domain(self, X: np.ndarray) -> None:
-        """Record the bounding box of the training data X (N, d)."""
-        self._domain = (X.min(axis=0), X.max(axis=0))
+        """Record the bounding box of the training data X (N, d), each side at least
+        :data:`MIN_DOMAIN_WIDTH` of the widest: data with no spread in a coordinate (a curve in
+        z = 0) would otherwise pin projections to a slab thinner than the model's error."""
+        lower, upper = X.min(axis=0), X.max(axis=0)
+        widths = upper - lower
+        grow = np.maximum(MIN_DOMAIN_WIDTH * widths.max() - widths, 0.0) / 2
+        self._domain = (lower - grow, upper + grow)
 
     def _domain_meta(self) -> dict:
         if self.domain_ is None:

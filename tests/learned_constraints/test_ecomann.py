@@ -102,6 +102,23 @@ def test_projection_keeps_to_the_training_data_box_unless_told_otherwise(sphere_
     assert ((inside >= narrow[0]) & (inside <= narrow[1])).all()
 
 
+def test_data_flat_in_a_coordinate_get_a_box_of_some_width_there():
+    from problems.analytic import UnitCircle3D
+
+    angles = np.random.default_rng(4).uniform(0.0, 2.0 * np.pi, 1000)
+    X = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(1000)])  # the circle in z = 0 (l = 2)
+    model = lc.ECoMaNN(epochs=8, progress=False, seed=0).fit(X)
+    lower, upper = model.domain_
+    half_width = 0.01 * np.ptp(X, axis=0).max() / 2
+    np.testing.assert_allclose([lower[2], upper[2]], [-half_width, half_width], rtol=1e-9)
+    np.testing.assert_array_equal(lower[:2], X[:, :2].min(axis=0))
+    probes = np.random.default_rng(5).uniform(lower, upper, size=(200, 3))
+    projected, converged = model.project(probes)
+    # Pinned to z = 0 exactly, the two learned equations in x, y would meet at isolated points
+    # (measured: 47.5 % converge); a slab of 1 % of the width lets the projection reach the curve.
+    assert (converged & (UnitCircle3D().error(projected) < 0.1)).mean() > 0.95
+
+
 @pytest.mark.parametrize(
     "bounds, match",
     [("everywhere", "'data', None or"), ((np.zeros(2), np.ones(2)), "shape \\(3,\\)"),
