@@ -1,4 +1,4 @@
-"""``learned-constraints evaluate MODEL --data FILE [--json]``: projection success of a model.
+"""``learned-constraints evaluate MODEL --data FILE [--no-box] [--json]``: projection success of a model.
 
 Probes the data's bounding box, projects with the model and, when the dataset's ground truth is
 known (``problems.datasets.ground_truth_for`` on the file's metadata), scores the projections; a
@@ -17,8 +17,9 @@ def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "evaluate",
         help="projection success and Table I statistics of a learned model on a dataset",
-        description="Project 1000 points drawn uniformly in the bounding box of FILE with MODEL; a probe "
-        "succeeds when the projection converges within 0.1 of the dataset's true manifold.",
+        description="Project 1000 points drawn uniformly in the bounding box of FILE with MODEL (kept to the "
+        "box of MODEL's training data unless --no-box); a probe succeeds when the projection converges "
+        "within 0.1 of the dataset's true manifold.",
     )
     parser.add_argument("model", metavar="MODEL", help="model file written by `learned-constraints train`")
     parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
