@@ -110,7 +110,7 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int) -> str:
         "| ECoMaNN (paper) | " + " | ".join(_pair(PAPER[n].ecomann) for n in names) + " |",
         "| ECoMaNN (ours) | " + " | ".join(_ours(records[n], "ecomann", "learned_h_mean", "learned_h_std") for n in names) + " |",
         "",
-        "ECoMaNN projection success (ours; 1000 probes uniform in the data's box, converged and ||h_true|| < 0.1):",
+        "ECoMaNN projection success (ours; 1000 probes uniform in the data's box, projected within it, converged and ||h_true|| < 0.1):",
         "",
         "| dataset | success | median ||h_true|| of successes |",
         "|---|---|---|",
