@@ -34,8 +34,9 @@ def run_one(name: str, seed: int, n: int | None) -> dict:
     started = time.perf_counter()
     model = lc.ECoMaNN(seed=seed, progress=False).fit(X)
     seconds = time.perf_counter() - started
-    report = evaluate_projection(model, X, ground_truth_for(meta), seed=seed)
-    unbounded = evaluate_projection(model, X, ground_truth_for(meta), seed=seed, bounds=None)
+    ground_truth = ground_truth_for(meta)
+    report = evaluate_projection(model, X, ground_truth, seed=seed)
+    unbounded = evaluate_projection(model, X, ground_truth, seed=seed, bounds=None)
     return {
         "dataset": name,
         "n_samples": int(X.shape[0]),
