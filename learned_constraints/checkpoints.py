@@ -30,7 +30,9 @@ _MODEL_KINDS: dict[str, type] = {}
 def register_model_kind(kind: str):
     """Class decorator: make ``lc.load`` rebuild checkpoints of this ``kind`` with the class.
 
-    The class must provide ``_from_checkpoint(meta: dict, arrays: dict[str, np.ndarray])``.
+    The class must be a :class:`.LearnedManifold` and provide
+    ``_from_checkpoint(meta: dict, arrays: dict[str, np.ndarray])``; ``load`` then restores the
+    projection box (``domain_``) that ``save`` wrote, for every kind alike.
     """
 
     def decorator(cls: type) -> type:
@@ -134,7 +136,9 @@ def load(path: str | os.PathLike):
             f"(known: {', '.join(sorted(_MODEL_KINDS))})."
         )
     try:
-        return _MODEL_KINDS[kind]._from_checkpoint(meta, arrays)
+        model = _MODEL_KINDS[kind]._from_checkpoint(meta, arrays)
+        model._read_domain(meta)
+        return model
     except (KeyError, ValueError, RuntimeError, TypeError) as error:
         detail = " ".join(str(error).split())  # one line: torch's state_dict errors span several
         raise CheckpointError(f"Model file '{path}' is incomplete or corrupt: {detail}.") from None

@@ -463,7 +463,6 @@ class ECoMaNN(LearnedManifold):
         model.output_scale_ = float(meta["normalisation"]["output_scale"])
         model.ambient_dim_ = ambient_dim
         model.codim_ = codim
-        model._read_domain(meta)
         model.n_neighbors_ = int(meta["n_neighbors"])
         model.epsilon_ = float(meta["epsilon"])
         model.n_levels_ = int(meta["n_levels"])

@@ -508,7 +508,6 @@ class VAE(LearnedManifold):
         d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])
         hidden = model.hidden_sizes
         model.ambient_dim_, model.codim_ = d, int(meta["codim"])
-        model._read_domain(meta)
         if model.codim_ != d - m:
             raise ValueError(f"codim {model.codim_} != ambient_dim {d} - latent_dim {m}")
         model.mean_ = np.asarray(arrays["mean"], dtype=np.float64)
