@@ -4,6 +4,10 @@ The paper's VAE (see ``shared/notes/method.md`` section 2) is an encoder/decoder
 MLPs trained with a reconstruction error plus beta times the KL divergence to N(0, I). Its decoder
 maps the latent space R^m onto an m-dimensional *decoded manifold* in R^d; this module turns that
 manifold into a constraint h(q) = 0 of co-dimension l = d - m (definition in :class:`VAE`).
+
+Two changes to the paper's training, both on by default and both off in its presets, make the
+generator usable on data that cover a whole manifold (see :class:`VAE`): a decoder variance
+learned with the weights, and generation from a mixture fitted to the latent codes.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import torch
 from .checkpoints import register_model_kind
 from .data_files import data_hash
 from .exceptions import InvalidData, InvalidOption, unknown_name_error
+from .latent_mixture import LatentMixture
 from .learned_manifold import LearnedManifold
 from .networks import TanhMLP
 from .training import TrainingOptions, train_module
@@ -34,6 +39,9 @@ class VAEPreset:
         beta: Weight of the KL term.
         epochs: Training epochs.
         allow_full_latent: latent_dim may equal d (Nav: a region, not a manifold).
+        decoder_variance: The paper's loss: ``"fixed"`` (NMSE).
+        latent_prior: The paper's generator: ``"standard"`` (decode draws of N(0, I)).
+        lr_patience: The paper's constant learning rate: ``None``.
     """
 
     hidden_sizes: tuple[int, ...]
@@ -41,6 +49,9 @@ class VAEPreset:
     beta: float = 0.25
     epochs: int = 200
     allow_full_latent: bool = False
+    decoder_variance: str = "fixed"
+    latent_prior: str = "standard"
+    lr_patience: int | None = None
 
 
 PRESETS: dict[str, VAEPreset] = {
@@ -57,7 +68,12 @@ Handover (7) exceed the dimensions of this project's manifolds (4 and 3), so tho
 reproduce the paper's generators, but as constraints they have too few equations (l = 1); for
 planning fit ``VAE(latent_dim=d - l)``."""
 
-DEFAULT_HIDDEN_SIZES = (64, 64)
+DEFAULT_HIDDEN_SIZES = (128, 128, 128)
+DEFAULT_BETA = 0.1
+"""With the learned decoder variance; measured on Orient and Handover (``benchmarks/paper_tables.py``):
+beta 1 leaves the reconstructions ~10x less accurate, beta >= 2 collapses the posterior to the prior."""
+DECODER_VARIANCES = ("learned", "fixed")
+LATENT_PRIORS = ("mixture", "standard")
 GRAM_DAMPING = 1e-10
 """Added to J^T J (m, m) so that a decoder with a degenerate Jacobian still gives finite steps."""
 FOOT_TOLERANCE = 1e-11
@@ -67,6 +83,14 @@ FOOT_HALVINGS = 8
 FOOT_SMALL_STEP = 1e-6
 """Steps shorter than this are taken without the decrease test, which rounding makes unreliable
 near the minimum (||q - D(z)|| is flat there to ~1e-16)."""
+
+
+class _Scalar(torch.nn.Module):
+    """One trained number (the decoder's log-variance), so that it is among the module's parameters."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.value = torch.nn.Parameter(torch.zeros((), dtype=torch.float64))
 
 
 def latent_radius(latent_dim: int) -> float:
@@ -138,38 +162,61 @@ class VAE(LearnedManifold):
     manifold; for l > 1 off the manifold it omits the term A^T (dP/dq) r, which is proportional to
     the distance. :meth:`compiled_evaluator` computes the same value and Jacobian in numba.
 
+    **Training and generation.** With ``decoder_variance="fixed"`` (the paper's) the loss is the
+    mean squared error of the standardised reconstruction, averaged over the d dimensions, plus
+    beta times the KL divergence averaged over the m latent dimensions. With ``"learned"`` (the
+    default) the decoder is a Gaussian N(D(z), gamma I) whose variance gamma is trained with the
+    weights (the "calibrated decoder" of Rybkin et al., ICML 2021), and the loss is the negative
+    ELBO per point: sum over d of (|x - D(z)|^2 / gamma + log gamma) / 2 plus beta times the KL
+    divergence summed over m. The variance shrinks with the reconstruction error, so the fit
+    keeps sharpening where a fixed weight would let the KL term blur it. With
+    ``latent_prior="standard"`` :meth:`sample` decodes draws of N(0, I); with ``"mixture"`` (the
+    default) it decodes draws of a Gaussian mixture fitted after training to the encoder means of
+    the data (:class:`~learned_constraints.latent_mixture.LatentMixture`), so that the draws come
+    from where the codes are, not from the holes between them.
+
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
     constraint methods raise :class:`InvalidOption`.
 
     Args:
         latent_dim: m, the dimension of the manifold (1 <= m <= d - 1 for a constraint).
-        hidden_sizes: Encoder hidden widths; the decoder uses them reversed. None: (64, 64).
-        beta: Weight of the KL divergence in the loss.
+        hidden_sizes: Encoder hidden widths; the decoder uses them reversed. None: (128, 128, 128).
+        beta: Weight of the KL divergence in the loss; None: 0.1 with the learned decoder
+            variance, 0.25 (the paper's) with the fixed one.
         epochs: Training epochs; None: 200.
         batch_size: Mini-batch size.
         learning_rate: Adam step size (3e-3: 1e-3 sometimes stalls on a plateau with the
             paper's small networks).
+        lr_patience: Halve the learning rate after this many epochs without a better
+            validation loss; None keeps it constant.
         validation_fraction: Share of the data held out to select the best epoch.
         refinement_steps: Most Gauss-Newton steps from the encoder mean to the foot point.
         seed: Seed of the initial weights, the split, the batches and the noise.
         progress: Show a tqdm bar on stderr while fitting.
         allow_full_latent: Accept latent_dim == d (a generator without a constraint).
+        decoder_variance: ``"learned"`` or ``"fixed"`` (see above).
+        latent_prior: ``"mixture"`` or ``"standard"``: what :meth:`sample` draws from.
+        mixture_components: K of the latent mixture; None chooses it by held-out likelihood.
     """
 
     def __init__(
         self,
         latent_dim: int,
         hidden_sizes: Sequence[int] | None = None,
-        beta: float = 0.25,
+        beta: float | None = None,
         epochs: int | None = None,
         batch_size: int = 128,
         learning_rate: float = 3e-3,
+        lr_patience: int | None = 10,
         validation_fraction: float = 0.15,
         refinement_steps: int = 50,
         seed: int = 0,
         progress: bool = True,
         allow_full_latent: bool = False,
+        decoder_variance: str = "learned",
+        latent_prior: str = "mixture",
+        mixture_components: int | None = None,
     ) -> None:
         self.latent_dim = latent_dim
         self.hidden_sizes = hidden_sizes
@@ -177,11 +224,15 @@ class VAE(LearnedManifold):
         self.epochs = epochs
         self.batch_size = batch_size
         self.learning_rate = learning_rate
+        self.lr_patience = lr_patience
         self.validation_fraction = validation_fraction
         self.refinement_steps = refinement_steps
         self.seed = seed
         self.progress = progress
         self.allow_full_latent = allow_full_latent
+        self.decoder_variance = decoder_variance
+        self.latent_prior = latent_prior
+        self.mixture_components = mixture_components
 
     @classmethod
     def from_preset(cls, name: str, **overrides) -> "VAE":
@@ -203,14 +254,37 @@ class VAE(LearnedManifold):
             beta=preset.beta,
             epochs=preset.epochs,
             allow_full_latent=preset.allow_full_latent,
+            decoder_variance=preset.decoder_variance,
+            latent_prior=preset.latent_prior,
+            lr_patience=preset.lr_patience,
         )
         settings.update(overrides)
         return cls(**settings)
 
     # -- fitting --------------------------------------------------------------------------
+    @property
+    def beta_(self) -> float:
+        """The KL weight in use: ``beta``, or its default for the decoder variance."""
+        if self.beta is not None:
+            return float(self.beta)
+        return DEFAULT_BETA if self.decoder_variance == "learned" else 0.25
+
+    def _check_choices(self) -> None:
+        for name, choices in (("decoder_variance", DECODER_VARIANCES), ("latent_prior", LATENT_PRIORS)):
+            if getattr(self, name) not in choices:
+                raise InvalidOption(f"{name} must be one of {', '.join(map(repr, choices))}, got {getattr(self, name)!r}.")
+        if self.mixture_components is not None and (
+            isinstance(self.mixture_components, bool)
+            or not isinstance(self.mixture_components, (int, np.integer))
+            or self.mixture_components < 1
+        ):
+            raise InvalidOption(f"mixture_components must be an integer >= 1 or None, got {self.mixture_components!r}.")
+
     def _training_options(self) -> TrainingOptions:
-        if not (isinstance(self.beta, (int, float)) and np.isfinite(self.beta) and self.beta >= 0):
+        beta = self.beta
+        if beta is not None and not (isinstance(beta, (int, float)) and np.isfinite(beta) and beta >= 0):
             raise InvalidOption(f"beta must be a finite number >= 0, got {self.beta!r}.")
+        self._check_choices()
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)):
             raise InvalidOption(f"seed must be an integer, got {self.seed!r}.")
         epochs = DEFAULT_EPOCHS if self.epochs is None else self.epochs
@@ -220,6 +294,7 @@ class VAE(LearnedManifold):
             learning_rate=self.learning_rate,
             validation_fraction=self.validation_fraction,
             patience=None,
+            lr_patience=self.lr_patience,
             seed=int(self.seed),
             progress=self.progress,
             description="VAE",
@@ -228,12 +303,16 @@ class VAE(LearnedManifold):
     def _loss(self, networks: torch.nn.ModuleDict, generator: torch.Generator):
         """The beta-VAE loss on a batch of standardised points ``{"x": (B, d)}``.
 
-        Reconstruction: mean squared error over the batch and the d dimensions (the authors' NMSE,
-        as the data are standardised); KL divergence to N(0, I) averaged over the batch and the m
-        latent dimensions, weighted by beta. Under ``torch.no_grad`` (validation) z is the encoder
-        mean, so the selection loss is deterministic.
+        ``decoder_variance="fixed"``: mean squared error over the batch and the d dimensions (the
+        authors' NMSE, as the data are standardised) plus beta times the KL divergence to N(0, I)
+        averaged over the batch and the m latent dimensions. ``"learned"``: the Gaussian negative
+        log-likelihood with variance exp(``networks["decoder_log_variance"]``), summed over the d
+        dimensions, plus beta times the KL divergence summed over m, averaged over the batch.
+        Under ``torch.no_grad`` (validation) z is the encoder mean, so the selection loss is
+        deterministic.
         """
-        m, beta = self.latent_dim, float(self.beta)
+        m, beta = self.latent_dim, self.beta_
+        learned = self.decoder_variance == "learned"
 
         def loss(batch: dict[str, torch.Tensor]):
             X = batch["x"]
@@ -243,9 +322,14 @@ class VAE(LearnedManifold):
             if torch.is_grad_enabled():
                 noise = torch.randn(mean.shape, generator=generator, dtype=mean.dtype)
                 latent = mean + noise * torch.exp(0.5 * log_variance)
-            reconstruction = ((networks["decoder"](latent) - X) ** 2).mean()
-            divergence = -0.5 * (1.0 + log_variance - mean**2 - torch.exp(log_variance)).mean()
-            return reconstruction + beta * divergence, {"reconstruction": reconstruction, "kl": divergence}
+            squared_error = (networks["decoder"](latent) - X) ** 2
+            divergence = -0.5 * (1.0 + log_variance - mean**2 - torch.exp(log_variance))
+            parts = {"reconstruction": squared_error.mean(), "kl": divergence.mean()}
+            if not learned:
+                return parts["reconstruction"] + beta * parts["kl"], parts
+            log_gamma = networks["decoder_log_variance"].value
+            likelihood = 0.5 * (squared_error * torch.exp(-log_gamma) + log_gamma).sum(dim=1)
+            return (likelihood + beta * divergence.sum(dim=1)).mean(), parts
 
         return loss
 
@@ -287,14 +371,24 @@ class VAE(LearnedManifold):
         self.encoder_ = TanhMLP(d, hidden, 2 * m, generator=generator)
         self.decoder_ = TanhMLP(m, tuple(reversed(hidden)), d, generator=generator)
         networks = torch.nn.ModuleDict({"encoder": self.encoder_, "decoder": self.decoder_})
-        data = {"x": torch.from_numpy((X - self.mean_) / self.scale_)}
-        result = train_module(networks, self._loss(networks, generator), data, options)
+        if self.decoder_variance == "learned":
+            networks["decoder_log_variance"] = _Scalar()
+        standardised = (X - self.mean_) / self.scale_
+        result = train_module(networks, self._loss(networks, generator), {"x": torch.from_numpy(standardised)}, options)
         self.best_epoch_ = result.best_epoch
         self.best_validation_loss_ = result.best_loss
         self.training_seconds_ = result.seconds
         self.interrupted_ = result.interrupted
+        self.decoder_std_ = (
+            float(torch.exp(0.5 * networks["decoder_log_variance"].value).item()) if "decoder_log_variance" in networks else None
+        )
         self.data_hash_ = data_hash(X)
         self.reference_normals_ = self._normal_basis_at_origin() if self.codim_ > 1 else np.zeros((d, 0))
+        self.latent_mixture_ = None
+        if self.latent_prior == "mixture":
+            with torch.no_grad():
+                codes = self.encoder_(torch.from_numpy(standardised))[:, :m].numpy()
+            self.latent_mixture_ = LatentMixture.fit(codes, self.mixture_components, seed=int(self.seed))
         return self
 
     def _normal_basis_at_origin(self) -> np.ndarray:
@@ -320,7 +414,8 @@ class VAE(LearnedManifold):
             return self._decode_torch(torch.from_numpy(Z)).numpy()
 
     def sample(self, n: int, random_state: int | np.random.Generator | None = None) -> np.ndarray:
-        """Generate configurations by decoding draws z ~ N(0, I) of the prior.
+        """Generate configurations by decoding latent draws: of the fitted latent mixture
+        (``latent_prior="mixture"``) or of the prior N(0, I) (``"standard"``).
 
         Args:
             n: Number of samples.
@@ -332,7 +427,11 @@ class VAE(LearnedManifold):
         self._check_fitted()
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise InvalidOption(f"n must be an integer >= 0, got {n!r}.")
-        latent = np.random.default_rng(random_state).standard_normal((int(n), self.latent_dim))
+        rng = np.random.default_rng(random_state)
+        if self.latent_mixture_ is not None:
+            latent = self.latent_mixture_.sample(int(n), rng)
+        else:
+            latent = rng.standard_normal((int(n), self.latent_dim))
         return self.decode(latent) if n else np.zeros((0, self.ambient_dim_))
 
     def reconstruct(self, X: npt.ArrayLike) -> np.ndarray:
@@ -467,14 +566,19 @@ class VAE(LearnedManifold):
         return {
             "latent_dim": int(self.latent_dim),
             "hidden_sizes": [int(width) for width in (self.encoder_.layers[i].out_features for i in range(len(self.encoder_.layers) - 1))],
-            "beta": float(self.beta),
+            "beta": None if self.beta is None else float(self.beta),
             "epochs": None if self.epochs is None else int(self.epochs),
             "batch_size": int(self.batch_size),
             "learning_rate": float(self.learning_rate),
+            "lr_patience": None if self.lr_patience is None else int(self.lr_patience),
             "validation_fraction": float(self.validation_fraction),
             "refinement_steps": int(self.refinement_steps),
             "seed": int(self.seed),
             "allow_full_latent": bool(self.allow_full_latent),
+            "decoder_variance": self.decoder_variance,
+            "latent_prior": self.latent_prior,
+            "mixture_components": None if self.mixture_components is None else int(self.mixture_components),
+            "decoder_std": self.decoder_std_,
             "best_epoch": int(self.best_epoch_),
             "best_validation_loss": float(self.best_validation_loss_),
             "data_hash": self.data_hash_,
@@ -486,6 +590,8 @@ class VAE(LearnedManifold):
             for index, (weight, bias) in enumerate(network.numpy_weights()):
                 arrays[f"{part}/{index}/weight"] = weight
                 arrays[f"{part}/{index}/bias"] = bias
+        if self.latent_mixture_ is not None:
+            arrays.update(self.latent_mixture_.to_arrays("latent_mixture"))
         return arrays
 
     @classmethod
@@ -499,12 +605,18 @@ class VAE(LearnedManifold):
             epochs=meta["epochs"],
             batch_size=meta["batch_size"],
             learning_rate=meta["learning_rate"],
+            lr_patience=meta.get("lr_patience"),
             validation_fraction=meta["validation_fraction"],
             refinement_steps=int(meta["refinement_steps"]),
             seed=meta["seed"],
             progress=False,
             allow_full_latent=bool(meta.get("allow_full_latent", False)),
+            # Checkpoints from before these options were trained the paper's way.
+            decoder_variance=meta.get("decoder_variance", "fixed"),
+            latent_prior=meta.get("latent_prior", "standard"),
+            mixture_components=meta.get("mixture_components"),
         )
+        model._check_choices()
         d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])
         hidden = model.hidden_sizes
         model.ambient_dim_, model.codim_ = d, int(meta["codim"])
@@ -520,6 +632,8 @@ class VAE(LearnedManifold):
                 for index, layer in enumerate(network.layers):
                     layer.weight.copy_(torch.from_numpy(arrays[f"{part}/{index}/weight"]))
                     layer.bias.copy_(torch.from_numpy(arrays[f"{part}/{index}/bias"]))
+        model.latent_mixture_ = LatentMixture.from_arrays(arrays, "latent_mixture") if model.latent_prior == "mixture" else None
+        model.decoder_std_ = meta.get("decoder_std")
         model.best_epoch_ = int(meta["best_epoch"])
         model.best_validation_loss_ = float(meta["best_validation_loss"])
         model.data_hash_ = meta["data_hash"]

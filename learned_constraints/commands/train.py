@@ -106,7 +106,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument(
         "--hidden", type=_widths, default=None, metavar="W,W,...", help="hidden layer widths, e.g. 64,64,64"
     )
-    parser.add_argument("--beta", type=float, default=None, metavar="B", help="KL weight of the VAE (default 0.25)")
+    parser.add_argument("--beta", type=float, default=None, metavar="B", help="KL weight of the VAE (default 0.1; the paper used 0.25)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)

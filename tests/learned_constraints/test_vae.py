@@ -145,9 +145,60 @@ def test_save_load_round_trip(sphere_vae, tmp_path):
         np.testing.assert_array_equal(mine, theirs)
 
 
+def two_arcs(n, seed=0):
+    """Points on two arcs of the unit circle, (-60, 60) and (120, 240) degrees, with a gap between."""
+    rng = np.random.default_rng(seed)
+    angle = np.radians(rng.uniform(-60, 60, n) + 180 * (rng.random(n) < 0.5))
+    return np.column_stack([np.cos(angle), np.sin(angle)])
+
+
+def test_the_latent_mixture_keeps_generated_points_out_of_the_gap_the_prior_falls_into():
+    X = two_arcs(1500)
+    settings = dict(latent_dim=1, hidden_sizes=(32, 32), epochs=150, batch_size=64, seed=0, progress=False)
+    mixture = lc.VAE(**settings).fit(X)
+    standard = lc.VAE(latent_prior="standard", **settings).fit(X)
+    assert mixture.latent_mixture_.n_components > 1 and standard.latent_mixture_ is None
+
+    def in_the_gap(points):  # more than 70 degrees from both arcs' centres
+        return np.mean(np.abs(points[:, 0]) < np.cos(np.radians(70)))
+
+    np.testing.assert_array_equal(mixture.reconstruct(X), standard.reconstruct(X))  # same training
+    from_prior, from_mixture = standard.sample(5000, random_state=0), mixture.sample(5000, random_state=0)
+    assert in_the_gap(from_prior) > 0.01
+    assert in_the_gap(from_mixture) < 0.25 * in_the_gap(from_prior)
+    off_circle = [np.abs(np.linalg.norm(points, axis=1) - 1).mean() for points in (from_prior, from_mixture)]
+    assert off_circle[1] < 0.5 * off_circle[0]
+
+
+def test_the_learned_decoder_variance_tracks_the_reconstruction_error():
+    X = sphere_points(1000)
+    model = lc.VAE(latent_dim=2, hidden_sizes=(16, 16), epochs=60, batch_size=32, seed=0, progress=False).fit(X)
+    rms = np.sqrt(np.mean(((model.reconstruct(X) - X) / model.scale_) ** 2))
+    assert 0.3 * rms < model.decoder_std_ < 3.0 * rms
+    assert lc.VAE.from_preset("sphere", epochs=2, progress=False).fit(X).decoder_std_ is None
+
+
+def test_an_older_checkpoint_loads_as_the_papers_vae(sphere_vae, tmp_path):
+    from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
+
+    path = tmp_path / "vae.npz"
+    sphere_vae.save(path)
+    meta, arrays = read_checkpoint(path)
+    for key in ("decoder_variance", "latent_prior", "mixture_components", "decoder_std", "lr_patience"):
+        del meta[key]
+    arrays = {name: value for name, value in arrays.items() if not name.startswith("latent_mixture/")}
+    save_checkpoint(path, meta, arrays)
+    older = lc.load(path)
+    assert (older.decoder_variance, older.latent_prior, older.latent_mixture_) == ("fixed", "standard", None)
+    X = sphere_points(20, seed=4)
+    np.testing.assert_array_equal(older.h(X), sphere_vae.h(X))
+    np.testing.assert_array_equal(older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2))))
+
+
 def test_presets_have_the_papers_settings():
     model = lc.VAE.from_preset("handover", seed=3)
     assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == ((8, 6, 6, 4), 7, 0.25, 500, 3)
+    assert (model.decoder_variance, model.latent_prior, model.lr_patience) == ("fixed", "standard", None)
     assert {name: (p.hidden_sizes, p.latent_dim) for name, p in PRESETS.items()} == {
         "nav": ((6, 4), 2), "plane": ((12, 9, 6), 2), "sphere": ((8, 6, 6, 4), 2),
         "orient": ((8, 6, 6, 4), 5), "tilt": ((8, 6, 6, 4), 3), "handover": ((8, 6, 6, 4), 7),
@@ -189,6 +240,9 @@ def test_full_latent_model_generates_but_is_no_constraint():
         ({"refinement_steps": -1}, "refinement_steps must be an integer >= 0"),
         ({"hidden_sizes": (8, 0)}, "hidden_sizes must be positive integers"),
         ({"validation_fraction": 1.0}, r"validation_fraction must be in \[0, 1\)"),
+        ({"decoder_variance": "free"}, "decoder_variance must be one of 'learned', 'fixed', got 'free'"),
+        ({"latent_prior": "flow"}, "latent_prior must be one of 'mixture', 'standard', got 'flow'"),
+        ({"mixture_components": 0}, "mixture_components must be an integer >= 1 or None"),
     ],
 )
 def test_bad_options_raise(options, message):
