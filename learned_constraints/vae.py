@@ -13,7 +13,7 @@ learned with the weights, and generation from a mixture fitted to the latent cod
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -101,6 +101,10 @@ def latent_radius(latent_dim: int) -> float:
 MAX_LATENT_STEP = 1.0
 """Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
 DEFAULT_EPOCHS = 200
+MIN_STEPS = 20_000
+"""With ``epochs=None``: train for at least this many mini-batch steps (and DEFAULT_EPOCHS epochs).
+Handover (N = 2002) improved up to its last epoch with 200 epochs (3 000 steps): generated error
+0.118 against 0.093 with 500."""
 
 
 def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_full_latent: bool = False) -> int:
@@ -184,12 +188,10 @@ class VAE(LearnedManifold):
         hidden_sizes: Encoder hidden widths; the decoder uses them reversed. None: (128, 128, 128).
         beta: Weight of the KL divergence in the loss; None: 0.1 with the learned decoder
             variance, 0.25 (the paper's) with the fixed one.
-        epochs: Training epochs; None: 200.
+        epochs: Training epochs; None: 200, or more if that makes fewer than 20 000 mini-batch steps.
         batch_size: Mini-batch size.
         learning_rate: Adam step size (3e-3: 1e-3 sometimes stalls on a plateau with the
             paper's small networks).
-        lr_patience: Halve the learning rate after this many epochs without a better
-            validation loss; None keeps it constant.
         validation_fraction: Share of the data held out to select the best epoch.
         refinement_steps: Most Gauss-Newton steps from the encoder mean to the foot point.
         seed: Seed of the initial weights, the split, the batches and the noise.
@@ -198,6 +200,8 @@ class VAE(LearnedManifold):
         decoder_variance: ``"learned"`` or ``"fixed"`` (see above).
         latent_prior: ``"mixture"`` or ``"standard"``: what :meth:`sample` draws from.
         mixture_components: K of the latent mixture; None chooses it by held-out likelihood.
+        lr_patience: Halve the learning rate after this many epochs without a better
+            validation loss; None keeps it constant.
     """
 
     def __init__(
@@ -208,7 +212,6 @@ class VAE(LearnedManifold):
         epochs: int | None = None,
         batch_size: int = 128,
         learning_rate: float = 3e-3,
-        lr_patience: int | None = 10,
         validation_fraction: float = 0.15,
         refinement_steps: int = 50,
         seed: int = 0,
@@ -217,6 +220,7 @@ class VAE(LearnedManifold):
         decoder_variance: str = "learned",
         latent_prior: str = "mixture",
         mixture_components: int | None = None,
+        lr_patience: int | None = 10,
     ) -> None:
         self.latent_dim = latent_dim
         self.hidden_sizes = hidden_sizes
@@ -360,6 +364,9 @@ class VAE(LearnedManifold):
             raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
+        if self.epochs is None:
+            steps_per_epoch = -(-round(len(X) * (1.0 - options.validation_fraction)) // options.batch_size)
+            options = replace(options, epochs=max(DEFAULT_EPOCHS, -(-MIN_STEPS // max(steps_per_epoch, 1))))
         self._compiled_evaluator = None
         self.ambient_dim_ = d
         self.codim_ = d - m
