@@ -30,7 +30,7 @@ COVARIANCE_FLOOR = 1e-6
 encoder can lie on a lower-dimensional set, where a full covariance would be singular."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LatentMixture:
     """A Gaussian mixture over R^m.
 

@@ -364,6 +364,10 @@ class VAE(LearnedManifold):
             raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
+        if self.latent_prior == "mixture" and self.mixture_components is not None and self.mixture_components > len(X):
+            raise InvalidOption(
+                f"mixture_components={self.mixture_components} exceeds the {len(X)} training points; use at most {len(X)}."
+            )
         if self.epochs is None:
             steps_per_epoch = -(-round(len(X) * (1.0 - options.validation_fraction)) // options.batch_size)
             options = replace(options, epochs=max(DEFAULT_EPOCHS, -(-MIN_STEPS // max(steps_per_epoch, 1))))

@@ -243,6 +243,7 @@ def test_full_latent_model_generates_but_is_no_constraint():
         ({"decoder_variance": "free"}, "decoder_variance must be one of 'learned', 'fixed', got 'free'"),
         ({"latent_prior": "flow"}, "latent_prior must be one of 'mixture', 'standard', got 'flow'"),
         ({"mixture_components": 0}, "mixture_components must be an integer >= 1 or None"),
+        ({"mixture_components": 51}, "mixture_components=51 exceeds the 50 training points"),
     ],
 )
 def test_bad_options_raise(options, message):
