@@ -29,6 +29,10 @@ from .training import TrainingOptions, train_module
 from .vae_compiled import build_vae_evaluator
 
 
+PAPER_BETA = 0.25
+"""The paper's KL weight (with its fixed decoder variance)."""
+
+
 @dataclass(frozen=True)
 class VAEPreset:
     """The paper's settings for one dataset (W paper, Sec. Experiments).
@@ -46,7 +50,7 @@ class VAEPreset:
 
     hidden_sizes: tuple[int, ...]
     latent_dim: int
-    beta: float = 0.25
+    beta: float = PAPER_BETA
     epochs: int = 200
     allow_full_latent: bool = False
     decoder_variance: str = "fixed"
@@ -271,7 +275,7 @@ class VAE(LearnedManifold):
         """The KL weight in use: ``beta``, or its default for the decoder variance."""
         if self.beta is not None:
             return float(self.beta)
-        return DEFAULT_BETA if self.decoder_variance == "learned" else 0.25
+        return DEFAULT_BETA if self.decoder_variance == "learned" else PAPER_BETA
 
     def _check_choices(self) -> None:
         for name, choices in (("decoder_variance", DECODER_VARIANCES), ("latent_prior", LATENT_PRIORS)):

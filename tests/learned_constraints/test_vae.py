@@ -195,6 +195,10 @@ def test_an_older_checkpoint_loads_as_the_papers_vae(sphere_vae, tmp_path):
     np.testing.assert_array_equal(older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2))))
 
 
+def test_beta_defaults_to_0_1_with_the_learned_variance_and_to_the_papers_0_25_with_the_fixed_one():
+    assert (lc.VAE(2).beta_, lc.VAE(2, decoder_variance="fixed").beta_, lc.VAE(2, beta=0.5).beta_) == (0.1, 0.25, 0.5)
+
+
 def test_presets_have_the_papers_settings():
     model = lc.VAE.from_preset("handover", seed=3)
     assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == ((8, 6, 6, 4), 7, 0.25, 500, 3)
