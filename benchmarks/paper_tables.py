@@ -216,9 +216,9 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     earlier = _earlier_ecomann(args.ecomann_from, args.seed) if args.ecomann_from else {}
+    train_ecomann = not (args.no_ecomann or args.ecomann_from)
     records = {}
     for name in args.datasets:
-        train_ecomann = not (args.no_ecomann or args.ecomann_from)
         records[name] = run_dataset(name, args.seed, args.n_generated, train_ecomann, not args.no_progress)
         records[name].update(earlier.get(name, {}))
         vae, ecomann = records[name]["vae"], records[name].get("ecomann")

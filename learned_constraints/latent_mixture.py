@@ -30,6 +30,18 @@ COVARIANCE_FLOOR = 1e-6
 encoder can lie on a lower-dimensional set, where a full covariance would be singular."""
 
 
+def check_component_count(n_components: object, n_points: int | None = None) -> None:
+    """Raise InvalidOption unless ``n_components`` is None or an integer in 1..``n_points``."""
+    if n_components is None:
+        return
+    if isinstance(n_components, bool) or not isinstance(n_components, (int, np.integer)) or n_components < 1:
+        raise InvalidOption(f"mixture_components must be an integer >= 1 or None, got {n_components!r}.")
+    if n_points is not None and n_components > n_points:
+        raise InvalidOption(
+            f"mixture_components={n_components} exceeds the {n_points} training points; use at most {n_points}."
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class LatentMixture:
     """A Gaussian mixture over R^m.
@@ -85,13 +97,8 @@ class LatentMixture:
         from sklearn.mixture import GaussianMixture
 
         codes = np.asarray(codes, dtype=np.float64)
+        check_component_count(n_components, len(codes))
         if n_components is not None:
-            if isinstance(n_components, bool) or not isinstance(n_components, (int, np.integer)) or n_components < 1:
-                raise InvalidOption(f"mixture_components must be an integer >= 1 or None, got {n_components!r}.")
-            if n_components > len(codes):
-                raise InvalidOption(
-                    f"mixture_components={n_components} exceeds the {len(codes)} training points; use at most {len(codes)}."
-                )
             candidates: Sequence[int] = (int(n_components),)
             train, held_out = codes, None
         else:

@@ -22,7 +22,7 @@ import torch
 from .checkpoints import register_model_kind
 from .data_files import data_hash
 from .exceptions import InvalidData, InvalidOption, unknown_name_error
-from .latent_mixture import LatentMixture
+from .latent_mixture import LatentMixture, check_component_count
 from .learned_manifold import LearnedManifold
 from .networks import TanhMLP
 from .training import TrainingOptions, train_module
@@ -281,12 +281,7 @@ class VAE(LearnedManifold):
         for name, choices in (("decoder_variance", DECODER_VARIANCES), ("latent_prior", LATENT_PRIORS)):
             if getattr(self, name) not in choices:
                 raise InvalidOption(f"{name} must be one of {', '.join(map(repr, choices))}, got {getattr(self, name)!r}.")
-        if self.mixture_components is not None and (
-            isinstance(self.mixture_components, bool)
-            or not isinstance(self.mixture_components, (int, np.integer))
-            or self.mixture_components < 1
-        ):
-            raise InvalidOption(f"mixture_components must be an integer >= 1 or None, got {self.mixture_components!r}.")
+        check_component_count(self.mixture_components)
 
     def _training_options(self) -> TrainingOptions:
         beta = self.beta
@@ -368,10 +363,8 @@ class VAE(LearnedManifold):
             raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
-        if self.latent_prior == "mixture" and self.mixture_components is not None and self.mixture_components > len(X):
-            raise InvalidOption(
-                f"mixture_components={self.mixture_components} exceeds the {len(X)} training points; use at most {len(X)}."
-            )
+        if self.latent_prior == "mixture":
+            check_component_count(self.mixture_components, len(X))  # before training, not after
         if self.epochs is None:
             steps_per_epoch = -(-round(len(X) * (1.0 - options.validation_fraction)) // options.batch_size)
             options = replace(options, epochs=max(DEFAULT_EPOCHS, -(-MIN_STEPS // max(steps_per_epoch, 1))))
