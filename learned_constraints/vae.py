@@ -46,6 +46,7 @@ class VAEPreset:
         decoder_variance: The paper's loss: ``"fixed"`` (NMSE).
         latent_prior: The paper's generator: ``"standard"`` (decode draws of N(0, I)).
         lr_patience: The paper's constant learning rate: ``None``.
+        round_trips: The paper's generator decodes the draws as they are: 0.
     """
 
     hidden_sizes: tuple[int, ...]
@@ -56,6 +57,7 @@ class VAEPreset:
     decoder_variance: str = "fixed"
     latent_prior: str = "standard"
     lr_patience: int | None = None
+    round_trips: int = 0
 
 
 PRESETS: dict[str, VAEPreset] = {
@@ -181,7 +183,12 @@ class VAE(LearnedManifold):
     ``latent_prior="standard"`` :meth:`sample` decodes draws of N(0, I); with ``"mixture"`` (the
     default) it decodes draws of a Gaussian mixture fitted after training to the encoder means of
     the data (:class:`~learned_constraints.latent_mixture.LatentMixture`), so that the draws come
-    from where the codes are, not from the holes between them.
+    from where the codes are, not from the holes between them. Each decoded draw then makes
+    ``round_trips`` encoder-decoder round trips, x <- D(E(x)): the sample is still a decoded latent
+    point, but its latent z is replaced by E(D(z)), which lies on the set of codes the encoder
+    gives the data, where the decoder was trained (a mixture component spreads into the latent
+    directions the codes do not fill). Measured on Orient (``benchmarks/paper_tables.py``): one
+    round trip lowers the generated ||h_true|| from 0.015 to 0.011; more change it by < 1 %.
 
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
@@ -206,6 +213,8 @@ class VAE(LearnedManifold):
         mixture_components: K of the latent mixture; None chooses it by held-out likelihood.
         lr_patience: Halve the learning rate after this many epochs without a better
             validation loss; None keeps it constant.
+        round_trips: Encoder-decoder round trips :meth:`sample` applies to each decoded draw
+            (see above); 0 returns the decoded draws.
     """
 
     def __init__(
@@ -225,6 +234,7 @@ class VAE(LearnedManifold):
         latent_prior: str = "mixture",
         mixture_components: int | None = None,
         lr_patience: int | None = 10,
+        round_trips: int = 1,
     ) -> None:
         self.latent_dim = latent_dim
         self.hidden_sizes = hidden_sizes
@@ -241,6 +251,7 @@ class VAE(LearnedManifold):
         self.decoder_variance = decoder_variance
         self.latent_prior = latent_prior
         self.mixture_components = mixture_components
+        self.round_trips = round_trips
 
     @classmethod
     def from_preset(cls, name: str, **overrides) -> "VAE":
@@ -265,6 +276,7 @@ class VAE(LearnedManifold):
             decoder_variance=preset.decoder_variance,
             latent_prior=preset.latent_prior,
             lr_patience=preset.lr_patience,
+            round_trips=preset.round_trips,
         )
         settings.update(overrides)
         return cls(**settings)
@@ -282,6 +294,9 @@ class VAE(LearnedManifold):
             if getattr(self, name) not in choices:
                 raise InvalidOption(f"{name} must be one of {', '.join(map(repr, choices))}, got {getattr(self, name)!r}.")
         check_component_count(self.mixture_components)
+        trips = self.round_trips
+        if isinstance(trips, bool) or not isinstance(trips, (int, np.integer)) or trips < 0:
+            raise InvalidOption(f"round_trips must be an integer >= 0, got {trips!r}.")
 
     def _training_options(self) -> TrainingOptions:
         beta = self.beta
@@ -423,7 +438,8 @@ class VAE(LearnedManifold):
 
     def sample(self, n: int, random_state: int | np.random.Generator | None = None) -> np.ndarray:
         """Generate configurations by decoding latent draws: of the fitted latent mixture
-        (``latent_prior="mixture"``) or of the prior N(0, I) (``"standard"``).
+        (``latent_prior="mixture"``) or of the prior N(0, I) (``"standard"``); then
+        ``round_trips`` encoder-decoder round trips of each.
 
         Args:
             n: Number of samples.
@@ -440,7 +456,13 @@ class VAE(LearnedManifold):
             latent = self.latent_mixture_.sample(int(n), rng)
         else:
             latent = rng.standard_normal((int(n), self.latent_dim))
-        return self.decode(latent) if n else np.zeros((0, self.ambient_dim_))
+        if not n:
+            return np.zeros((0, self.ambient_dim_))
+        with torch.no_grad():
+            generated = self._decode_torch(torch.from_numpy(latent))
+            for _ in range(int(self.round_trips)):
+                generated = self._decode_torch(self._encode_torch(generated))
+        return generated.numpy()
 
     def reconstruct(self, X: npt.ArrayLike) -> np.ndarray:
         """Deterministic reconstruction D(E(q)) (decoder of the encoder mean). X: (N, d) -> (N, d)."""
@@ -586,6 +608,7 @@ class VAE(LearnedManifold):
             "decoder_variance": self.decoder_variance,
             "latent_prior": self.latent_prior,
             "mixture_components": None if self.mixture_components is None else int(self.mixture_components),
+            "round_trips": int(self.round_trips),
             "decoder_std": self.decoder_std_,
             "best_epoch": int(self.best_epoch_),
             "best_validation_loss": float(self.best_validation_loss_),
@@ -623,6 +646,7 @@ class VAE(LearnedManifold):
             decoder_variance=meta.get("decoder_variance", "fixed"),
             latent_prior=meta.get("latent_prior", "standard"),
             mixture_components=meta.get("mixture_components"),
+            round_trips=meta.get("round_trips", 0),
         )
         model._check_choices()
         d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])

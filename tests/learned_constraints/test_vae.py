@@ -1,5 +1,7 @@
 """The VAE: generation, the decoded manifold as a constraint, checkpoints, the compiled evaluator."""
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -170,6 +172,33 @@ def test_the_latent_mixture_keeps_generated_points_out_of_the_gap_the_prior_fall
     assert off_circle[1] < 0.5 * off_circle[0]
 
 
+def test_a_round_trip_reconstructs_the_decoded_draws(sphere_vae):
+    direct, once, twice = (copy.copy(sphere_vae) for _ in range(3))
+    direct.round_trips, once.round_trips, twice.round_trips = 0, 1, 2
+    decoded, reconstructed = direct.sample(4000, random_state=3), once.sample(4000, random_state=3)
+    np.testing.assert_allclose(reconstructed, sphere_vae.reconstruct(decoded), atol=1e-12)
+    np.testing.assert_allclose(twice.sample(4000, random_state=3), sphere_vae.reconstruct(reconstructed), atol=1e-12)
+    assert sphere_vae.round_trips == 1  # the default
+
+
+def test_round_trips_bring_draws_off_the_codes_back_to_the_data():
+    """A closed curve in R^3 with a 2-D latent space: its codes fill a curve, N(0, I) the plane."""
+    angle = np.random.default_rng(0).uniform(0, 2 * np.pi, 1500)
+    X = np.column_stack([np.cos(angle), np.sin(angle), 0.3 * np.sin(2 * angle)])
+
+    def off_curve(points):
+        radius, angle = np.hypot(points[:, 0], points[:, 1]), np.arctan2(points[:, 1], points[:, 0])
+        return np.hypot(radius - 1, points[:, 2] - 0.3 * np.sin(2 * angle)).mean()
+
+    model = lc.VAE(latent_dim=2, hidden_sizes=(32, 32), epochs=80, batch_size=32, latent_prior="standard", progress=False)
+    model.fit(X)
+    errors = []
+    for trips in (0, 1):
+        model.round_trips = trips
+        errors.append(off_curve(model.sample(4000, random_state=3)))
+    assert errors[1] < 0.2 * errors[0]
+
+
 def test_the_learned_decoder_variance_tracks_the_reconstruction_error():
     X = sphere_points(1000)
     model = lc.VAE(latent_dim=2, hidden_sizes=(16, 16), epochs=60, batch_size=32, seed=0, progress=False).fit(X)
@@ -184,12 +213,12 @@ def test_an_older_checkpoint_loads_as_the_papers_vae(sphere_vae, tmp_path):
     path = tmp_path / "vae.npz"
     sphere_vae.save(path)
     meta, arrays = read_checkpoint(path)
-    for key in ("decoder_variance", "latent_prior", "mixture_components", "decoder_std", "lr_patience"):
+    for key in ("decoder_variance", "latent_prior", "mixture_components", "decoder_std", "lr_patience", "round_trips"):
         del meta[key]
     arrays = {name: value for name, value in arrays.items() if not name.startswith("latent_mixture/")}
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
-    assert (older.decoder_variance, older.latent_prior, older.latent_mixture_) == ("fixed", "standard", None)
+    assert (older.decoder_variance, older.latent_prior, older.latent_mixture_, older.round_trips) == ("fixed", "standard", None, 0)
     X = sphere_points(20, seed=4)
     np.testing.assert_array_equal(older.h(X), sphere_vae.h(X))
     np.testing.assert_array_equal(older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2))))
@@ -202,7 +231,7 @@ def test_beta_defaults_to_0_1_with_the_learned_variance_and_to_the_papers_0_25_w
 def test_presets_have_the_papers_settings():
     model = lc.VAE.from_preset("handover", seed=3)
     assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == ((8, 6, 6, 4), 7, 0.25, 500, 3)
-    assert (model.decoder_variance, model.latent_prior, model.lr_patience) == ("fixed", "standard", None)
+    assert (model.decoder_variance, model.latent_prior, model.lr_patience, model.round_trips) == ("fixed", "standard", None, 0)
     assert {name: (p.hidden_sizes, p.latent_dim) for name, p in PRESETS.items()} == {
         "nav": ((6, 4), 2), "plane": ((12, 9, 6), 2), "sphere": ((8, 6, 6, 4), 2),
         "orient": ((8, 6, 6, 4), 5), "tilt": ((8, 6, 6, 4), 3), "handover": ((8, 6, 6, 4), 7),
@@ -247,6 +276,8 @@ def test_full_latent_model_generates_but_is_no_constraint():
         ({"decoder_variance": "free"}, "decoder_variance must be one of 'learned', 'fixed', got 'free'"),
         ({"latent_prior": "flow"}, "latent_prior must be one of 'mixture', 'standard', got 'flow'"),
         ({"mixture_components": 0}, "mixture_components must be an integer >= 1 or None"),
+        ({"round_trips": -1}, "round_trips must be an integer >= 0, got -1"),
+        ({"round_trips": 1.5}, "round_trips must be an integer >= 0, got 1.5"),
         ({"mixture_components": 51}, "mixture_components=51 exceeds the 50 training points"),
     ],
 )
