@@ -106,11 +106,13 @@ def latent_radius(latent_dim: int) -> float:
 
 MAX_LATENT_STEP = 1.0
 """Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
-DEFAULT_EPOCHS = 200
+DEFAULT_EPOCHS = 400
 MIN_STEPS = 20_000
-"""With ``epochs=None``: train for at least this many mini-batch steps (and DEFAULT_EPOCHS epochs).
+"""With ``epochs=None``: train for at least this many mini-batch steps and DEFAULT_EPOCHS epochs.
 Handover (N = 2002) improved up to its last epoch with 200 epochs (3 000 steps): generated error
-0.118 against 0.093 with 500."""
+0.118 against 0.093 with 500. Nav, Sphere and Orient (N = 15 000, 10 000, 21 153) kept their best
+epoch within the last 8 % of 200 epochs; Orient with 400: reconstructions 0.012 -> 0.008, with
+800 no better (0.0084)."""
 
 
 def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_full_latent: bool = False) -> int:
@@ -199,7 +201,7 @@ class VAE(LearnedManifold):
         hidden_sizes: Encoder hidden widths; the decoder uses them reversed. None: (128, 128, 128).
         beta: Weight of the KL divergence in the loss; None: 0.1 with the learned decoder
             variance, 0.25 (the paper's) with the fixed one.
-        epochs: Training epochs; None: 200, or more if that makes fewer than 20 000 mini-batch steps.
+        epochs: Training epochs; None: 400, or more if that makes fewer than 20 000 mini-batch steps.
         batch_size: Mini-batch size.
         learning_rate: Adam step size (3e-3: 1e-3 sometimes stalls on a plateau with the
             paper's small networks).

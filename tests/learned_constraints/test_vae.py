@@ -157,6 +157,7 @@ def two_arcs(n, seed=0):
 def test_the_latent_mixture_keeps_generated_points_out_of_the_gap_the_prior_falls_into():
     X = two_arcs(1500)
     settings = dict(latent_dim=1, hidden_sizes=(32, 32), epochs=150, batch_size=64, seed=0, progress=False)
+    settings["round_trips"] = 0  # the decoded draws themselves: the round trip would carry them out of the gap
     mixture = lc.VAE(**settings).fit(X)
     standard = lc.VAE(latent_prior="standard", **settings).fit(X)
     assert mixture.latent_mixture_.n_components > 1 and standard.latent_mixture_ is None
