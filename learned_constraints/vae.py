@@ -190,7 +190,7 @@ class VAE(LearnedManifold):
     point, but its latent z is replaced by E(D(z)), which lies on the set of codes the encoder
     gives the data, where the decoder was trained (a mixture component spreads into the latent
     directions the codes do not fill). Measured on Orient (``benchmarks/paper_tables.py``): one
-    round trip lowers the generated ||h_true|| from 0.015 to 0.011; more change it by < 1 %.
+    round trip lowers the generated ||h_true|| from 0.015 to 0.011; more change it by < 2 %.
 
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
