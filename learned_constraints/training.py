@@ -32,6 +32,8 @@ LossFunction = Callable[[Batch], "torch.Tensor | tuple[torch.Tensor, dict[str, t
 named terms that are recorded in the history."""
 
 OPTIMIZERS = {"adam": torch.optim.Adam, "rmsprop": torch.optim.RMSprop}
+AVERAGE_SPAN_SHARE = 0.05
+"""Longest span 1 / (1 - decay) of the parameter average, as a share of the planned steps."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,11 @@ class TrainingOptions:
         patience: Stop after this many epochs without a better validation loss; ``None`` never.
         lr_patience: Halve the learning rate after this many epochs without a better selection
             loss; ``None`` keeps it constant.
+        average_decay: Keep an exponential moving average of the parameters, updated after
+            every step with this decay in (0, 1) (torch's ``AveragedModel``); the average, not
+            the last iterate, is validated and kept. The decay is lowered where needed so that
+            the average spans at most ``AVERAGE_SPAN_SHARE`` of the planned steps (a short run
+            would otherwise keep its initial weights in it). ``None`` keeps the iterate.
         seed: Seeds the split and the batch order.
         progress: Show a tqdm bar (one tick per epoch) on stderr.
         description: Label of the progress bar.
@@ -65,6 +72,7 @@ class TrainingOptions:
     validation_fraction: float = 0.15
     patience: int | None = 10
     lr_patience: int | None = None
+    average_decay: float | None = None
     seed: int = 0
     progress: bool = True
     description: str = "training"
@@ -92,6 +100,9 @@ class TrainingOptions:
             raise InvalidOption(f"patience must be an integer >= 1 or None, got {self.patience!r}.")
         if self.lr_patience is not None and not (isinstance(self.lr_patience, int) and self.lr_patience >= 1):
             raise InvalidOption(f"lr_patience must be an integer >= 1 or None, got {self.lr_patience!r}.")
+        decay = self.average_decay
+        if decay is not None and not (isinstance(decay, float) and 0 < decay < 1):
+            raise InvalidOption(f"average_decay must be a float in (0, 1) or None, got {decay!r}.")
 
 
 @dataclass
@@ -161,6 +172,10 @@ def _call(loss: LossFunction, batch: Batch) -> tuple[torch.Tensor, dict[str, tor
     return value, {}
 
 
+def _copy_state(module: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {name: value.detach().clone() for name, value in module.state_dict().items()}
+
+
 def train_module(
     module: torch.nn.Module, loss: LossFunction, data: Batch, options: TrainingOptions | None = None
 ) -> TrainingResult:
@@ -200,7 +215,15 @@ def train_module(
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5, patience=options.lr_patience)
     generator = torch.Generator().manual_seed(options.seed)
     result = TrainingResult()
-    best_state = {name: value.detach().clone() for name, value in module.state_dict().items()}
+    average = None
+    if options.average_decay is not None:
+        rows_per_epoch = min(train_rows.size, options.max_rows_per_epoch or train_rows.size)
+        planned_steps = options.epochs * -(-rows_per_epoch // options.batch_size)
+        decay = max(0.0, min(options.average_decay, 1.0 - 1.0 / (AVERAGE_SPAN_SHARE * planned_steps)))
+        average = torch.optim.swa_utils.AveragedModel(
+            module, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(decay), use_buffers=True
+        )
+    best_state = _copy_state(module)
     started = time.perf_counter()
     bar = tqdm(total=options.epochs, desc=options.description, disable=not options.progress, leave=False)
     try:
@@ -221,15 +244,22 @@ def train_module(
                     optimizer.zero_grad(set_to_none=True)
                     value.backward()
                     optimizer.step()
+                    if average is not None:
+                        average.update_parameters(module)
                     running += float(value.detach()) * index.numel()
                     count += index.numel()
+                if average is not None:
+                    iterate = _copy_state(module)
+                    module.load_state_dict(average.module.state_dict())
                 selection, terms = _evaluate(loss, data, selection_rows, options.batch_size)
                 record = {"epoch": epoch, "train_loss": running / count, "validation_loss": selection}
                 record.update({f"validation_{name}": value for name, value in terms.items()})
                 result.history.append(record)
                 if selection < result.best_loss:
                     result.best_loss, result.best_epoch = selection, epoch
-                    best_state = {name: value.detach().clone() for name, value in module.state_dict().items()}
+                    best_state = _copy_state(module)
+                if average is not None:
+                    module.load_state_dict(iterate)
                 if scheduler is not None:
                     scheduler.step(selection)
                 bar.update(1)

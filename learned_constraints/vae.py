@@ -47,6 +47,8 @@ class VAEPreset:
         latent_prior: The paper's generator: ``"standard"`` (decode draws of N(0, I)).
         lr_patience: The paper's constant learning rate: ``None``.
         round_trips: The paper's generator decodes the draws as they are: 0.
+        average_decay: The paper keeps the last iterate: ``None``.
+        sample_in_box: The paper's generator keeps every draw: ``False``.
     """
 
     hidden_sizes: tuple[int, ...]
@@ -58,6 +60,8 @@ class VAEPreset:
     latent_prior: str = "standard"
     lr_patience: int | None = None
     round_trips: int = 0
+    average_decay: float | None = None
+    sample_in_box: bool = False
 
 
 PRESETS: dict[str, VAEPreset] = {
@@ -106,6 +110,11 @@ def latent_radius(latent_dim: int) -> float:
 
 MAX_LATENT_STEP = 1.0
 """Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
+DEFAULT_AVERAGE_DECAY = 0.999
+"""Per-step decay of the parameter average that is validated and kept (a horizon of about 1000
+steps, 7 epochs of Orient): Orient's reconstructions 0.0085 -> 0.0083, generated 0.0113 -> 0.0110."""
+MAX_SAMPLE_ROUNDS = 20
+"""With ``sample_in_box``: most rounds of redrawing the draws that fell outside the data's box."""
 DEFAULT_EPOCHS = 400
 MIN_STEPS = 20_000
 """With ``epochs=None``: train for at least this many mini-batch steps and DEFAULT_EPOCHS epochs.
@@ -189,8 +198,14 @@ class VAE(LearnedManifold):
     ``round_trips`` encoder-decoder round trips, x <- D(E(x)): the sample is still a decoded latent
     point, but its latent z is replaced by E(D(z)), which lies on the set of codes the encoder
     gives the data, where the decoder was trained (a mixture component spreads into the latent
-    directions the codes do not fill). Measured on Orient (``benchmarks/paper_tables.py``): one
-    round trip lowers the generated ||h_true|| from 0.015 to 0.011; more change it by < 2 %.
+    directions the codes do not fill). With ``sample_in_box`` (the default) a sample outside the
+    training data's bounding box (``domain_``: for a robot, beyond the joint ranges it was shown)
+    is replaced by a new draw, as :meth:`project` keeps to that box. The parameters kept are an
+    exponential moving average of the iterates (``average_decay``), validated each epoch.
+    Measured on Orient (seed 0, the model of ``benchmarks/paper_tables.py``): generated ||h_true||
+    0.0150 decoded as drawn, 0.0110 after one round trip and 0.0105 after two; 5.9 % and 4.5 %
+    of those fall outside the box with a mean of 0.029 and 0.033, and the samples inside average
+    0.0099 and 0.0095.
 
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
@@ -217,6 +232,10 @@ class VAE(LearnedManifold):
             validation loss; None keeps it constant.
         round_trips: Encoder-decoder round trips :meth:`sample` applies to each decoded draw
             (see above); 0 returns the decoded draws.
+        average_decay: Per-step decay in (0, 1) of the parameter average that is validated and
+            kept (torch's ``AveragedModel``); None keeps the last iterate.
+        sample_in_box: :meth:`sample` returns only configurations inside the training data's
+            bounding box, redrawing the others.
     """
 
     def __init__(
@@ -236,7 +255,9 @@ class VAE(LearnedManifold):
         latent_prior: str = "mixture",
         mixture_components: int | None = None,
         lr_patience: int | None = 10,
-        round_trips: int = 1,
+        round_trips: int = 2,
+        average_decay: float | None = DEFAULT_AVERAGE_DECAY,
+        sample_in_box: bool = True,
     ) -> None:
         self.latent_dim = latent_dim
         self.hidden_sizes = hidden_sizes
@@ -254,6 +275,8 @@ class VAE(LearnedManifold):
         self.latent_prior = latent_prior
         self.mixture_components = mixture_components
         self.round_trips = round_trips
+        self.average_decay = average_decay
+        self.sample_in_box = sample_in_box
 
     @classmethod
     def from_preset(cls, name: str, **overrides) -> "VAE":
@@ -279,6 +302,8 @@ class VAE(LearnedManifold):
             latent_prior=preset.latent_prior,
             lr_patience=preset.lr_patience,
             round_trips=preset.round_trips,
+            average_decay=preset.average_decay,
+            sample_in_box=preset.sample_in_box,
         )
         settings.update(overrides)
         return cls(**settings)
@@ -299,6 +324,11 @@ class VAE(LearnedManifold):
         trips = self.round_trips
         if isinstance(trips, bool) or not isinstance(trips, (int, np.integer)) or trips < 0:
             raise InvalidOption(f"round_trips must be an integer >= 0, got {trips!r}.")
+        decay = self.average_decay
+        if decay is not None and (isinstance(decay, bool) or not isinstance(decay, (int, float)) or not 0 < decay < 1):
+            raise InvalidOption(f"average_decay must be a number in (0, 1) or None, got {decay!r}.")
+        if not isinstance(self.sample_in_box, (bool, np.bool_)):
+            raise InvalidOption(f"sample_in_box must be True or False, got {self.sample_in_box!r}.")
 
     def _training_options(self) -> TrainingOptions:
         beta = self.beta
@@ -315,6 +345,7 @@ class VAE(LearnedManifold):
             validation_fraction=self.validation_fraction,
             patience=None,
             lr_patience=self.lr_patience,
+            average_decay=None if self.average_decay is None else float(self.average_decay),
             seed=int(self.seed),
             progress=self.progress,
             description="VAE",
@@ -441,7 +472,8 @@ class VAE(LearnedManifold):
     def sample(self, n: int, random_state: int | np.random.Generator | None = None) -> np.ndarray:
         """Generate configurations by decoding latent draws: of the fitted latent mixture
         (``latent_prior="mixture"``) or of the prior N(0, I) (``"standard"``); then
-        ``round_trips`` encoder-decoder round trips of each.
+        ``round_trips`` encoder-decoder round trips of each. With ``sample_in_box``, draws that
+        land outside the training data's bounding box (``domain_``) are replaced by new ones.
 
         Args:
             n: Number of samples.
@@ -449,17 +481,44 @@ class VAE(LearnedManifold):
 
         Returns:
             Generated configurations, shape (n, d).
+
+        Raises:
+            InvalidOption: ``n`` is not an integer >= 0, or with ``sample_in_box`` fewer than n
+                of the draws of ``MAX_SAMPLE_ROUNDS`` rounds fell inside the box.
         """
         self._check_fitted()
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise InvalidOption(f"n must be an integer >= 0, got {n!r}.")
         rng = np.random.default_rng(random_state)
-        if self.latent_mixture_ is not None:
-            latent = self.latent_mixture_.sample(int(n), rng)
-        else:
-            latent = rng.standard_normal((int(n), self.latent_dim))
+        box = self.domain_ if self.sample_in_box else None
+        if box is None or not n:
+            return self._generate(int(n), rng)
+        kept, n_kept, n_drawn = [], 0, 0
+        for _ in range(MAX_SAMPLE_ROUNDS):
+            if n_kept == n:
+                break
+            share = n_kept / n_drawn if n_kept else 1.0
+            missing = n - n_kept
+            batch = self._generate(min(max(int(np.ceil(1.1 * missing / share)), 16), 20 * missing + 16), rng)
+            n_drawn += len(batch)
+            inside = batch[((batch >= box[0]) & (batch <= box[1])).all(axis=1)][: n - n_kept]
+            kept.append(inside)
+            n_kept += len(inside)
+        if n_kept < n:
+            raise InvalidOption(
+                f"Only {n_kept} of {n_drawn} generated configurations fell inside the training data's box; "
+                "set sample_in_box=False to keep draws outside it."
+            )
+        return np.concatenate(kept)
+
+    def _generate(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """``n`` decoded latent draws after ``round_trips`` round trips, shape (n, d)."""
         if not n:
             return np.zeros((0, self.ambient_dim_))
+        if self.latent_mixture_ is not None:
+            latent = self.latent_mixture_.sample(n, rng)
+        else:
+            latent = rng.standard_normal((n, self.latent_dim))
         with torch.no_grad():
             generated = self._decode_torch(torch.from_numpy(latent))
             for _ in range(int(self.round_trips)):
@@ -611,6 +670,8 @@ class VAE(LearnedManifold):
             "latent_prior": self.latent_prior,
             "mixture_components": None if self.mixture_components is None else int(self.mixture_components),
             "round_trips": int(self.round_trips),
+            "average_decay": None if self.average_decay is None else float(self.average_decay),
+            "sample_in_box": bool(self.sample_in_box),
             "decoder_std": self.decoder_std_,
             "best_epoch": int(self.best_epoch_),
             "best_validation_loss": float(self.best_validation_loss_),
@@ -649,6 +710,8 @@ class VAE(LearnedManifold):
             latent_prior=meta.get("latent_prior", "standard"),
             mixture_components=meta.get("mixture_components"),
             round_trips=meta.get("round_trips", 0),
+            average_decay=meta.get("average_decay"),
+            sample_in_box=bool(meta.get("sample_in_box", False)),
         )
         model._check_choices()
         d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])

@@ -86,6 +86,34 @@ def test_ctrl_c_keeps_the_best_parameters_so_far():
     )
 
 
+def noisy_mean_problem():
+    """A location fitted to noisy targets: the optimum is their mean, the steps rattle around it."""
+    targets = torch.randn(1000, 2, generator=torch.Generator().manual_seed(3), dtype=torch.float64)
+    module = torch.nn.Module()
+    module.location = torch.nn.Parameter(torch.full((2,), 4.0, dtype=torch.float64))
+
+    def loss(batch):
+        return ((batch["target"] - module.location) ** 2).sum(-1).mean()
+
+    return module, loss, {"target": targets}
+
+
+def test_the_parameter_average_is_validated_and_kept():
+    errors = {None: [], 0.99: []}
+    for seed in range(4):
+        for decay in errors:
+            module, loss, data = noisy_mean_problem()
+            settings = options(epochs=10, batch_size=4, learning_rate=0.2, average_decay=decay, seed=seed)
+            result = train_module(module, loss, data, settings)
+            train_rows, validation_rows = (torch.from_numpy(rows) for rows in split_rows(1000, 0.15, seed))
+            with torch.no_grad():
+                kept = float(loss({"target": data["target"][validation_rows]}))
+            assert kept == pytest.approx(result.best_loss, rel=1e-12)  # the average is what was validated
+            optimum = data["target"][train_rows].mean(0)
+            errors[decay].append(float(torch.linalg.vector_norm(module.location.detach() - optimum)))
+    assert np.mean(errors[0.99]) < 0.5 * np.mean(errors[None]), errors  # measured: 0.32
+
+
 def test_rows_per_epoch_limits_the_batches():
     model = linear_model()
     seen = []
@@ -125,6 +153,8 @@ def test_inconsistent_data_is_refused():
         ({"patience": 0}, "patience must be"),
         ({"lr_patience": 0}, "lr_patience must be"),
         ({"max_rows_per_epoch": 0}, "max_rows_per_epoch must be"),
+        ({"average_decay": 1.0}, r"average_decay must be a float in \(0, 1\)"),
+        ({"average_decay": 0}, r"average_decay must be a float in \(0, 1\)"),
     ],
 )
 def test_bad_options_are_refused(overrides, match):

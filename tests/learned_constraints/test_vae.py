@@ -95,9 +95,10 @@ def test_h_is_a_distance_for_codim_one(sphere_vae):
 
 
 def distance_to_decoded_manifold(model, q):
-    """Independent check: min over z of ||q - D(z)|| by scipy, from the best latent of a grid and from E(q)."""
+    """Independent check: min over z of ||q - D(z)|| by scipy, from the 8 best latents of a grid and from E(q)."""
     grid = np.stack(np.meshgrid(np.linspace(-5, 5, 41), np.linspace(-5, 5, 41)), axis=-1).reshape(-1, 2)
-    starts = [grid[np.argmin(np.linalg.norm(model.decode(grid) - q, axis=1))], model.encode(q[None, :])[0]]
+    best = np.argsort(np.linalg.norm(model.decode(grid) - q, axis=1))[:8]
+    starts = [*grid[best], model.encode(q[None, :])[0]]
     fits = [
         least_squares(lambda z: model.decode(z[None, :])[0] - q, start, xtol=1e-15, ftol=1e-15, gtol=1e-15)
         for start in starts
@@ -175,11 +176,29 @@ def test_the_latent_mixture_keeps_generated_points_out_of_the_gap_the_prior_fall
 
 def test_a_round_trip_reconstructs_the_decoded_draws(sphere_vae):
     direct, once, twice = (copy.copy(sphere_vae) for _ in range(3))
-    direct.round_trips, once.round_trips, twice.round_trips = 0, 1, 2
+    for model, trips in ((direct, 0), (once, 1), (twice, 2)):
+        model.round_trips, model.sample_in_box = trips, False  # the same draws for all three
     decoded, reconstructed = direct.sample(4000, random_state=3), once.sample(4000, random_state=3)
     np.testing.assert_allclose(reconstructed, sphere_vae.reconstruct(decoded), atol=1e-12)
     np.testing.assert_allclose(twice.sample(4000, random_state=3), sphere_vae.reconstruct(reconstructed), atol=1e-12)
-    assert sphere_vae.round_trips == 1  # the default
+    assert (sphere_vae.round_trips, sphere_vae.sample_in_box) == (2, True)  # the defaults
+
+
+def test_samples_keep_to_the_data_box_and_stay_decoded_points(sphere_vae):
+    boxed = copy.copy(sphere_vae)
+    lower, upper = np.array([-1.0, -1.0, -0.5]), np.array([1.0, 1.0, 1.0])  # cuts off a cap of the sphere
+    boxed._domain = (lower, upper)
+    free = copy.copy(boxed)
+    free.sample_in_box = False
+    drawn = free.sample(4000, random_state=3)
+    assert (~((drawn >= lower) & (drawn <= upper)).all(1)).mean() > 0.2
+    inside = boxed.sample(4000, random_state=3)
+    assert inside.shape == (4000, 3) and ((inside >= lower) & (inside <= upper)).all()
+    assert np.abs(boxed.h(inside)).max() < 1e-6  # on the decoded manifold, as the free draws are
+    np.testing.assert_array_equal(boxed.sample(50, random_state=5), boxed.sample(50, random_state=5))
+    boxed._domain = (np.full(3, 5.0), np.full(3, 6.0))  # nothing decodes there
+    with pytest.raises(lc.InvalidOption, match="fell inside the training data's box; set sample_in_box=False"):
+        boxed.sample(100, random_state=0)
 
 
 def test_round_trips_bring_draws_off_the_codes_back_to_the_data():
@@ -214,12 +233,14 @@ def test_an_older_checkpoint_loads_as_the_papers_vae(sphere_vae, tmp_path):
     path = tmp_path / "vae.npz"
     sphere_vae.save(path)
     meta, arrays = read_checkpoint(path)
-    for key in ("decoder_variance", "latent_prior", "mixture_components", "decoder_std", "lr_patience", "round_trips"):
+    for key in ("decoder_variance", "latent_prior", "mixture_components", "decoder_std", "lr_patience", "round_trips",
+                "average_decay", "sample_in_box"):  # fmt: skip
         del meta[key]
     arrays = {name: value for name, value in arrays.items() if not name.startswith("latent_mixture/")}
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
     assert (older.decoder_variance, older.latent_prior, older.latent_mixture_, older.round_trips) == ("fixed", "standard", None, 0)
+    assert (older.average_decay, older.sample_in_box) == (None, False)
     X = sphere_points(20, seed=4)
     np.testing.assert_array_equal(older.h(X), sphere_vae.h(X))
     np.testing.assert_array_equal(older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2))))
@@ -233,6 +254,7 @@ def test_presets_have_the_papers_settings():
     model = lc.VAE.from_preset("handover", seed=3)
     assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == ((8, 6, 6, 4), 7, 0.25, 500, 3)
     assert (model.decoder_variance, model.latent_prior, model.lr_patience, model.round_trips) == ("fixed", "standard", None, 0)
+    assert (model.average_decay, model.sample_in_box) == (None, False)
     assert {name: (p.hidden_sizes, p.latent_dim) for name, p in PRESETS.items()} == {
         "nav": ((6, 4), 2), "plane": ((12, 9, 6), 2), "sphere": ((8, 6, 6, 4), 2),
         "orient": ((8, 6, 6, 4), 5), "tilt": ((8, 6, 6, 4), 3), "handover": ((8, 6, 6, 4), 7),
@@ -279,6 +301,9 @@ def test_full_latent_model_generates_but_is_no_constraint():
         ({"mixture_components": 0}, "mixture_components must be an integer >= 1 or None"),
         ({"round_trips": -1}, "round_trips must be an integer >= 0, got -1"),
         ({"round_trips": 1.5}, "round_trips must be an integer >= 0, got 1.5"),
+        ({"average_decay": 1.0}, r"average_decay must be a number in \(0, 1\) or None, got 1.0"),
+        ({"average_decay": "0.9"}, r"average_decay must be a number in \(0, 1\) or None, got '0.9'"),
+        ({"sample_in_box": "yes"}, "sample_in_box must be True or False, got 'yes'"),
         ({"mixture_components": 51}, "mixture_components=51 exceeds the 50 training points"),
     ],
 )
