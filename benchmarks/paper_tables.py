@@ -2,8 +2,9 @@
 
 For every dataset: generate it (the paper's N, ``--seed``), train two VAEs with the paper's
 latent dimension: the paper's preset (``lc.VAE.from_preset``: its layer sizes, loss, prior and
-epochs) and this library's defaults (``lc.VAE(latent_dim=m)``: learned decoder variance,
-generation from the latent mixture with one encoder-decoder round trip); and, for the equality datasets, ``lc.ECoMaNN``; then
+epochs) and this library's defaults (``lc.VAE(latent_dim=m)``: learned decoder variance, a
+parameter average, generation from the latent mixture with two encoder-decoder round trips, kept
+to the data's box); and, for the equality datasets, ``lc.ECoMaNN``; then
 
 * Table I (Experiment A): VAE: ground-truth ||h|| of the deterministic reconstructions of the data;
   ECoMaNN: ||learned h|| on the data (the paper's statistic) and, beside it, the projection
@@ -111,8 +112,9 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int, ecomann_sour
         "Two VAEs per dataset, both with the paper's latent dimension: **VAE (ours, paper preset)** is the "
         "paper's setting (its layer sizes and epochs, NMSE + 0.25 KL, decoding draws of N(0, I)); **VAE (ours)** is "
         "`lc.VAE(latent_dim=m)` with this library's defaults (128-128-128, learned decoder variance, beta 0.1, "
-        "generation from the Gaussian mixture fitted to the latent codes, each decoded draw passed once more "
-        "through the encoder and decoder).",
+        "a moving average of the parameters, generation from the Gaussian mixture fitted to the latent codes, "
+        "each decoded draw passed twice more through the encoder and decoder, and draws outside the data's box "
+        "replaced).",
         "",
     ]
     if ecomann_source is not None:
