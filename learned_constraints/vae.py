@@ -501,7 +501,7 @@ class VAE(LearnedManifold):
             missing = n - n_kept
             batch = self._generate(min(max(int(np.ceil(1.1 * missing / share)), 16), 20 * missing + 16), rng)
             n_drawn += len(batch)
-            inside = batch[((batch >= box[0]) & (batch <= box[1])).all(axis=1)][: n - n_kept]
+            inside = batch[((batch >= box[0]) & (batch <= box[1])).all(axis=1)][:missing]
             kept.append(inside)
             n_kept += len(inside)
         if n_kept < n:
