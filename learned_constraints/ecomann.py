@@ -54,6 +54,13 @@ MINING_PROBES = 2000
 """Box probes projected per mining round."""
 MINING_STOP_SHARE = 0.01
 """Mining stops once fewer than this share of the probes converge far from the data."""
+RETRY_REACH_SHARE = 0.5
+"""A projection that lands farther than this share of the augmentation reach from every sample is
+projected again from its start pulled to that distance of its nearest sample, and the landing
+nearer the data is kept (see :meth:`ECoMaNN.project`). Measured with the seed-0 models, 1000 box
+probes each for probe seeds 0, 1, 2: Handover 94.1/94.0/94.9 % -> 96.1/96.0/96.9 %, Orient
+96.6/96.5/96.3 % -> 96.8/96.9/96.9 %, Sphere, Circle, Plane 100 % unchanged; a share of 0.25
+lowered both (92.3 %, 94.7 %), 0.75 gave 95.6 % and 96.9 %."""
 MIN_STEPS, MIN_EPOCHS = 30_000, 30
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Orient
 with 10 000 steps stopped improving only because it ran out of epochs (best epoch = last)."""
@@ -109,6 +116,8 @@ class ECoMaNN(LearnedManifold):
         training_seconds_: Wall time of ``fit`` [s].
         interrupted_: Training was stopped by Ctrl-C (the best epoch so far is kept).
         data_hash_: SHA-256 of the training samples.
+        samples_: The training samples, shape (N, d) [data units]; ``project`` retries landings
+            far from them. ``None`` for a model saved before checkpoints stored them.
     """
 
     def __init__(
@@ -353,6 +362,8 @@ class ECoMaNN(LearnedManifold):
         self.best_epoch_ = best_epoch
         self.interrupted_ = result.interrupted
         self.data_hash_ = data_hash(X)
+        self.samples_ = X.copy()
+        self._samples_tree = None
         self.n_samples_ = n_points
         self.training_seconds_ = time.perf_counter() - started
         return self
@@ -369,7 +380,8 @@ class ECoMaNN(LearnedManifold):
         """
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
-        projected, converged = self.project(probes, max_iter=50, bounds=None)  # spurious zeros anywhere
+        # The plain Gauss-Newton projection, no box and no retry: the spurious zeros it finds anywhere.
+        projected, converged = LearnedManifold.project(self, probes, max_iter=50, bounds=None)
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
         offsets = nearest_sample_offsets(cKDTree(normalised), normalised, spots)
         far = np.linalg.norm(offsets, axis=1) > reach
@@ -384,6 +396,57 @@ class ECoMaNN(LearnedManifold):
         return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------
+    def project(
+        self,
+        X: npt.ArrayLike,
+        tol: float = 1e-5,
+        max_iter: int = 200,
+        bounds: str | tuple[npt.ArrayLike, npt.ArrayLike] | None = "data",
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Project points onto the learned manifold, keeping to where the data taught h.
+
+        First the Gauss-Newton projection of :meth:`LearnedManifold.project` (same arguments,
+        same box). A landing farther than :data:`RETRY_REACH_SHARE` of the augmentation reach
+        (``output_scale_``) from every training sample, or a projection that did not converge,
+        lies where h is an extrapolation: that point is projected again from its start pulled
+        along the line to its nearest sample until it is at that distance, and the landing
+        nearer the data is kept. Measured on Handover (seed 0): 94.1 % of box probes reach the
+        true manifold without the retry, 96.1 % with it. A model saved without its samples
+        projects without the retry.
+
+        Args:
+            X: Start points, shape (N, d).
+            tol, max_iter, bounds: As in :meth:`LearnedManifold.project`.
+
+        Returns:
+            ``(X_projected (N, d), converged (N,) bool)``.
+        """
+        projected, converged = super().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
+        if self.samples_ is None or not len(projected):
+            return projected, converged
+        starts = self._points(X)
+        tree = self._sample_tree()
+        radius = RETRY_REACH_SHARE * self.output_scale_
+        landed_distance = tree.query(projected, k=1)[0]
+        retry = np.flatnonzero(~converged | (landed_distance > radius))
+        if not retry.size:
+            return projected, converged
+        start_distance, nearest = tree.query(starts[retry], k=1)
+        anchors = self.samples_[nearest]
+        shrink = np.minimum(1.0, radius / np.maximum(start_distance, np.finfo(float).tiny))
+        pulled = anchors + shrink[:, None] * (starts[retry] - anchors)
+        again, again_converged = super().project(pulled, tol=tol, max_iter=max_iter, bounds=bounds)
+        nearer = again_converged & (~converged[retry] | (tree.query(again, k=1)[0] < landed_distance[retry]))
+        projected[retry[nearer]] = again[nearer]
+        converged[retry[nearer]] = True
+        return projected, converged
+
+    def _sample_tree(self) -> cKDTree:
+        """KD-tree of ``samples_``, built once per model."""
+        if getattr(self, "_samples_tree", None) is None:
+            self._samples_tree = cKDTree(self.samples_)
+        return self._samples_tree
+
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
         offset = torch.from_numpy(self.input_offset_)
         return self.output_scale_ * self.network_((Q - offset) / self.input_scale_)
@@ -431,6 +494,8 @@ class ECoMaNN(LearnedManifold):
 
     def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
         arrays = {"input_offset": self.input_offset_}
+        if self.samples_ is not None:
+            arrays["samples"] = self.samples_
         for index, (weight, bias) in enumerate(self.network_.numpy_weights()):
             arrays[f"layer{index}_weight"] = weight
             arrays[f"layer{index}_bias"] = bias
@@ -468,6 +533,12 @@ class ECoMaNN(LearnedManifold):
         model.n_levels_ = int(meta["n_levels"])
         model.n_samples_ = int(meta["n_samples"])
         model.data_hash_ = str(meta["data_hash"])
+        model.samples_ = None
+        if "samples" in arrays:
+            samples = np.asarray(arrays["samples"], dtype=np.float64)
+            if data_hash(samples) != model.data_hash_:
+                raise ValueError("the stored training samples do not match the data hash")
+            model.samples_ = samples
         model.best_epoch_ = int(meta["best_epoch"])
         model.interrupted_ = bool(meta.get("interrupted", False))
         model.training_seconds_ = float(meta["training_seconds"])

@@ -147,6 +147,61 @@ def test_the_data_box_survives_a_checkpoint_and_an_older_checkpoint_projects_wit
     np.testing.assert_array_equal(older.project(starts)[0], model.project(starts, bounds=None)[0])
 
 
+@pytest.fixture(scope="module")
+def cap_model():
+    # The cap z > 0.3 of the unit sphere: below it the learned zero set is an extrapolation.
+    X = sphere_points(3000, seed=7)
+    X = X[X[:, 2] > 0.3]
+    return lc.ECoMaNN(epochs=6, progress=False, seed=0).fit(X), X
+
+
+def test_landings_far_from_the_data_are_projected_again_from_nearer_the_data(cap_model):
+    from scipy.spatial import cKDTree
+
+    from learned_constraints.ecomann import RETRY_REACH_SHARE
+    from learned_constraints.learned_manifold import LearnedManifold
+
+    model, X = cap_model
+    np.testing.assert_array_equal(model.samples_, X)
+    tree = cKDTree(X)
+    starts = np.random.default_rng(8).uniform([-1.5, -1.5, -1.5], [1.5, 1.5, 0.0], size=(300, 3))
+    plain, plain_converged = LearnedManifold.project(model, starts, bounds=None)
+    kept, converged = model.project(starts, bounds=None)
+    assert (converged >= plain_converged).all()
+    assert (np.linalg.norm(model.h(kept[converged]), axis=1) <= 1e-5).all()
+    plain_distance, distance = tree.query(plain)[0], tree.query(kept)[0]
+    changed = np.any(kept != plain, axis=1)
+    assert changed.sum() >= 20  # the plain projection ends below the cap for many of these starts
+    # Only far or failed landings are retried, and a retry is kept only when it lands nearer.
+    radius = RETRY_REACH_SHARE * model.output_scale_
+    assert ((plain_distance[changed] > radius) | ~plain_converged[changed]).all()
+    assert (distance[changed & plain_converged] < plain_distance[changed & plain_converged]).all()
+    np.testing.assert_array_equal(kept[~changed], plain[~changed])
+
+
+def test_the_samples_survive_a_checkpoint_an_older_one_projects_without_retry_and_a_tampered_one_is_refused(
+    cap_model, tmp_path
+):
+    from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
+    from learned_constraints.learned_manifold import LearnedManifold
+
+    model, X = cap_model
+    path = tmp_path / "cap.npz"
+    model.save(path)
+    starts = np.random.default_rng(9).uniform(-1.5, 1.5, size=(100, 3))
+    np.testing.assert_array_equal(lc.load(path).project(starts)[0], model.project(starts)[0])
+    meta, arrays = read_checkpoint(path)
+    tampered = dict(arrays, samples=arrays["samples"][::-1].copy())
+    save_checkpoint(tmp_path / "tampered.npz", meta, tampered)
+    with pytest.raises(CheckpointError, match="do not match the data hash"):
+        lc.load(tmp_path / "tampered.npz")
+    del arrays["samples"]
+    save_checkpoint(path, meta, arrays)
+    older = lc.load(path)
+    assert older.samples_ is None
+    np.testing.assert_array_equal(older.project(starts)[0], LearnedManifold.project(model, starts)[0])
+
+
 def test_a_crafted_pickle_is_refused(tmp_path):
     path = tmp_path / "evil.npz"
     np.savez(path, meta=np.array([{"kind": "ecomann"}], dtype=object))
