@@ -410,9 +410,8 @@ class ECoMaNN(LearnedManifold):
         (``output_scale_``) from every training sample, or a projection that did not converge,
         lies where h is an extrapolation: that point is projected again from its start pulled
         along the line to its nearest sample until it is at that distance, and the landing
-        nearer the data is kept. Measured on Handover (seed 0): 94.1 % of box probes reach the
-        true manifold without the retry, 96.1 % with it. A model saved without its samples
-        projects without the retry.
+        nearer the data is kept (measured: see :data:`RETRY_REACH_SHARE`). A model saved
+        without its samples projects without the retry.
 
         Args:
             X: Start points, shape (N, d).
