@@ -23,7 +23,7 @@ demo: $(STAMP)
 	$(PY) -m learned_constraints.demo --out demo
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 clean:
 	rm -rf $(VENV) demo

@@ -5,11 +5,14 @@ Typical use::
     import learned_constraints as lc
     model = lc.ECoMaNN(seed=0).fit(X)          # X: on-manifold points, shape (N, d)
     constraint = lc.LearnedConstraint(model)   # an ompl.base.Constraint
+
+The models import torch, which takes seconds; they are imported on first use (PEP 562), so that
+the analytic planners, the command line's ``--help`` and the exceptions below start without it.
 """
 
-from .checkpoints import load
-from .constraint import LearnedConstraint, constrained_state_space
-from .ecomann import ECoMaNN
+from importlib import import_module
+from typing import TYPE_CHECKING
+
 from .exceptions import (
     CheckpointError,
     DimensionMismatch,
@@ -19,8 +22,36 @@ from .exceptions import (
     NotFitted,
     UnknownName,
 )
-from .learned_manifold import LearnedManifold
-from .vae import VAE
+
+_TORCH_NAMES = {
+    "ECoMaNN": "ecomann",
+    "LearnedConstraint": "constraint",
+    "LearnedManifold": "learned_manifold",
+    "VAE": "vae",
+    "constrained_state_space": "constraint",
+    "load": "checkpoints",
+}
+"""Public names that need torch, and the module of this package that defines each."""
+
+if TYPE_CHECKING:
+    from .checkpoints import load
+    from .constraint import LearnedConstraint, constrained_state_space
+    from .ecomann import ECoMaNN
+    from .learned_manifold import LearnedManifold
+    from .vae import VAE
+
+
+def __getattr__(name: str):
+    if name in _TORCH_NAMES:
+        value = getattr(import_module(f".{_TORCH_NAMES[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
 
 __all__ = [
     "CheckpointError",

@@ -12,7 +12,7 @@ import json
 import os
 import platform
 import zipfile
-from importlib import metadata
+from importlib import import_module, metadata
 from pathlib import Path
 from typing import Any
 
@@ -24,24 +24,10 @@ from .exceptions import CheckpointError, unknown_name_error
 FORMAT = "learned-constraints-model"
 FORMAT_VERSION = 1
 
-_MODEL_KINDS: dict[str, type] = {}
-
-
-def register_model_kind(kind: str):
-    """Class decorator: make ``lc.load`` rebuild checkpoints of this ``kind`` with the class.
-
-    The class must be a :class:`.LearnedManifold` and provide
-    ``_from_checkpoint(meta: dict, arrays: dict[str, np.ndarray])``; ``load`` then restores the
-    projection box (``domain_``) that ``save`` wrote, for every kind alike.
-    """
-
-    def decorator(cls: type) -> type:
-        _MODEL_KINDS[kind] = cls
-        cls.checkpoint_kind = kind
-        return cls
-
-    return decorator
-
+MODEL_KINDS = {"ecomann": ("learned_constraints.ecomann", "ECoMaNN"), "vae": ("learned_constraints.vae", "VAE")}
+"""Every model kind a checkpoint may hold: its ``meta["kind"]`` and the module and class that rebuild it
+(the class's ``checkpoint_kind`` and ``_from_checkpoint(meta, arrays)``). Listed here, not
+registered by the model modules, so that loading imports only the model it needs."""
 
 def package_versions() -> dict[str, str]:
     """Versions of Python and of the packages a model depends on."""
@@ -130,13 +116,15 @@ def load(path: str | os.PathLike):
     """
     meta, arrays = read_checkpoint(path)
     kind = meta.get("kind")
-    if kind not in _MODEL_KINDS:
+    if kind not in MODEL_KINDS:
         raise CheckpointError(
             f"'{path}' holds a model of kind {kind!r}, which this version cannot load "
-            f"(known: {', '.join(sorted(_MODEL_KINDS))})."
+            f"(known: {', '.join(sorted(MODEL_KINDS))})."
         )
+    module_name, class_name = MODEL_KINDS[kind]
+    model_class = getattr(import_module(module_name), class_name)
     try:
-        model = _MODEL_KINDS[kind]._from_checkpoint(meta, arrays)
+        model = model_class._from_checkpoint(meta, arrays)
         model._read_domain(meta)
         return model
     except (KeyError, ValueError, RuntimeError, TypeError) as error:
@@ -144,9 +132,4 @@ def load(path: str | os.PathLike):
         raise CheckpointError(f"Model file '{path}' is incomplete or corrupt: {detail}.") from None
 
 
-def model_kinds() -> list[str]:
-    """The registered model kinds."""
-    return sorted(_MODEL_KINDS)
-
-
-__all__ = ["load", "save_checkpoint", "read_checkpoint", "register_model_kind", "unknown_name_error"]
+__all__ = ["MODEL_KINDS", "load", "read_checkpoint", "save_checkpoint", "unknown_name_error"]

@@ -27,7 +27,6 @@ import torch
 from scipy.spatial import cKDTree
 
 from .augmentation import augment, far_field_points, nearest_sample_offsets
-from .checkpoints import register_model_kind
 from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss
 from .exceptions import InvalidData, InvalidOption
@@ -66,7 +65,6 @@ MIN_STEPS, MIN_EPOCHS = 30_000, 30
 with 10 000 steps stopped improving only because it ran out of epochs (best epoch = last)."""
 
 
-@register_model_kind("ecomann")
 class ECoMaNN(LearnedManifold):
     """Learn an equality constraint h(q) = 0, h: R^d -> R^l, from samples of its zero set.
 
@@ -119,6 +117,8 @@ class ECoMaNN(LearnedManifold):
         samples_: The training samples, shape (N, d) [data units]; ``project`` retries landings
             far from them. ``None`` for a model saved before checkpoints stored them.
     """
+
+    checkpoint_kind = "ecomann"
 
     def __init__(
         self,

@@ -19,7 +19,6 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from .checkpoints import register_model_kind
 from .data_files import data_hash
 from .exceptions import InvalidData, InvalidOption, unknown_name_error
 from .latent_mixture import LatentMixture, check_component_count
@@ -143,7 +142,6 @@ def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_
     return int(latent_dim)
 
 
-@register_model_kind("vae")
 class VAE(LearnedManifold):
     """Variational autoencoder whose decoded manifold is an equality constraint of co-dimension d - m.
 
@@ -237,6 +235,8 @@ class VAE(LearnedManifold):
         sample_in_box: :meth:`sample` returns only configurations inside the training data's
             bounding box, redrawing the others.
     """
+
+    checkpoint_kind = "vae"
 
     def __init__(
         self,

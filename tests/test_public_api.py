@@ -1,6 +1,8 @@
 """Every name a package lists in ``__all__`` can be imported from it."""
 
 import importlib
+import subprocess
+import sys
 
 import pytest
 
@@ -20,3 +22,31 @@ def test_console_entry_point_runs_help(capsys):
         main(["--help"])
     assert exit_info.value.code == 0
     assert "plan" in capsys.readouterr().out
+
+
+def _modules_after(statement: str) -> set[str]:
+    """The top-level modules a fresh interpreter has imported after running ``statement``."""
+    code = f"import sys\n{statement}\nprint(' '.join(sorted({{name.split('.')[0] for name in sys.modules}})))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    return set(done.stdout.split())
+
+
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "import learned_constraints, planners, problems",
+        "from learned_constraints.cli import build_parser; build_parser()",
+        "from problems import get_problem; from planners import plan; get_problem('hourglass')",
+    ],
+    ids=["packages", "cli-parser", "analytic-problem"],
+)
+def test_analytic_planning_and_the_cli_start_without_torch(statement):
+    assert "torch" not in _modules_after(statement)
+
+
+def test_the_models_load_on_first_use():
+    assert "torch" in _modules_after("import learned_constraints as lc; lc.ECoMaNN")
+    with pytest.raises(AttributeError, match="has no attribute 'Missing'"):
+        import learned_constraints as lc
+
+        lc.Missing  # noqa: B018
