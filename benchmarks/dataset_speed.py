@@ -13,7 +13,8 @@ import time
 
 import numpy as np
 
-from problems.datasets import dataset_names, generate_dataset, ground_truth_for
+from problems.dataset_catalog import dataset_names
+from problems.datasets import generate_dataset, ground_truth_for
 
 
 def main(names: list[str]) -> None:

@@ -15,7 +15,6 @@ import numpy as np
 from planners.validity import MujocoValidityChecker
 
 from .problem import Problem
-from .registry import register_problem
 from .rendering import robot_plot
 from .robot_manifolds import EndEffectorOnPlane, inverse_kinematics
 from .robots import Kinematics, joint_limits, load_model
@@ -25,7 +24,6 @@ REACH = 0.8  # [m], horizontal distance of start and goal from the base
 SIDE_ANGLE = 1.0  # [rad], yaw of the goal (the start is at -SIDE_ANGLE)
 
 
-@register_problem("arm-plane")
 def arm_plane() -> Problem:
     """The 3-DOF arm on the plane z = 0.3 around the column."""
     model = load_model("arm3", "arm_plane")

@@ -29,7 +29,6 @@ from planners.validity import MujocoValidityChecker
 
 from .attached_objects import ObjectShape, scene_with_object
 from .problem import Problem
-from .registry import register_problem
 from .rendering import robot_plot
 from .robot_manifolds import EndEffectorAtPoint, EndEffectorUpright, inverse_kinematics
 from .robots import Kinematics, joint_limits, load_model, load_spec, site_id
@@ -45,7 +44,6 @@ TASK_LOWER = np.array([-1.6, -1.2, 0.0, -1.6, -2.2, -1.6])
 TASK_UPPER = np.array([1.6, 1.5, 2.6, 1.6, 2.2, 1.6])
 
 
-@register_problem("cup-carry")
 def cup_carry() -> Problem:
     """Reach, grasp, carry upright, place: four stages on the 6-DOF arm."""
     spec = load_spec("arm6", "cup_carry")

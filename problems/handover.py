@@ -24,7 +24,6 @@ from planners.validity import MujocoValidityChecker
 from .analytic import AffineSubspace
 from .attached_objects import ObjectShape, scene_with_object
 from .problem import Problem
-from .registry import register_problem
 from .rendering import robot_plot
 from .robot_manifolds import Handover, inverse_kinematics
 from .robots import Kinematics, joint_limits, load_model, load_spec, site_id
@@ -45,7 +44,6 @@ def _parked(position: np.ndarray, name: str) -> AffineSubspace:
     return AffineSubspace(normals, position, name=name)
 
 
-@register_problem("handover")
 def handover() -> Problem:
     """Reach the waiting mobile robot, hand over while it drives around the post, retreat."""
     spec = load_spec("handover", "handover")

@@ -13,7 +13,6 @@ import numpy as np
 from .analytic import Paraboloid, Sphere
 from .point_scene import Box, PointSceneValidity
 from .problem import Problem
-from .registry import register_problem
 
 LOWER = np.array([-2.0, -2.0, -4.0])
 UPPER = np.array([2.0, 2.0, 4.0])
@@ -62,13 +61,11 @@ def _hourglass(name: str, obstacles: list[Box], description: str) -> Problem:
     )
 
 
-@register_problem("hourglass")
 def hourglass() -> Problem:
     """The paper's hourglass, without obstacles."""
     return _hourglass("hourglass", [], "paraboloid -> unit sphere -> paraboloid, no obstacles")
 
 
-@register_problem("hourglass-obstacles")
 def hourglass_with_obstacles() -> Problem:
     """The hourglass with walls on the paraboloids and a gapped band around the sphere."""
     return _hourglass(

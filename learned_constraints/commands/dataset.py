@@ -8,7 +8,7 @@ import time
 
 
 def add_parser(subparsers) -> None:
-    from problems.datasets import DATASETS
+    from problems.dataset_catalog import DATASETS
 
     parser = subparsers.add_parser(
         "dataset",
@@ -25,7 +25,8 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from problems.datasets import dataset_info, generate_dataset, write_generated_dataset
+    from problems.dataset_catalog import dataset_info
+    from problems.datasets import generate_dataset, write_generated_dataset
 
     from ..atomic_files import check_writable_destination
     from ..exceptions import InvalidOption

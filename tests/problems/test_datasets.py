@@ -9,7 +9,8 @@ from scipy.spatial import cKDTree
 
 from learned_constraints.data_files import read_points
 from learned_constraints.exceptions import InvalidOption, UnknownName
-from problems.datasets import DATASETS, dataset_names, generate_dataset, ground_truth_for, write_generated_dataset
+from problems.dataset_catalog import DATASETS, dataset_names
+from problems.datasets import generate_dataset, ground_truth_for, write_generated_dataset
 
 SMALL = {"nav": 400, "sphere": 400, "circle": 300, "plane": 400, "orient": 600, "tilt": 300, "handover": 300}
 

@@ -1,0 +1,52 @@
+"""Start-up time of the command line and the planning packages, each in a fresh interpreter.
+
+Run: ``python benchmarks/startup.py [--repeats 5]``. For each case prints the median wall time of a
+fresh ``python -c`` that does it (interpreter start included) and whether torch was imported. The
+analytic cases should stay far below torch's own import time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+
+CASES = {
+    "python itself": "pass",
+    "learned-constraints --help": (
+        "from learned_constraints.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass"
+    ),
+    "import planners": "import planners",
+    "plan hourglass --constraint analytic, up to the first solve": (
+        "from learned_constraints.cli import build_parser\nimport planners.smp, planners.learned_stages\n"
+        "from problems.registry import get_problem\nget_problem('hourglass')"
+    ),
+    "import learned_constraints; lc.ECoMaNN (torch)": "import learned_constraints as lc\nlc.ECoMaNN",
+}
+
+
+def time_case(code: str, repeats: int) -> tuple[float, bool]:
+    """Median seconds of a fresh interpreter running ``code``, and whether it imported torch."""
+    probe = f"{code}\nimport sys\nsys.stderr.write(str('torch' in sys.modules))"
+    seconds = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+        seconds.append(time.perf_counter() - started)
+    return statistics.median(seconds), done.stderr.strip().endswith("True")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+    for name, code in CASES.items():
+        seconds, imported_torch = time_case(code, args.repeats)
+        print(f"{name:62s} {seconds:6.2f} s   torch imported: {imported_torch}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
