@@ -25,20 +25,29 @@ fully unrolled, weights as float literals     2.2 us      7.3 s
 So each network gets its own generated source: one loop nest per layer with the layer sizes as
 literals and the weights as frozen constant arrays; tanh is written as ``1 - 2 / (exp(2 z) + 1)``
 (0.3 us cheaper than ``np.tanh``, same value to 1e-16). Kernels are compiled once per network and
-reused (keyed by a hash of the weights).
+reused (keyed by a hash of the weights). Across processes, the network's source (weights included, as
+exact bytes) is written as a module to :func:`kernel_cache_folder` and compiled there with numba's
+``cache=True``, so the next process loads the machine code instead of compiling again (see
+``tests/learned_constraints/test_compiled_mlp.py``). The numba cache is this machine's own; a
+checkpoint never carries code.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
+import os
+import sys
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
 from numba import types
 
+from .atomic_files import atomic_write
 from .exceptions import DimensionMismatch, InvalidData
 
 OK = 0
@@ -200,11 +209,182 @@ def compile_tanh_mlp(layers: Layers) -> CompiledEvaluator:
     return CompiledEvaluator(ambient_dim=layers[0][0].shape[1], codim=layers[-1][0].shape[0], evaluate=evaluate)
 
 
-def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
-    """Build the jitted ``function``/``jacobian``/``project`` callbacks around an evaluator.
+_KERNELS_SOURCE = """
+tiny = np.finfo(np.float64).tiny
+state_in = types.Array(types.float64, 1, "A", readonly=True)
+state_inout = types.Array(types.float64, 1, "A")
+out_1d = types.Array(types.float64, 1, "A")
+out_2d = types.Array(types.float64, 2, "A")
+cache_1d = types.Array(types.float64, 1, "C")
+cache_2d = types.Array(types.float64, 2, "C")
 
-    Compiles eagerly (2-4 s on an idle 2-core machine, mostly numba's per-function pipeline, not
-    the network's size), so no compilation happens during a solve.
+
+@numba.njit(cache=CACHE)
+def load(x, cache_x, cache_h, cache_J):
+    same = True
+    for i in range(D):
+        if x[i] != cache_x[i]:  # NaN in the cache (empty) never compares equal
+            same = False
+            break
+    if same:
+        return OK
+    for i in range(D):
+        value = x[i]
+        if not np.isfinite(value):
+            cache_x[0] = np.nan
+            return NONFINITE_INPUT
+        cache_x[i] = value
+    evaluate(cache_x, cache_h, cache_J)
+    for r in range(L):
+        if not np.isfinite(cache_h[r]):
+            cache_x[0] = np.nan
+            return NONFINITE_OUTPUT
+    return OK
+
+
+@numba.njit(cache=CACHE)
+def min_norm_step(cache_h, cache_J, step, gram, weights):
+    largest = 0.0
+    for r in range(L):
+        for c in range(r + 1):
+            s = 0.0
+            for j in range(D):
+                s += cache_J[r, j] * cache_J[c, j]
+            gram[r, c] = s
+            if abs(s) > largest:
+                largest = abs(s)
+    if not largest > tiny:
+        return False
+    for r in range(L):
+        gram[r, r] += DAMPING * largest
+    for c in range(L):  # Cholesky, lower triangle in place
+        s = gram[c, c]
+        for k in range(c):
+            s -= gram[c, k] * gram[c, k]
+        if not s > 0.0:
+            return False
+        pivot = np.sqrt(s)
+        gram[c, c] = pivot
+        for r in range(c + 1, L):
+            t = gram[r, c]
+            for k in range(c):
+                t -= gram[r, k] * gram[c, k]
+            gram[r, c] = t / pivot
+    for r in range(L):  # forward substitution L y = h
+        s = cache_h[r]
+        for k in range(r):
+            s -= gram[r, k] * weights[k]
+        weights[r] = s / gram[r, r]
+    for r in range(L - 1, -1, -1):  # back substitution L^T w = y
+        s = weights[r]
+        for k in range(r + 1, L):
+            s -= gram[k, r] * weights[k]
+        weights[r] = s / gram[r, r]
+    for j in range(D):
+        s = 0.0
+        for r in range(L):
+            s += cache_J[r, j] * weights[r]
+        step[j] = s
+    return True
+
+
+@numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
+def function(x, out, cache_x, cache_h, cache_J):
+    if x.shape[0] != D or out.shape[0] != L:
+        return WRONG_SHAPE
+    status = load(x, cache_x, cache_h, cache_J)
+    if status != OK:
+        return status
+    for r in range(L):
+        out[r] = cache_h[r]
+    return OK
+
+
+@numba.njit([types.int64(state_in, out_2d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
+def jacobian(x, out, cache_x, cache_h, cache_J):
+    if x.shape[0] != D or out.shape[0] != L or out.shape[1] != D:
+        return WRONG_SHAPE
+    status = load(x, cache_x, cache_h, cache_J)
+    if status != OK:
+        return status
+    for r in range(L):
+        for j in range(D):
+            out[r, j] = cache_J[r, j]
+    return OK
+
+
+@numba.njit([types.int64(state_inout, types.float64, types.int64, cache_1d, cache_1d, cache_2d)], cache=CACHE)
+def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
+    if x.shape[0] != D:
+        return WRONG_SHAPE
+    status = load(x, cache_x, cache_h, cache_J)
+    if status != OK:
+        return status
+    squared_tolerance = tolerance * tolerance
+    norm = 0.0
+    for r in range(L):
+        norm += cache_h[r] * cache_h[r]
+    step = np.empty(D)
+    previous_x = np.empty(D)
+    previous_h = np.empty(L)
+    previous_J = np.empty((L, D))
+    gram = np.empty((L, L))
+    weights = np.empty(L)
+    iteration = 0
+    while norm > squared_tolerance and iteration < max_iterations:
+        iteration += 1
+        if not min_norm_step(cache_h, cache_J, step, gram, weights):
+            break
+        previous_x[:] = cache_x
+        previous_h[:] = cache_h
+        previous_J[:, :] = cache_J
+        step_size = 1.0
+        accepted = False
+        for _ in range(MAX_HALVINGS + 1):
+            finite = True
+            for j in range(D):
+                cache_x[j] = previous_x[j] - step_size * step[j]
+                finite = finite and np.isfinite(cache_x[j])
+            if finite:
+                evaluate(cache_x, cache_h, cache_J)
+                trial_norm = 0.0
+                for r in range(L):
+                    trial_norm += cache_h[r] * cache_h[r]
+                if trial_norm < norm:  # False for NaN
+                    accepted = True
+                    break
+            step_size *= 0.5
+        if not accepted:  # no step reduces ||h||: stop at the last point, cache consistent
+            cache_x[:] = previous_x
+            cache_h[:] = previous_h
+            cache_J[:, :] = previous_J
+            break
+        norm = trial_norm
+    for j in range(D):
+        x[j] = cache_x[j]
+    return OK if norm < squared_tolerance else NOT_CONVERGED
+"""
+"""The three callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
+evaluates unless x is the cached point, and ``min_norm_step``, J^T (J J^T + damping I)^-1 h by
+Cholesky). Written once as source and compiled in a namespace that supplies ``evaluate``, ``D``,
+``L`` and ``CACHE``, either in memory or from a generated module on disk (see
+:func:`mlp_kernels`)."""
+
+
+def _kernel_globals(ambient_dim: int, codim: int, cache: bool) -> dict:
+    """What :data:`_KERNELS_SOURCE` needs besides ``evaluate``."""
+    return {
+        "np": np, "numba": numba, "types": types, "D": int(ambient_dim), "L": int(codim), "CACHE": cache,
+        "DAMPING": _DAMPING, "MAX_HALVINGS": MAX_HALVINGS, "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
+        "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
+    }  # fmt: skip
+
+
+def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
+    """Build the jitted ``function``/``jacobian``/``project`` callbacks around an evaluator, in memory.
+
+    Compiles eagerly (seconds, mostly numba's per-function pipeline, not the network's size), so
+    no compilation happens during a solve; nothing is cached across processes.
 
     Args:
         evaluator: The constraint at one point.
@@ -212,181 +392,94 @@ def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernel
     Returns:
         The kernels (see :class:`ConstraintKernels`).
     """
-    evaluate = evaluator.evaluate
-    d = int(evaluator.ambient_dim)
-    l = int(evaluator.codim)
-    tiny = np.finfo(np.float64).tiny
+    namespace = _kernel_globals(evaluator.ambient_dim, evaluator.codim, cache=False)
+    namespace["evaluate"] = evaluator.evaluate
+    exec(compile(_KERNELS_SOURCE, "<constraint kernels>", "exec"), namespace)
+    return ConstraintKernels(function=namespace["function"], jacobian=namespace["jacobian"], project=namespace["project"])
 
-    @numba.njit
-    def load(x, cache_x, cache_h, cache_J):
-        """Evaluate at x unless it is the cached point; returns a status."""
-        same = True
-        for i in range(d):
-            if x[i] != cache_x[i]:  # NaN in the cache (empty) never compares equal
-                same = False
-                break
-        if same:
-            return OK
-        for i in range(d):
-            value = x[i]
-            if not np.isfinite(value):
-                cache_x[0] = np.nan
-                return NONFINITE_INPUT
-            cache_x[i] = value
-        evaluate(cache_x, cache_h, cache_J)
-        for r in range(l):
-            if not np.isfinite(cache_h[r]):
-                cache_x[0] = np.nan
-                return NONFINITE_OUTPUT
-        return OK
 
-    @numba.njit
-    def min_norm_step(cache_h, cache_J, step, gram, weights):
-        """step = J^T (J J^T + damping I)^-1 h via Cholesky; False if J is (numerically) zero."""
-        largest = 0.0
-        for r in range(l):
-            for c in range(r + 1):
-                s = 0.0
-                for j in range(d):
-                    s += cache_J[r, j] * cache_J[c, j]
-                gram[r, c] = s
-                if abs(s) > largest:
-                    largest = abs(s)
-        if not largest > tiny:
-            return False
-        for r in range(l):
-            gram[r, r] += _DAMPING * largest
-        for c in range(l):  # Cholesky, lower triangle in place
-            s = gram[c, c]
-            for k in range(c):
-                s -= gram[c, k] * gram[c, k]
-            if not s > 0.0:
-                return False
-            pivot = np.sqrt(s)
-            gram[c, c] = pivot
-            for r in range(c + 1, l):
-                t = gram[r, c]
-                for k in range(c):
-                    t -= gram[r, k] * gram[c, k]
-                gram[r, c] = t / pivot
-        for r in range(l):  # forward substitution L y = h
-            s = cache_h[r]
-            for k in range(r):
-                s -= gram[r, k] * weights[k]
-            weights[r] = s / gram[r, r]
-        for r in range(l - 1, -1, -1):  # back substitution L^T w = y
-            s = weights[r]
-            for k in range(r + 1, l):
-                s -= gram[k, r] * weights[k]
-            weights[r] = s / gram[r, r]
-        for j in range(d):
-            s = 0.0
-            for r in range(l):
-                s += cache_J[r, j] * weights[r]
-            step[j] = s
-        return True
-
-    state_in = types.Array(types.float64, 1, "A", readonly=True)
-    state_inout = types.Array(types.float64, 1, "A")
-    out_1d = types.Array(types.float64, 1, "A")
-    out_2d = types.Array(types.float64, 2, "A")
-    cache_1d = types.Array(types.float64, 1, "C")
-    cache_2d = types.Array(types.float64, 2, "C")
-
-    @numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)])
-    def function(x, out, cache_x, cache_h, cache_J):
-        if x.shape[0] != d or out.shape[0] != l:
-            return WRONG_SHAPE
-        status = load(x, cache_x, cache_h, cache_J)
-        if status != OK:
-            return status
-        for r in range(l):
-            out[r] = cache_h[r]
-        return OK
-
-    @numba.njit([types.int64(state_in, out_2d, cache_1d, cache_1d, cache_2d)])
-    def jacobian(x, out, cache_x, cache_h, cache_J):
-        if x.shape[0] != d or out.shape[0] != l or out.shape[1] != d:
-            return WRONG_SHAPE
-        status = load(x, cache_x, cache_h, cache_J)
-        if status != OK:
-            return status
-        for r in range(l):
-            for j in range(d):
-                out[r, j] = cache_J[r, j]
-        return OK
-
-    @numba.njit([types.int64(state_inout, types.float64, types.int64, cache_1d, cache_1d, cache_2d)])
-    def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
-        if x.shape[0] != d:
-            return WRONG_SHAPE
-        status = load(x, cache_x, cache_h, cache_J)
-        if status != OK:
-            return status
-        squared_tolerance = tolerance * tolerance
-        norm = 0.0
-        for r in range(l):
-            norm += cache_h[r] * cache_h[r]
-        step = np.empty(d)
-        previous_x = np.empty(d)
-        previous_h = np.empty(l)
-        previous_J = np.empty((l, d))
-        gram = np.empty((l, l))
-        weights = np.empty(l)
-        iteration = 0
-        while norm > squared_tolerance and iteration < max_iterations:
-            iteration += 1
-            if not min_norm_step(cache_h, cache_J, step, gram, weights):
-                break
-            previous_x[:] = cache_x
-            previous_h[:] = cache_h
-            previous_J[:, :] = cache_J
-            step_size = 1.0
-            accepted = False
-            for _ in range(MAX_HALVINGS + 1):
-                finite = True
-                for j in range(d):
-                    cache_x[j] = previous_x[j] - step_size * step[j]
-                    finite = finite and np.isfinite(cache_x[j])
-                if finite:
-                    evaluate(cache_x, cache_h, cache_J)
-                    trial_norm = 0.0
-                    for r in range(l):
-                        trial_norm += cache_h[r] * cache_h[r]
-                    if trial_norm < norm:  # False for NaN
-                        accepted = True
-                        break
-                step_size *= 0.5
-            if not accepted:  # no step reduces ||h||: stop at the last point, cache consistent
-                cache_x[:] = previous_x
-                cache_h[:] = previous_h
-                cache_J[:, :] = previous_J
-                break
-            norm = trial_norm
-        for j in range(d):
-            x[j] = cache_x[j]
-        return OK if norm < squared_tolerance else NOT_CONVERGED
-
-    return ConstraintKernels(function=function, jacobian=jacobian, project=project)
-
+KERNEL_CACHE_VARIABLE = "LEARNED_CONSTRAINTS_CACHE"
+"""Environment variable naming the folder of compiled networks (default: ``~/.cache/learned-constraints``)."""
 
 _kernel_cache: OrderedDict[object, tuple[CompiledEvaluator, ConstraintKernels]] = OrderedDict()
 
 
-def _remember(key: object, build: Callable[[], CompiledEvaluator]) -> tuple[CompiledEvaluator, ConstraintKernels]:
+def _remember(
+    key: object, build: Callable[[], tuple[CompiledEvaluator, ConstraintKernels]]
+) -> tuple[CompiledEvaluator, ConstraintKernels]:
     if key in _kernel_cache:
         _kernel_cache.move_to_end(key)
         return _kernel_cache[key]
-    evaluator = build()
-    entry = (evaluator, compile_constraint_kernels(evaluator))
+    entry = build()
     _kernel_cache[key] = entry
     while len(_kernel_cache) > _MAX_CACHED_KERNELS:
         _kernel_cache.popitem(last=False)
     return entry
 
 
+def kernel_cache_folder() -> Path:
+    """Where generated kernel modules and numba's compiled code are kept (``$LEARNED_CONSTRAINTS_CACHE``)."""
+    configured = os.environ.get(KERNEL_CACHE_VARIABLE)
+    return Path(configured) if configured else Path.home() / ".cache" / "learned-constraints"
+
+
+def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
+    """A self-contained module: the weights (as exact hex bytes), ``evaluate`` and the kernels."""
+    lines = [
+        '"""Generated by learned_constraints.compiled_mlp: one tanh MLP and its OMPL kernels. Safe to delete."""',
+        "import numba",
+        "import numpy as np",
+        "from numba import types",
+        "",
+    ]
+    constants = _kernel_globals(layers[0][0].shape[1], layers[-1][0].shape[0], cache=True)
+    lines += [f"{name} = {value!r}" for name, value in constants.items() if isinstance(value, (int, float, bool))]
+    for k, (weight, bias) in enumerate(layers):
+        for name, array in ((f"W{k}", weight), (f"b{k}", bias)):
+            data = np.ascontiguousarray(array, dtype="<f8").tobytes().hex()
+            lines.append(f'{name} = np.frombuffer(bytes.fromhex("{data}"), dtype="<f8").reshape({array.shape}).copy()')
+    lines += ["", "", "@numba.njit(cache=True)", _mlp_source(layers)]
+    return "\n".join(lines) + _KERNELS_SOURCE
+
+
+def _cached_mlp_kernels(layers: list[tuple[np.ndarray, np.ndarray]]) -> tuple[CompiledEvaluator, ConstraintKernels]:
+    """Import the network's generated module from the cache folder, writing it first if missing.
+
+    numba caches the compiled code beside the module, so only the first process that meets a
+    network compiles it. Where the folder cannot be written, compiles in memory instead.
+    """
+    source = _mlp_module_source(layers)
+    name = "lc_mlp_" + hashlib.sha256(source.encode()).hexdigest()[:32]
+    folder = kernel_cache_folder()
+    path = folder / f"{name}.py"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        if not path.is_file() or path.read_text() != source:
+            with atomic_write(path, "w") as handle:
+                handle.write(source)
+    except OSError:
+        evaluator = compile_tanh_mlp(layers)
+        return evaluator, compile_constraint_kernels(evaluator)
+    module = sys.modules.get(name)
+    if module is None:
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        # numba's cache finds a function's module by name when it loads the compiled code.
+        sys.modules[name] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[name]
+            raise
+    evaluator = CompiledEvaluator(ambient_dim=module.D, codim=module.L, evaluate=module.evaluate)
+    return evaluator, ConstraintKernels(function=module.function, jacobian=module.jacobian, project=module.project)
+
+
 def mlp_kernels(layers: Layers) -> tuple[CompiledEvaluator, ConstraintKernels]:
     """Compiled evaluator and kernels of a tanh MLP, reused for identical weights.
+
+    Within a process the kernels of identical weights are shared; across processes numba's cache
+    in :func:`kernel_cache_folder` spares the compilation (seconds) after the first time.
 
     Raises:
         InvalidData, DimensionMismatch: See :func:`check_mlp_layers`.
@@ -397,7 +490,7 @@ def mlp_kernels(layers: Layers) -> tuple[CompiledEvaluator, ConstraintKernels]:
         digest.update(np.asarray(weight.shape, dtype=np.int64).tobytes())
         digest.update(weight.tobytes())
         digest.update(bias.tobytes())
-    return _remember(("mlp", digest.hexdigest()), lambda: compile_tanh_mlp(layers))
+    return _remember(("mlp", digest.hexdigest()), lambda: _cached_mlp_kernels(layers))
 
 
 def evaluator_kernels(
@@ -405,4 +498,4 @@ def evaluator_kernels(
 ) -> tuple[CompiledEvaluator, ConstraintKernels]:
     """Kernels around a model's own jitted ``evaluate(x, h_out, J_out)``, reused per function."""
     evaluator = CompiledEvaluator(ambient_dim=int(ambient_dim), codim=int(codim), evaluate=evaluate)
-    return _remember(("evaluator", id(evaluate)), lambda: evaluator)
+    return _remember(("evaluator", id(evaluate)), lambda: (evaluator, compile_constraint_kernels(evaluator)))

@@ -1,5 +1,9 @@
 """The numba kernels: value and Jacobian equal torch autograd, the cache, Newton, status codes."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -10,6 +14,7 @@ from learned_constraints.compiled_mlp import (
     NOT_CONVERGED,
     OK,
     WRONG_SHAPE,
+    KERNEL_CACHE_VARIABLE,
     check_mlp_layers,
     compile_tanh_mlp,
     mlp_kernels,
@@ -153,3 +158,39 @@ def test_bad_layers_raise(layers, error, match):
         check_mlp_layers(layers)
     with pytest.raises(error, match=match):
         compile_tanh_mlp(layers)
+
+
+_CACHE_PROBE = """
+import numpy as np
+from learned_constraints.compiled_mlp import mlp_kernels
+rng = np.random.default_rng(7)
+layers = [(rng.standard_normal((6, 3)), rng.standard_normal(6)), (rng.standard_normal((1, 6)), rng.standard_normal(1))]
+evaluator, kernels = mlp_kernels(layers)
+h, J = np.zeros(1), np.zeros((1, 3))
+evaluator.evaluate(np.array([0.1, 0.2, 0.3]), h, J)
+stats = [kernel.stats for kernel in (kernels.function, kernels.jacobian, kernels.project)]
+print(repr(float(h[0])), sum(sum(s.cache_misses.values()) for s in stats), sum(sum(s.cache_hits.values()) for s in stats))
+"""
+
+
+def _run_cache_probe(folder) -> tuple[float, int, int]:
+    environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(folder)}
+    done = subprocess.run([sys.executable, "-c", _CACHE_PROBE], capture_output=True, text=True, timeout=300,
+                          env=environment, check=True)  # fmt: skip
+    value, misses, hits = done.stdout.split()
+    return float(value), int(misses), int(hits)
+
+
+def test_a_network_compiled_once_is_loaded_by_the_next_process(tmp_path):
+    first_value, first_misses, _ = _run_cache_probe(tmp_path)
+    second_value, second_misses, second_hits = _run_cache_probe(tmp_path)
+    assert first_misses == 3
+    assert (second_misses, second_hits) == (0, 3)
+    assert second_value == first_value
+
+
+def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path):
+    blocker = tmp_path / "a file"
+    blocker.write_text("not a folder")
+    value, misses, hits = _run_cache_probe(blocker / "cache")
+    assert np.isfinite(value) and hits == 0
