@@ -21,7 +21,7 @@ and a network is free to have further zeros elsewhere, where a projection then e
 dimensions (Handover: d = 8, 2002 samples) most of the bounding box is outside the shell. So
 each sample also carries a few points drawn uniformly in the (slightly widened) bounding box,
 labelled with their offset from the nearest sample: its norm over-estimates the distance to the
-manifold by at most the sampling gap (see the ``far_field``, ``far_step`` and ``far_landing``
+manifold by at most the sampling gap (see the ``far_field`` and ``far_landing``
 terms of :mod:`.ecomann_losses`). The authors have no such term.
 
 The arrays are laid out source-major, shape (N, P, ...) with P = 1 + n_levels * n_directions

@@ -85,7 +85,6 @@ class ECoMaNN(LearnedManifold):
             on large datasets; ``None`` visits every sample.
         batch_size: Samples per mini-batch (each brings its augmented copies).
         learning_rate: Adam step size.
-        optimizer: ``"adam"`` or ``"rmsprop"``.
         validation_fraction: Share of the samples (with their copies) held out to pick the epoch.
         patience: Early stopping after this many epochs without improvement; ``None`` never.
         loss_weights: Term weights; ``None``: all 1.
@@ -131,7 +130,6 @@ class ECoMaNN(LearnedManifold):
         max_points_per_epoch: int | None = 200_000,
         batch_size: int = 16,
         learning_rate: float = 3e-3,
-        optimizer: str = "adam",
         validation_fraction: float = 0.15,
         patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
@@ -148,7 +146,6 @@ class ECoMaNN(LearnedManifold):
         self.max_points_per_epoch = max_points_per_epoch
         self.batch_size = batch_size
         self.learning_rate = learning_rate
-        self.optimizer = optimizer
         self.validation_fraction = validation_fraction
         self.patience = patience
         self.loss_weights = loss_weights
@@ -182,7 +179,6 @@ class ECoMaNN(LearnedManifold):
             "max_points_per_epoch": self.max_points_per_epoch,
             "batch_size": self.batch_size,
             "learning_rate": self.learning_rate,
-            "optimizer": self.optimizer,
             "validation_fraction": self.validation_fraction,
             "patience": self.patience,
             "loss_weights": None if weights is None else asdict(weights),
@@ -229,7 +225,6 @@ class ECoMaNN(LearnedManifold):
             epochs=1 if self.epochs is None else self.epochs,
             batch_size=self.batch_size,
             learning_rate=self.learning_rate,
-            optimizer=self.optimizer,
             validation_fraction=self.validation_fraction,
             patience=self.patience,
             lr_patience=3,
@@ -503,11 +498,14 @@ class ECoMaNN(LearnedManifold):
     @classmethod
     def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "ECoMaNN":
         params = dict(meta["hyperparameters"])
+        # Options and terms that earlier versions had, at the values they always held (Adam, weight 0).
+        params.pop("optimizer", None)
         if params.get("hidden_sizes") is not None:
             params["hidden_sizes"] = tuple(params["hidden_sizes"])
         hidden_sizes = tuple(meta.get("network_hidden_sizes") or params["hidden_sizes"])
         if params.get("loss_weights") is not None:
-            params["loss_weights"] = ECoMaNNLossWeights(**params["loss_weights"])
+            weights = {name: value for name, value in params["loss_weights"].items() if name != "far_step"}
+            params["loss_weights"] = ECoMaNNLossWeights(**weights)
         model = cls(**params)
         ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
         network = TanhMLP(ambient_dim, hidden_sizes, codim)

@@ -24,28 +24,19 @@ so that every term is in "levels" and one set of weights fits every dataset):
   from the data. A relative error, so that the far points do not outweigh the shell.
 * ``on_manifold``: ||h(q)||^2 at the samples themselves. ``norm_level`` holds them too, but as
   one slot in P; the zero set is what a projection ends on, so it gets a term of its own.
-* ``far_step``: log(1 + ||s(p) - o(p)||^2 / D(p)^2) at the same points, with s = J^+ h the
-  Gauss-Newton step of a projection and o the offset from the nearest sample: the step should
-  land on that sample. Off by default (weight 0), superseded by ``far_landing``.
-* ``far_landing``: the same idea, but a step may land on *any* sample, and after each of
-  ``LANDING_STEPS`` Gauss-Newton steps: log(1 + ||N_x^T m||^2 / epsilon^2 + ||m||^2 / D(p)^2),
+* ``far_landing``: where Gauss-Newton steps from the far points land, after each of
+  ``LANDING_STEPS`` steps: log(1 + ||N_x^T m||^2 / epsilon^2 + ||m||^2 / D(p)^2),
   q_0 = p, q_(k+1) = q_k - J^+ h(q_k), x(q) the sample nearest to q, N_x its aligned normal
   basis (both held constant in the gradient) and m = q_k - x(q_k) the miss. The first part is
   the distance off the manifold (to first order), in levels: a landing between samples costs
   nothing there, one beside the manifold costs as much however far p started. The second keeps
   the landing among the data, where h was taught, relative to how far p started: a start far
-  from the data may land farther from a sample than one close by.
-  The nearest-sample target of ``far_step`` jumps where p crosses from one sample's Voronoi cell
-  into the next, which a smooth network cannot follow; "land near the data" has a smooth
-  solution (head for the closest point of the manifold). Random far points seldom land on a
-  spurious zero set when l > 1 (it is thin), but a step field that leads to the data from
-  everywhere leaves no basin for one. The log keeps the rare near-singular J from dominating.
-  Measured with the defaults otherwise (seed 0, 1000 box probes, projections not kept to the
-  box): Handover projection success 35.8 % with ``far_step`` against 50.5 % with a one-step
-  ``far_landing`` and 52.5 % with two. With the second part in sample spacings s instead of
-  D(p) (the default before): Orient 96.6 % against 95.3 %, but Handover 63.8 % against 76.3 %,
-  because the network gave up one constraint direction to land near the data (smallest singular
-  value of J at the samples, median: 0.03 against 0.81).
+  from the data may land farther from a sample than one close by. A step may land on any
+  sample: "land near the data" has a smooth solution (head for the closest point of the
+  manifold), where a target of the nearest sample to p would jump between Voronoi cells. A step
+  field that leads to the data from everywhere leaves no basin for a spurious zero set, which
+  random far points seldom hit when l > 1 (it is thin). The log keeps the rare near-singular J
+  from dominating.
 
 The Jacobian is computed forward-mode through the tanh layers, (M, l, d) in one pass, and the
 total is differentiated by ordinary backpropagation (no double backward, no per-sample SVD).
@@ -76,7 +67,6 @@ class ECoMaNNLossWeights:
     same_level: float = 1.0
     fraction: float = 1.0
     far_field: float = 1.0
-    far_step: float = 0.0
     far_landing: float = 3.0
     on_manifold: float = 3.0
 
@@ -211,11 +201,8 @@ def ecomann_loss(
         far_norms = torch.linalg.vector_norm(far_outputs, dim=-1) * output_levels
         far_levels = far_distances / level_size
         terms["far_field"] = (((far_norms - far_levels) / far_levels.clamp_min(1.0)) ** 2).mean()
-        steps = _gauss_newton_steps(far_outputs, far_jacobians)
-        relative = ((steps - far_offsets) ** 2).sum(-1) / far_distances**2
-        terms["far_step"] = torch.log1p(relative).mean()
         if nearest_sample is not None:
-            landed = far_points.reshape(-1, ambient_dim) - steps
+            landed = far_points.reshape(-1, ambient_dim) - _gauss_newton_steps(far_outputs, far_jacobians)
             landings = []
             for step_index in range(LANDING_STEPS):
                 if step_index:
@@ -229,7 +216,7 @@ def ecomann_loss(
         else:
             terms["far_landing"] = outputs.new_zeros(())
     else:
-        terms["far_field"] = terms["far_step"] = terms["far_landing"] = outputs.new_zeros(())
+        terms["far_field"] = terms["far_landing"] = outputs.new_zeros(())
 
     total = sum(getattr(weights, name) * value for name, value in terms.items())
     return total, terms

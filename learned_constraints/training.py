@@ -2,7 +2,7 @@
 
 ``train_module(module, loss, data, options)`` splits the rows of ``data`` (a dict of tensors that
 share their first dimension, one row per training unit) into a training and a validation part,
-runs mini-batch Adam or RMSprop (halving the step size when the selection loss stalls), evaluates the validation loss after every epoch, keeps the
+runs mini-batch Adam (halving the step size when the selection loss stalls), evaluates the validation loss after every epoch, keeps the
 parameters of the best epoch, stops early when the validation loss has not improved for
 ``patience`` epochs, and restores the best parameters at the end. Ctrl-C stops training and also
 keeps the best parameters so far (the result says it was interrupted).
@@ -31,7 +31,6 @@ LossFunction = Callable[[Batch], "torch.Tensor | tuple[torch.Tensor, dict[str, t
 """Maps a mini-batch (rows of every tensor of ``data``) to a scalar loss, optionally with a dict of
 named terms that are recorded in the history."""
 
-OPTIMIZERS = {"adam": torch.optim.Adam, "rmsprop": torch.optim.RMSprop}
 AVERAGE_SPAN_SHARE = 0.05
 """Longest span 1 / (1 - decay) of the parameter average, as a share of the planned steps."""
 
@@ -46,8 +45,6 @@ class TrainingOptions:
             subset each epoch; ``None`` visits all of them.
         batch_size: Rows per mini-batch.
         learning_rate: Optimiser step size.
-        optimizer: ``"adam"`` or ``"rmsprop"``.
-        weight_decay: L2 penalty of the optimiser.
         validation_fraction: Share of the rows held out for model selection, in [0, 1). With 0
             the training loss selects the epoch.
         patience: Stop after this many epochs without a better validation loss; ``None`` never.
@@ -67,8 +64,6 @@ class TrainingOptions:
     max_rows_per_epoch: int | None = None
     batch_size: int = 128
     learning_rate: float = 1e-3
-    optimizer: str = "adam"
-    weight_decay: float = 0.0
     validation_fraction: float = 0.15
     patience: int | None = 10
     lr_patience: int | None = None
@@ -88,12 +83,6 @@ class TrainingOptions:
             raise InvalidOption(f"batch_size must be an integer >= 1, got {self.batch_size!r}.")
         if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
             raise InvalidOption(f"learning_rate must be > 0, got {self.learning_rate!r}.")
-        if self.optimizer not in OPTIMIZERS:
-            raise InvalidOption(
-                f"Unknown optimizer '{self.optimizer}'. Available: {', '.join(sorted(OPTIMIZERS))}."
-            )
-        if not self.weight_decay >= 0:
-            raise InvalidOption(f"weight_decay must be >= 0, got {self.weight_decay!r}.")
         if not 0 <= self.validation_fraction < 1:
             raise InvalidOption(f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}.")
         if self.patience is not None and not (isinstance(self.patience, int) and self.patience >= 1):
@@ -207,9 +196,7 @@ def train_module(
         raise InvalidData(f"Training needs at least {minimum} rows; got {n_rows}.")
     train_rows, validation_rows = split_rows(n_rows, options.validation_fraction, options.seed)
     selection_rows = validation_rows if validation_rows.size else train_rows
-    optimizer = OPTIMIZERS[options.optimizer](
-        module.parameters(), lr=options.learning_rate, weight_decay=options.weight_decay
-    )
+    optimizer = torch.optim.Adam(module.parameters(), lr=options.learning_rate)
     scheduler = None
     if options.lr_patience is not None:
         scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(optimizer, factor=0.5, patience=options.lr_patience)

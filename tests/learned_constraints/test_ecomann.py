@@ -2,6 +2,7 @@
 
 import json
 import zipfile
+from dataclasses import asdict
 
 import numpy as np
 import pytest
@@ -147,6 +148,21 @@ def test_the_data_box_survives_a_checkpoint_and_an_older_checkpoint_projects_wit
     np.testing.assert_array_equal(older.project(starts)[0], model.project(starts, bounds=None)[0])
 
 
+
+def test_a_checkpoint_with_the_options_of_earlier_versions_loads(sphere_model, tmp_path):
+    from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
+
+    model, X = sphere_model
+    path = tmp_path / "sphere.npz"
+    model.save(path)
+    meta, arrays = read_checkpoint(path)
+    meta["hyperparameters"]["optimizer"] = "adam"
+    meta["hyperparameters"]["loss_weights"] = {**asdict(ECoMaNNLossWeights()), "far_step": 0.0}
+    save_checkpoint(path, meta, arrays)
+    older = lc.load(path)
+    assert "optimizer" not in older.get_params()
+    np.testing.assert_array_equal(older.h(X[:20]), model.h(X[:20]))
+
 @pytest.fixture(scope="module")
 def cap_model():
     # The cap z > 0.3 of the unit sphere: below it the learned zero set is an extrapolation.
@@ -243,29 +259,6 @@ def test_mining_rounds_add_a_third_of_the_epochs_until_no_spurious_zeros_are_fou
     assert lc.ECoMaNN(epochs=2, mining_rounds=0, progress=False).fit(X).mined_points_ == []
 
 
-def test_far_step_term_measures_the_projection_step_against_the_offset_to_the_data():
-    from learned_constraints.ecomann_losses import ecomann_loss
-
-    torch.manual_seed(0)
-    network = TanhMLP(3, [8], 2)
-    far_points = torch.randn(1, 5, 3, dtype=torch.float64)
-    values, jacobians = mlp_value_and_jacobian(network, far_points[0])
-    steps = torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
-    batch = {
-        "points": torch.zeros(1, 1, 3, dtype=torch.float64),
-        "valid": torch.ones(1, 1, dtype=torch.float64),
-        "tangent_bases": torch.eye(3, dtype=torch.float64)[None, :, :1],
-        "normal_bases": torch.eye(3, dtype=torch.float64)[None, :, 1:],
-        "far_points": far_points,
-    }
-    slots = {"levels": torch.zeros(1), "coefficients": torch.zeros(1, 2), "mirror_slots": torch.zeros(1, dtype=torch.long)}
-    weights = ECoMaNNLossWeights()
-    exact = ecomann_loss(network, {**batch, "far_offsets": steps[None]}, slots, 1.0, 1e-3, weights)[1]["far_step"]
-    assert float(exact.detach()) < 1e-12  # offsets equal to the pseudo-inverse steps: nothing to learn
-    wrong = ecomann_loss(network, {**batch, "far_offsets": -steps[None]}, slots, 1.0, 1e-3, weights)[1]["far_step"]
-    assert float(wrong.detach()) == pytest.approx(np.log(5.0), rel=1e-6)  # ||s - (-s)||^2 / ||s||^2 = 4
-
-
 def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_manifold_the_samples():
     from learned_constraints import ecomann_losses
     from learned_constraints.ecomann_losses import ecomann_loss
@@ -338,7 +331,6 @@ def test_codim_before_fit_is_the_requested_value():
         (sphere_points(50), {"hidden_sizes": ()}, InvalidOption, "hidden_sizes"),
         (sphere_points(50), {"epsilon": -1.0}, InvalidOption, "epsilon must be > 0"),
         (sphere_points(50), {"epochs": 0}, InvalidOption, "epochs must be"),
-        (sphere_points(50), {"optimizer": "lbfgs"}, InvalidOption, "Unknown optimizer"),
         (sphere_points(50), {"loss_weights": {"norm_level": 1}}, InvalidOption, "ECoMaNNLossWeights"),
         (sphere_points(50), {"mining_rounds": -1}, InvalidOption, "mining_rounds must be"),
     ],

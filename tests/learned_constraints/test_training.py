@@ -148,7 +148,6 @@ def test_inconsistent_data_is_refused():
         ({"epochs": 0}, "epochs must be"),
         ({"batch_size": 0}, "batch_size must be"),
         ({"learning_rate": -1.0}, "learning_rate must be > 0"),
-        ({"optimizer": "sgd9"}, "Unknown optimizer 'sgd9'. Available: adam, rmsprop"),
         ({"validation_fraction": 1.0}, r"validation_fraction must be in \[0, 1\)"),
         ({"patience": 0}, "patience must be"),
         ({"lr_patience": 0}, "lr_patience must be"),
