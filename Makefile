@@ -5,7 +5,6 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-export MUJOCO_GL ?= egl
 
 .PHONY: setup demo test clean
 

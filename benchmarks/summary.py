@@ -83,14 +83,13 @@ def format_markdown(entries: Sequence[Mapping]) -> str:
 def plot_summary(path: str | os.PathLike, rows: Sequence[Mapping], problems: Sequence[str], labels: Sequence[str]) -> None:
     """Success rate, planning time and largest constraint error per problem and constraint (a PNG)."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     entries = summary_table(rows, problems, labels)
-    figure, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    figure = Figure(figsize=(14, 4.2))  # no pyplot, no backend to choose
+    axes = figure.subplots(1, 3)
     width = 0.8 / max(len(labels), 1)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for j, label in enumerate(labels):
         positions = np.arange(len(problems)) + (j - (len(labels) - 1) / 2) * width
         color = colors[j % len(colors)]
@@ -117,7 +116,6 @@ def plot_summary(path: str | os.PathLike, rows: Sequence[Mapping], problems: Seq
     figure.tight_layout()
     with atomic_write(path, "wb") as handle:
         figure.savefig(handle, format="png", dpi=110)
-    plt.close(figure)
 
 
 def write_summary(

@@ -5,14 +5,11 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .atomic_files import atomic_write  # noqa: E402
-from .exceptions import InvalidOption  # noqa: E402
+from .atomic_files import atomic_write
+from .exceptions import InvalidOption
 
 AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -37,7 +34,8 @@ def plot_level_sets(
     """
     if model.ambient_dim != 3:
         raise InvalidOption(f"Level-set pictures need a model with d=3; this one has d={model.ambient_dim}.")
-    figure, axes = plt.subplots(1, len(planes), figsize=(6.0 * len(planes), 5), layout="constrained")
+    figure = Figure(figsize=(6.0 * len(planes), 5), layout="constrained")  # no pyplot, no backend to choose
+    axes = figure.subplots(1, len(planes))
     axes = np.atleast_1d(axes)
     ticks = np.linspace(-extent, extent, resolution)
     for ax, (axis, value) in zip(axes, planes):
@@ -68,4 +66,3 @@ def plot_level_sets(
     with atomic_write(out, "wb") as handle:
         figure.suptitle("Level sets and normals of the learned constraint")
         figure.savefig(handle, format="png", dpi=100)
-    plt.close(figure)

@@ -5,20 +5,17 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
-import matplotlib
+import numpy as np
+import ompl.base as ob
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import ompl.base as ob  # noqa: E402
+from learned_constraints.atomic_files import atomic_write
+from learned_constraints.exceptions import InvalidOption
+from problems.analytic import Paraboloid, Sphere
+from problems.problem import Problem
 
-from learned_constraints.atomic_files import atomic_write  # noqa: E402
-from learned_constraints.exceptions import InvalidOption  # noqa: E402
-from problems.analytic import Paraboloid, Sphere  # noqa: E402
-from problems.problem import Problem  # noqa: E402
-
-from .constraint_stack import StackedConstraint  # noqa: E402
-from .smp import PlanResult  # noqa: E402
+from .constraint_stack import StackedConstraint
+from .smp import PlanResult
 
 STAGE_COLORS = ("tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 
@@ -74,7 +71,7 @@ def plot_plan_3d(
     if problem.ambient_dim != 3:
         raise InvalidOption(f"plot_plan_3d draws 3-D problems; '{problem.name}' has d={problem.ambient_dim}.")
     rng = np.random.default_rng(0)
-    figure = plt.figure(figsize=(7, 7))
+    figure = Figure(figsize=(7, 7))  # no pyplot: no backend to choose, no global figure state
     ax = figure.add_subplot(projection="3d")
     constraints = list(problem.manifolds if constraints is None else constraints)
     for index, (manifold, constraint) in enumerate(zip(problem.manifolds, constraints)):
@@ -103,4 +100,3 @@ def plot_plan_3d(
     ax.legend(loc="upper left")
     with atomic_write(out, "wb") as handle:
         figure.savefig(handle, format="png", dpi=110, bbox_inches="tight")
-    plt.close(figure)

@@ -8,13 +8,9 @@ point is a small sphere on three slide joints) and the robot arms.
 
 from __future__ import annotations
 
-import os
+from collections.abc import Sequence
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before MuJoCo's import, so headless rendering works later
-
-from collections.abc import Sequence  # noqa: E402
-
-import mujoco  # noqa: E402
+import mujoco
 import numpy as np
 import numpy.typing as npt
 

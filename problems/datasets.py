@@ -28,26 +28,23 @@ for the exact residuals.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo reads it once, at import; rendering needs it headless
+import mujoco
+import numpy as np
+from tqdm.auto import tqdm
 
-from collections.abc import Callable  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from typing import Any  # noqa: E402
+from learned_constraints.data_files import write_dataset
+from learned_constraints.exceptions import InvalidOption, unknown_name_error
+from learned_constraints.projection import project_points
+from planners.validity import MujocoValidityChecker
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from learned_constraints.data_files import write_dataset  # noqa: E402
-from learned_constraints.exceptions import InvalidOption, unknown_name_error  # noqa: E402
-from learned_constraints.projection import project_points  # noqa: E402
-from planners.validity import MujocoValidityChecker  # noqa: E402
-
-from .analytic import Sphere, UnitCircle3D  # noqa: E402
-from .dataset_catalog import DATASETS, NAV_CENTER, NAV_RADIUS, PLANE_OFFSET, TILT_TOLERANCE, dataset_info  # noqa: E402
-from .inequalities import WithinBall  # noqa: E402
-from .robot_manifolds import (  # noqa: E402
+from .analytic import Sphere, UnitCircle3D
+from .dataset_catalog import DATASETS, NAV_CENTER, NAV_RADIUS, PLANE_OFFSET, TILT_TOLERANCE, dataset_info
+from .inequalities import WithinBall
+from .robot_manifolds import (
     EndEffectorOnPlane,
     EndEffectorUpright,
     Handover,
@@ -55,7 +52,7 @@ from .robot_manifolds import (  # noqa: E402
     upright_jacobian,
     upright_residual,
 )
-from .robots import Kinematics, axis_jacobian, joint_limits, load_model, robot_info  # noqa: E402
+from .robots import Kinematics, axis_jacobian, joint_limits, load_model, robot_info
 
 GENERATOR = "problems.datasets"
 GENERATOR_VERSION = 1

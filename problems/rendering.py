@@ -1,30 +1,28 @@
 """Offscreen MuJoCo pictures of a robot plan: ghosted poses along the path and the end-effector trace.
 
-Rendering needs an OpenGL context without a display: ``MUJOCO_GL=egl`` (set here, and in
-:mod:`problems.robots`, when the variable is unset, before MuJoCo is imported; MuJoCo reads it once).
+Rendering needs an OpenGL context without a display. MuJoCo picks its backend once, when it is
+first imported, from ``MUJOCO_GL``; where that is unset and there is no display, rendering here
+switches to EGL itself (:func:`_ensure_headless_context`), so no module sets the variable on import.
 With Mesa's software EGL a 640x480 frame takes about a second.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Sequence
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco
+import numpy as np
+import numpy.typing as npt
 
-from collections.abc import Callable, Sequence  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
-
-from learned_constraints.atomic_files import atomic_write, check_writable_destination  # noqa: E402
-from learned_constraints.exceptions import InvalidOption  # noqa: E402
+from learned_constraints.atomic_files import atomic_write, check_writable_destination
+from learned_constraints.exceptions import InvalidOption
 
 TRACE_RGBA = np.array([1.0, 0.85, 0.1, 1.0], dtype=np.float32)
 
 
 def _ensure_headless_context() -> None:
-    """Use EGL when MuJoCo was imported before MUJOCO_GL was set and there is no display.
+    """Use EGL when MUJOCO_GL chose no headless backend (it is usually unset) and there is no display.
 
     MuJoCo picks its OpenGL backend once, when it is first imported (by whichever module came
     first); without a display its default (GLFW) cannot render.

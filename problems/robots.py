@@ -17,21 +17,17 @@ slide, so ``nq = nv = d``). :class:`Kinematics` evaluates site poses and their J
 from __future__ import annotations
 
 import copy
-import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo reads it once, at import; rendering needs it headless
+import mujoco
+import mujoco.batch
+import numpy as np
+import numpy.typing as npt
 
-from collections.abc import Sequence  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import mujoco  # noqa: E402
-import mujoco.batch  # noqa: E402
-import numpy as np  # noqa: E402
-import numpy.typing as npt  # noqa: E402
-
-from learned_constraints.exceptions import InvalidOption, unknown_name_error  # noqa: E402
-from learned_constraints.validation import check_samples  # noqa: E402
+from learned_constraints.exceptions import InvalidOption, unknown_name_error
+from learned_constraints.validation import check_samples
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 
