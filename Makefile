@@ -22,6 +22,8 @@ demo: $(STAMP)
 	$(PY) -m learned_constraints.demo --out demo
 
 test: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q -n auto --dist loadfile
 
 clean:

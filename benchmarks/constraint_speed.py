@@ -149,7 +149,7 @@ def run(options: BenchmarkOptions) -> None:
     results = {name: [] for name in constraints}
     names = list(constraints)
     for run_index in tqdm(range(options.runs), desc="runs", disable=not options.progress, file=sys.stderr):
-        order = names[run_index % len(names):] + names[: run_index % len(names)]
+        order = names[run_index % len(names) :] + names[: run_index % len(names)]
         for name in order:
             if name == "autograd" and run_index >= options.autograd_runs:
                 continue
@@ -173,8 +173,9 @@ def save_results(options: BenchmarkOptions, rates, results) -> None:
             name: {
                 "function_callbacks_per_s": rates[name][0],
                 "projections_per_s": rates[name][1],
-                "runs": [{"exact": ok, "time_s": t, "max_sphere_error": None if np.isnan(e) else e}
-                         for ok, t, e in runs],
+                "runs": [
+                    {"exact": ok, "time_s": t, "max_sphere_error": None if np.isnan(e) else e} for ok, t, e in runs
+                ],
             }
             for name, runs in results.items()
         },
@@ -186,12 +187,16 @@ def save_results(options: BenchmarkOptions, rates, results) -> None:
 
 def report(options: BenchmarkOptions, model, rates, results) -> None:
     versions = package_versions()
-    print(f"\nseed {options.seed}, d=3, l=1, RRTConnect, {options.time_limit:g} s limit, "
-          f"model {type(model).__name__}; " + ", ".join(f"{k} {v}" for k, v in versions.items()))
+    print(
+        f"\nseed {options.seed}, d=3, l=1, RRTConnect, {options.time_limit:g} s limit, "
+        f"model {type(model).__name__}; " + ", ".join(f"{k} {v}" for k, v in versions.items())
+    )
     base_time = np.median([t for ok, t, _ in results["analytic"]])
     base_f, base_p = rates["analytic"]
-    header = (f"{'path':<20}{'f calls/s':>11}{'proj/s':>9}{'solved':>9}{'median s':>10}"
-              f"{'max |q|-1':>11}{'time/analytic':>15}{'f/s ratio':>11}{'proj/s ratio':>14}")
+    header = (
+        f"{'path':<20}{'f calls/s':>11}{'proj/s':>9}{'solved':>9}{'median s':>10}"
+        f"{'max |q|-1':>11}{'time/analytic':>15}{'f/s ratio':>11}{'proj/s ratio':>14}"
+    )
     print(header)
     print("-" * len(header))
     for name, runs in results.items():
@@ -202,16 +207,20 @@ def report(options: BenchmarkOptions, model, rates, results) -> None:
         errors = [e for ok, _, e in runs if ok]
         max_error = max(errors) if errors else float("nan")
         f_rate, p_rate = rates[name]
-        print(f"{name:<20}{f_rate:>11.0f}{p_rate:>9.0f}{sum(exact):>5}/{len(runs):<3}{median_time:>10.4f}"
-              f"{max_error:>11.2e}{median_time / base_time:>14.2f}x{f_rate / base_f:>10.2f}x{p_rate / base_p:>13.2f}x")
+        print(
+            f"{name:<20}{f_rate:>11.0f}{p_rate:>9.0f}{sum(exact):>5}/{len(runs):<3}{median_time:>10.4f}"
+            f"{max_error:>11.2e}{median_time / base_time:>14.2f}x{f_rate / base_f:>10.2f}x{p_rate / base_p:>13.2f}x"
+        )
     compiled = results["compiled"]
     passed = (
         all(ok for ok, _, _ in compiled)
         and np.median([t for _, t, _ in compiled]) <= base_time
         and max(e for _, _, e in compiled) <= 1e-2
     )
-    print(f"\nacceptance (compiled solves every run, median time <= analytic, paths within 1e-2 of the "
-          f"sphere): {'met' if passed else 'NOT met'}")
+    print(
+        f"\nacceptance (compiled solves every run, median time <= analytic, paths within 1e-2 of the "
+        f"sphere): {'met' if passed else 'NOT met'}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -227,8 +236,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         options = BenchmarkOptions(
-            runs=args.runs, autograd_runs=args.autograd_runs, time_limit=args.time, n_train=args.n_train,
-            seed=args.seed, model_path=args.model, out=args.out, progress=not args.no_progress,
+            runs=args.runs,
+            autograd_runs=args.autograd_runs,
+            time_limit=args.time,
+            n_train=args.n_train,
+            seed=args.seed,
+            model_path=args.model,
+            out=args.out,
+            progress=not args.no_progress,
         )
         run(options)
     except lc.LearnedConstraintsError as error:

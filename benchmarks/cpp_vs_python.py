@@ -89,8 +89,16 @@ def learned_sphere(options: BenchmarkOptions):
     path = options.model_path or Path(tempfile.gettempdir()) / "learned_constraints_bench" / (
         f"cpp_vs_python_sphere_n{options.n_train}_e{options.epochs}_seed{options.seed}.npz"
     )
-    return cached_learned_sphere(path, options.n_train, options.seed, options.progress,
-                                 codim=1, epochs=options.epochs, batch_size=32, patience=None)
+    return cached_learned_sphere(
+        path,
+        options.n_train,
+        options.seed,
+        options.progress,
+        codim=1,
+        epochs=options.epochs,
+        batch_size=32,
+        patience=None,
+    )
 
 
 def build_cpp_planner(model, build_dir: Path) -> Path:
@@ -107,12 +115,20 @@ def build_cpp_planner(model, build_dir: Path) -> Path:
     flags = ["-O2", "-std=c++14", f"-I{Path(ompl[-1]).parents[2]}", "-I/usr/include/eigen3"]
     units = {
         "plan_sphere.o": [str(CPP_DIR / "plan_sphere.cpp")],
-        "learned_constraint.o": [f"-I{export_dir}", f'-DLC_CONSTRAINT_HEADER="{CLASS_NAME}.h"',
-                                 f"-DLC_CONSTRAINT_CLASS={CLASS_NAME}", str(CPP_DIR / "learned_constraint.cpp")],
+        "learned_constraint.o": [
+            f"-I{export_dir}",
+            f'-DLC_CONSTRAINT_HEADER="{CLASS_NAME}.h"',
+            f"-DLC_CONSTRAINT_CLASS={CLASS_NAME}",
+            str(CPP_DIR / "learned_constraint.cpp"),
+        ],
     }
     started = time.perf_counter()
-    compiles = [subprocess.Popen([compiler, *flags, "-c", *sources, "-o", str(build_dir / name)],
-                                 stderr=subprocess.PIPE, text=True) for name, sources in units.items()]
+    compiles = [
+        subprocess.Popen(
+            [compiler, *flags, "-c", *sources, "-o", str(build_dir / name)], stderr=subprocess.PIPE, text=True
+        )
+        for name, sources in units.items()
+    ]
     for process in compiles:
         if process.wait() != 0:
             raise RuntimeError(f"compiling failed: {process.stderr.read()}")
@@ -168,8 +184,9 @@ def run(options: BenchmarkOptions) -> None:
     with tempfile.TemporaryDirectory(prefix="cpp_vs_python_") as build:
         program = build_cpp_planner(model, Path(build))
         command = [str(program), "serve", str(ompl_seed), repr(options.time_limit)]
-        with subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True) as server:
+        with subprocess.Popen(
+            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        ) as server:
             solve_cpp(server)  # warm-up on both sides (first use of the code and the allocator)
             solve_python(constraint, start, goal, options.time_limit)
             for index in range(options.runs):
@@ -189,23 +206,31 @@ def run(options: BenchmarkOptions) -> None:
 
 def report(options: BenchmarkOptions, model, results: dict[str, list[Solve]]) -> None:
     versions = package_versions()
-    print(f"\nsphere with a gap, seed {options.seed}, d={model.ambient_dim}, l={model.codim}, ProjectedStateSpace + "
-          f"RRTConnect, {options.time_limit:g} s limit, {options.runs} solves each, alternated; "
-          + ", ".join(f"{name} {version}" for name, version in versions.items()))
+    print(
+        f"\nsphere with a gap, seed {options.seed}, d={model.ambient_dim}, l={model.codim}, ProjectedStateSpace + "
+        f"RRTConnect, {options.time_limit:g} s limit, {options.runs} solves each, alternated; "
+        + ", ".join(f"{name} {version}" for name, version in versions.items())
+    )
     table = {name: np.array([run[1:] for run in runs], dtype=np.float64) for name, runs in results.items()}
     medians = {}
-    for name, label in (("cpp", "exported C++ header (OMPL 1.5.2, C++ validity)"),
-                        ("python", "lc.LearnedConstraint (ompl 2.0.1 wheel, Python validity)")):
+    for name, label in (
+        ("cpp", "exported C++ header (OMPL 1.5.2, C++ validity)"),
+        ("python", "lc.LearnedConstraint (ompl 2.0.1 wheel, Python validity)"),
+    ):
         wall, cpu, projections = table[name].T
         per_projection = cpu.sum() / projections.sum() * 1e6
         medians[name] = (np.median(wall), np.median(cpu), per_projection)
-        print(f"  {name:<7} {label}\n          solved {sum(run[0] for run in results[name])}/{len(wall)}, "
-              f"median solve {np.median(wall):.4f} s (quartiles {np.quantile(wall, 0.25):.4f}-"
-              f"{np.quantile(wall, 0.75):.4f}), median CPU {np.median(cpu):.4f} s, median "
-              f"{np.median(projections):.0f} projections, {per_projection:.2f} us CPU per projection")
+        print(
+            f"  {name:<7} {label}\n          solved {sum(run[0] for run in results[name])}/{len(wall)}, "
+            f"median solve {np.median(wall):.4f} s (quartiles {np.quantile(wall, 0.25):.4f}-"
+            f"{np.quantile(wall, 0.75):.4f}), median CPU {np.median(cpu):.4f} s, median "
+            f"{np.median(projections):.0f} projections, {per_projection:.2f} us CPU per projection"
+        )
     cpp, python = medians["cpp"], medians["python"]
-    print(f"  ratio python / cpp: median solve time {python[0] / cpp[0]:.2f}x, median CPU time "
-          f"{python[1] / cpp[1]:.2f}x, CPU per projection (work-normalised) {python[2] / cpp[2]:.2f}x")
+    print(
+        f"  ratio python / cpp: median solve time {python[0] / cpp[0]:.2f}x, median CPU time "
+        f"{python[1] / cpp[1]:.2f}x, CPU per projection (work-normalised) {python[2] / cpp[2]:.2f}x"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -219,8 +244,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     try:
-        options = BenchmarkOptions(runs=args.runs, time_limit=args.time, seed=args.seed, n_train=args.n_train,
-                                   epochs=args.epochs, model_path=args.model, progress=not args.no_progress)
+        options = BenchmarkOptions(
+            runs=args.runs,
+            time_limit=args.time,
+            seed=args.seed,
+            n_train=args.n_train,
+            epochs=args.epochs,
+            model_path=args.model,
+            progress=not args.no_progress,
+        )
         run(options)
     except lc.LearnedConstraintsError as error:
         print(f"error: {error}", file=sys.stderr)

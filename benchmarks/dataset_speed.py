@@ -24,11 +24,19 @@ def main(names: list[str]) -> None:
         q, meta = generate_dataset(name, seed=0, progress=False)
         elapsed = time.perf_counter() - start
         error = float(np.abs(ground_truth_for(meta).h(q)).max())
-        rows[name] = {"n": len(q), "d": meta["ambient_dim"], "l": meta["codim"], "seconds": elapsed,
-                      "acceptance": meta.get("acceptance"), "max_abs_h": error}
+        rows[name] = {
+            "n": len(q),
+            "d": meta["ambient_dim"],
+            "l": meta["codim"],
+            "seconds": elapsed,
+            "acceptance": meta.get("acceptance"),
+            "max_abs_h": error,
+        }
         acceptance = "-" if meta.get("acceptance") is None else f"{meta['acceptance']:.2f}"
-        print(f"{name:9s} N={len(q):6d} d={meta['ambient_dim']} l={meta['codim']}  {elapsed:7.2f} s  "
-              f"{len(q) / elapsed:9.0f} pts/s  acceptance {acceptance:>4s}  max|h| {error:.1e}")
+        print(
+            f"{name:9s} N={len(q):6d} d={meta['ambient_dim']} l={meta['codim']}  {elapsed:7.2f} s  "
+            f"{len(q) / elapsed:9.0f} pts/s  acceptance {acceptance:>4s}  max|h| {error:.1e}"
+        )
     print(json.dumps(rows))
 
 

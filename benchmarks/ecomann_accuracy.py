@@ -67,13 +67,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.datasets:
         row = run_one(name, args.seed, args.n)
         rows.append(row)
+        median_error = row["median_true_error"]
         print(
             f"{name:9s} N={row['n_samples']:6d} d={row['ambient_dim']} l={row['codim_true']} "
             f"l_est={row['codim_estimated']} train {row['train_seconds']:7.1f} s "
-            f"({row['epochs_run']} epochs, best {row['best_epoch']}, mined {row['mined_points']})  success {100 * row['success_fraction']:5.1f} %  "
-            f"median err {row['median_true_error'] if row['median_true_error'] is None else round(row['median_true_error'], 4)}  "
+            f"({row['epochs_run']} epochs, best {row['best_epoch']}, mined {row['mined_points']})  "
+            f"success {100 * row['success_fraction']:5.1f} %  "
+            f"median err {median_error if median_error is None else round(median_error, 4)}  "
             f"({row['split_summary']})  "
-            f"projection not kept to the box: {100 * row['unbounded_success_fraction']:5.1f} % ({row['unbounded_split_summary']})  "
+            f"projection not kept to the box: {100 * row['unbounded_success_fraction']:5.1f} % "
+            f"({row['unbounded_split_summary']})  "
             f"learned |h| {row['learned_h_mean']:.4f} +- {row['learned_h_std']:.4f}",
             flush=True,
         )

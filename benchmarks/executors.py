@@ -19,8 +19,15 @@ from . import jobs as jobs_module
 from .jobs import Job, failed_row, run_job
 
 START_METHODS = ("spawn", "forkserver")
-FORKSERVER_PRELOAD = ["benchmarks.jobs", "planners", "problems.registry", "problems.hourglass", "learned_constraints.constraint",
-                      "learned_constraints.ecomann", "learned_constraints.vae"]
+FORKSERVER_PRELOAD = [
+    "benchmarks.jobs",
+    "planners",
+    "problems.registry",
+    "problems.hourglass",
+    "learned_constraints.constraint",
+    "learned_constraints.ecomann",
+    "learned_constraints.vae",
+]
 """Modules the fork server imports once (importing OMPL does not start its random numbers)."""
 
 

@@ -110,17 +110,22 @@ def run_job(job: Job) -> dict:
 
     torch.set_num_threads(1)
     ou.setLogLevel(ou.LOG_ERROR)
-    import learned_constraints.ecomann  # noqa: F401  (registers the checkpoint kinds)
-    import learned_constraints.vae  # noqa: F401
     from planners import SMPOptions, constraints_with_model, plan
     from problems.registry import get_problem
 
     problem = get_problem(job.problem)
     target = problem.manifolds[problem.learnable]
     row: dict = {
-        "problem": job.problem, "constraint": job.constraint, "label": job.label, "run": job.run,
-        "seed": job.seed, "n_stages": problem.n_stages, "d": problem.ambient_dim, "l": target.codim,
-        "model": job.model_path or "", "versions": _versions(),
+        "problem": job.problem,
+        "constraint": job.constraint,
+        "label": job.label,
+        "run": job.run,
+        "seed": job.seed,
+        "n_stages": problem.n_stages,
+        "d": problem.ambient_dim,
+        "l": target.codim,
+        "model": job.model_path or "",
+        "versions": _versions(),
     }
     model = job.model_path
     with tempfile.TemporaryDirectory() as scratch:
@@ -135,8 +140,11 @@ def run_job(job: Job) -> dict:
     result = plan(problem, SMPOptions(seed=job.seed, time_limit=job.time_limit), constraints)
     row.update(
         ompl_seed=int(ou.RNG.getSeed()),  # differs from seed if OMPL's random numbers had started before
-        solved=bool(result.solved), time_s=float(result.time_s), collision_checks=int(result.n_collision_checks),
-        hit_time_cap=bool(result.hit_time_cap), failed_stage=result.failed_stage or "",
+        solved=bool(result.solved),
+        time_s=float(result.time_s),
+        collision_checks=int(result.n_collision_checks),
+        hit_time_cap=bool(result.hit_time_cap),
+        failed_stage=result.failed_stage or "",
     )
     if counters:
         row["projections"] = sum(c.calls for c in counters)
@@ -151,7 +159,9 @@ def run_job(job: Job) -> dict:
             on_stage = result.stage_index == i
             if on_stage.any():
                 errors[on_stage] = manifold.error(result.path[on_stage])
-        row.update(path_length=float(result.path_length), max_error=float(errors.max()), mean_error=float(errors.mean()))
+        row.update(
+            path_length=float(result.path_length), max_error=float(errors.max()), mean_error=float(errors.mean())
+        )
     row["wall_s"] = time.perf_counter() - started
     return row
 
@@ -159,5 +169,13 @@ def run_job(job: Job) -> dict:
 def failed_row(job: Job, error: BaseException) -> dict:
     """The row of a run whose worker raised or died (``error`` set; resume runs it again)."""
     message = f"{type(error).__name__}: {error}".replace("\n", " ")
-    return {"problem": job.problem, "constraint": job.constraint, "label": job.label, "run": job.run,
-            "seed": job.seed, "solved": False, "model": job.model_path or "", "error": message[:500]}
+    return {
+        "problem": job.problem,
+        "constraint": job.constraint,
+        "label": job.label,
+        "run": job.run,
+        "seed": job.seed,
+        "solved": False,
+        "model": job.model_path or "",
+        "error": message[:500],
+    }

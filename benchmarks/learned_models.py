@@ -62,8 +62,11 @@ def _settings_hash(estimator) -> str:
     import learned_constraints
 
     settings = {name: value for name, value in vars(estimator).items() if name != "progress"}
-    text = json.dumps([type(estimator).__name__, settings, _source_hash(Path(learned_constraints.__file__).parent)],
-                      sort_keys=True, default=repr)
+    text = json.dumps(
+        [type(estimator).__name__, settings, _source_hash(Path(learned_constraints.__file__).parent)],
+        sort_keys=True,
+        default=repr,
+    )
     return hashlib.sha256(text.encode()).hexdigest()
 
 

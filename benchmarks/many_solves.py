@@ -48,8 +48,10 @@ def main() -> None:
             print(f"after {(index + 1) * solves_per_plan} solves: {baseline:.1f} MB", flush=True)
     gc.collect()
     final = resident_megabytes()
-    print(f"after {n_plans * solves_per_plan} solves: {final:.1f} MB; growth since warm-up "
-          f"{final - baseline:+.1f} MB; {solved}/{n_plans} plans solved; {time.perf_counter() - started:.0f} s")
+    print(
+        f"after {n_plans * solves_per_plan} solves: {final:.1f} MB; growth since warm-up "
+        f"{final - baseline:+.1f} MB; {solved}/{n_plans} plans solved; {time.perf_counter() - started:.0f} s"
+    )
 
 
 if __name__ == "__main__":

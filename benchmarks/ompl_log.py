@@ -148,7 +148,9 @@ def _cpu_info() -> str:
             models = [line.split(":", 1)[1].strip() for line in handle if line.startswith("model name")]
     except OSError:
         models = []
-    return f"{platform.processor() or platform.machine()}; {len(models)} x {models[0]}" if models else platform.machine()
+    return (
+        f"{platform.processor() or platform.machine()}; {len(models)} x {models[0]}" if models else platform.machine()
+    )
 
 
 def format_log(experiment: Experiment) -> str:
@@ -157,7 +159,10 @@ def format_log(experiment: Experiment) -> str:
         f"OMPL version {experiment.version}",
         f"Experiment {_one_token(experiment.name, 'experiment name')}",
         f"{len(experiment.properties)} experiment properties",
-        *(f"{_one_token(name, 'property name')} {sql_type} = {_value(value)}" for name, sql_type, value in experiment.properties),
+        *(
+            f"{_one_token(name, 'property name')} {sql_type} = {_value(value)}"
+            for name, sql_type, value in experiment.properties
+        ),
         f"Running on {_one_token(platform.node() or 'localhost', 'host name')}",
         f"Starting at {experiment.date}",
         *_block(experiment.setup),
@@ -249,11 +254,17 @@ def benchmark_experiments(
     def planners_of(problem: str, prefix: str) -> list[Planner]:
         planners = []
         for spec, label in constraints:
-            runs = sorted((r for r in good if r["problem"] == problem and r["constraint"] == spec), key=lambda r: r["run"])
+            runs = sorted(
+                (r for r in good if r["problem"] == problem and r["constraint"] == spec), key=lambda r: r["run"]
+            )
             n_stages = max((int(r.get("n_stages") or 0) for r in runs), default=0)
             model = next((r.get("model") for r in runs if r.get("model")), "")
-            settings = [("problem", "VARCHAR(128)", problem), ("constraint", "VARCHAR(128)", spec),
-                        ("model", "VARCHAR(1024)", model or "none"), ("time_limit", "REAL", float(time_limits[problem]))]
+            settings = [
+                ("problem", "VARCHAR(128)", problem),
+                ("constraint", "VARCHAR(128)", spec),
+                ("model", "VARCHAR(1024)", model or "none"),
+                ("time_limit", "REAL", float(time_limits[problem])),
+            ]
             planners.append(Planner(prefix + label, settings, [*RUN_FIELDS, *_stage_fields(n_stages)], runs))
         return planners
 
@@ -262,14 +273,19 @@ def benchmark_experiments(
     common = dict(total_time=total_time, seed=seed, setup=setup, date=date)
     logs = {
         "results.log": Experiment(
-            name="learned-constraints" if several else problems[0], planners=combined,
+            name="learned-constraints" if several else problems[0],
+            planners=combined,
             time_limit=max(time_limits.values()),
-            properties=[("problems", "VARCHAR(1024)", ",".join(problems))], **common,
+            properties=[("problems", "VARCHAR(1024)", ",".join(problems))],
+            **common,
         )
     }
     for problem in problems:
         logs[f"ompl/{problem}.log"] = Experiment(
-            name=problem, planners=planners_of(problem, ""), time_limit=time_limits[problem],
-            properties=[("problems", "VARCHAR(1024)", problem)], **common,
+            name=problem,
+            planners=planners_of(problem, ""),
+            time_limit=time_limits[problem],
+            properties=[("problems", "VARCHAR(1024)", problem)],
+            **common,
         )
     return logs

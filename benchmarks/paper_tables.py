@@ -34,7 +34,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 
 import learned_constraints as lc
@@ -118,7 +117,10 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int, ecomann_sour
         "",
     ]
     if ecomann_source is not None:
-        lines += [f"The ECoMaNN rows are copied from an earlier run of this script with the same seed: `{ecomann_source}`.", ""]
+        lines += [
+            f"The ECoMaNN rows are copied from an earlier run of this script with the same seed: `{ecomann_source}`.",
+            "",
+        ]
     lines += [
         "## Table I (Experiment A): h on the datasets",
         "",
@@ -127,12 +129,19 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int, ecomann_sour
         header,
         rule,
         "| VAE (paper) | " + " | ".join(_pair(PAPER[n].vae_reconstruction) for n in names) + " |",
-        "| VAE (ours, paper preset) | " + " | ".join(_ours(records[n], "vae_paper", "reconstruction_mean", "reconstruction_std") for n in names) + " |",
-        "| VAE (ours) | " + " | ".join(_ours(records[n], "vae", "reconstruction_mean", "reconstruction_std") for n in names) + " |",
+        "| VAE (ours, paper preset) | "
+        + " | ".join(_ours(records[n], "vae_paper", "reconstruction_mean", "reconstruction_std") for n in names)
+        + " |",
+        "| VAE (ours) | "
+        + " | ".join(_ours(records[n], "vae", "reconstruction_mean", "reconstruction_std") for n in names)
+        + " |",
         "| ECoMaNN (paper) | " + " | ".join(_pair(PAPER[n].ecomann) for n in names) + " |",
-        "| ECoMaNN (ours) | " + " | ".join(_ours(records[n], "ecomann", "learned_h_mean", "learned_h_std") for n in names) + " |",
+        "| ECoMaNN (ours) | "
+        + " | ".join(_ours(records[n], "ecomann", "learned_h_mean", "learned_h_std") for n in names)
+        + " |",
         "",
-        "ECoMaNN projection success (ours; 1000 probes uniform in the data's box, projected within it, converged and ||h_true|| < 0.1):",
+        "ECoMaNN projection success (ours; 1000 probes uniform in the data's box, projected within it, "
+        "converged and ||h_true|| < 0.1):",
         "",
         "| dataset | success | median ||h_true|| of successes |",
         "|---|---|---|",
@@ -141,7 +150,9 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int, ecomann_sour
         report = records[name].get("ecomann")
         if report is not None:
             median = report["median_true_error"]
-            lines.append(f"| {name} | {report['success_fraction']:.3f} | {'N/A' if median is None else f'{median:.4f}'} |")
+            lines.append(
+                f"| {name} | {report['success_fraction']:.3f} | {'N/A' if median is None else f'{median:.4f}'} |"
+            )
     lines += [
         "",
         "## Table II (Experiment B): ground-truth h on generated configurations",
@@ -149,8 +160,12 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int, ecomann_sour
         header,
         rule,
         "| VAE (paper) | " + " | ".join(_pair(PAPER[n].vae_generated) for n in names) + " |",
-        "| VAE (ours, paper preset) | " + " | ".join(_ours(records[n], "vae_paper", "generated_mean", "generated_std") for n in names) + " |",
-        "| VAE (ours) | " + " | ".join(_ours(records[n], "vae", "generated_mean", "generated_std") for n in names) + " |",
+        "| VAE (ours, paper preset) | "
+        + " | ".join(_ours(records[n], "vae_paper", "generated_mean", "generated_std") for n in names)
+        + " |",
+        "| VAE (ours) | "
+        + " | ".join(_ours(records[n], "vae", "generated_mean", "generated_std") for n in names)
+        + " |",
         "",
         "Acceptance and coverage of our generated configurations:",
         "",
@@ -178,8 +193,10 @@ def markdown(records: dict[str, dict], seed: int, n_generated: int, ecomann_sour
         "Inequality datasets (nav, tilt): our h is the violation (0 inside), the paper's h_M the raw implicit "
         "function, so the means are not the same quantity; the inside share is the comparable figure.",
         "",
-        "Training time [s]: " + ", ".join(
-            f"{n}: VAE {records[n]['vae_train_s']:.0f}, paper preset {records[n].get('vae_paper_train_s', float('nan')):.0f}"
+        "Training time [s]: "
+        + ", ".join(
+            f"{n}: VAE {records[n]['vae_train_s']:.0f}, "
+            f"paper preset {records[n].get('vae_paper_train_s', float('nan')):.0f}"
             + (f", ECoMaNN {records[n]['ecomann_train_s']:.0f}" if "ecomann_train_s" in records[n] else "")
             for n in names
         ),
@@ -229,8 +246,12 @@ def main(argv: list[str] | None = None) -> int:
             f"{name}: VAE A {vae['reconstruction_mean']:.3f}±{vae['reconstruction_std']:.3f}  "
             f"B {vae['generated_mean']:.3f}±{vae['generated_std']:.3f} (paper {PAPER[name].vae_generated[0]})  "
             f"coverage {vae['coverage']:.3f} range {min(vae['range_ratio']):.2f}"
-            + ("" if ecomann is None else f"  ECoMaNN ||h|| {ecomann['learned_h_mean']:.3f}±{ecomann['learned_h_std']:.3f} "
-               f"success {ecomann['success_fraction']:.3f}"),
+            + (
+                ""
+                if ecomann is None
+                else f"  ECoMaNN ||h|| {ecomann['learned_h_mean']:.3f}±{ecomann['learned_h_std']:.3f} "
+                f"success {ecomann['success_fraction']:.3f}"
+            ),
             file=sys.stderr,
             flush=True,
         )

@@ -42,7 +42,9 @@ class Scenario:
         if not self.time_limit > 0:
             raise InvalidOption(f"Scenario '{self.problem}': time_limit must be > 0, got {self.time_limit}.")
         if self.training_points < 10:
-            raise InvalidOption(f"Scenario '{self.problem}': training_points must be >= 10, got {self.training_points}.")
+            raise InvalidOption(
+                f"Scenario '{self.problem}': training_points must be >= 10, got {self.training_points}."
+            )
 
 
 SCENARIOS: dict[str, Scenario] = {

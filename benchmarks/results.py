@@ -18,9 +18,30 @@ from learned_constraints.exceptions import InvalidOption
 CONFIG_FILE = "benchmark.json"
 RESULTS_FILE = "results.csv"
 BASE_COLUMNS = (
-    "problem", "constraint", "label", "run", "seed", "solved", "time_s", "wall_s", "path_length",
-    "ompl_seed", "max_error", "mean_error", "projections", "projection_failures", "learned_projection_failures",
-    "collision_checks", "hit_time_cap", "failed_stage", "n_stages", "d", "l", "model", "error", "versions",
+    "problem",
+    "constraint",
+    "label",
+    "run",
+    "seed",
+    "solved",
+    "time_s",
+    "wall_s",
+    "path_length",
+    "ompl_seed",
+    "max_error",
+    "mean_error",
+    "projections",
+    "projection_failures",
+    "learned_projection_failures",
+    "collision_checks",
+    "hit_time_cap",
+    "failed_stage",
+    "n_stages",
+    "d",
+    "l",
+    "model",
+    "error",
+    "versions",
 )
 """CSV columns before the per-stage ones (``stage<i>_time_s``, ``stage<i>_path_length``)."""
 

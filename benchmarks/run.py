@@ -20,7 +20,7 @@ import platform
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
@@ -31,8 +31,16 @@ from .learned_models import LEARNED_KINDS, cached_model_path, check_constraint_s
 from .registry import Scenario, get_scenario
 from .results import RESULTS_FILE, prepare_folder, read_results, result_columns, write_results
 
-__all__ = ["BenchmarkOptions", "BenchmarkReport", "Job", "plan_jobs", "read_results", "run_benchmark", "run_job",
-           "write_results"]
+__all__ = [
+    "BenchmarkOptions",
+    "BenchmarkReport",
+    "Job",
+    "plan_jobs",
+    "read_results",
+    "run_benchmark",
+    "run_job",
+    "write_results",
+]
 
 
 @dataclass(frozen=True)
@@ -123,11 +131,15 @@ def _config(options: BenchmarkOptions, scenarios: Sequence[Scenario], time_limit
         "constraints": list(options.constraints),
         "time_limits": time_limits,
         "seed": options.seed,
-        "training": {s.problem: {"dataset": s.dataset, "n": s.training_points, "seed": s.training_seed} for s in scenarios},
+        "training": {
+            s.problem: {"dataset": s.dataset, "n": s.training_points, "seed": s.training_seed} for s in scenarios
+        },
     }
 
 
-def plan_jobs(options: BenchmarkOptions, scenarios: Sequence[Scenario], models: dict[tuple[str, str], str | None]) -> list[Job]:
+def plan_jobs(
+    options: BenchmarkOptions, scenarios: Sequence[Scenario], models: dict[tuple[str, str], str | None]
+) -> list[Job]:
     """Every run of the benchmark, problem by problem, run-major (so partial results stay balanced)."""
     jobs = []
     for scenario in scenarios:
@@ -135,14 +147,22 @@ def plan_jobs(options: BenchmarkOptions, scenarios: Sequence[Scenario], models: 
         time_limit = options.time_limit or scenario.time_limit
         for run in range(runs):
             for constraint in options.constraints:
-                jobs.append(Job(scenario.problem, constraint, constraint_label(constraint), models[(scenario.problem, constraint)],
-                                run, options.seed + run, time_limit, options.count_projections))
+                jobs.append(
+                    Job(
+                        scenario.problem,
+                        constraint,
+                        constraint_label(constraint),
+                        models[(scenario.problem, constraint)],
+                        run,
+                        options.seed + run,
+                        time_limit,
+                        options.count_projections,
+                    )
+                )
     return jobs
 
 
 def _check_model(problem_name: str, path: str) -> None:
-    import learned_constraints.ecomann  # noqa: F401  (registers the checkpoint kinds)
-    import learned_constraints.vae  # noqa: F401
     from learned_constraints.checkpoints import load
     from learned_constraints.exceptions import DimensionMismatch
     from problems.registry import get_problem
@@ -161,13 +181,17 @@ def _setup_text(options: BenchmarkOptions, scenarios: Sequence[Scenario], models
     from planners import SMPOptions
     from problems.registry import get_problem
 
-    lines = ["learned-constraints benchmark: sequential manifold planning (SMP) on OMPL",
-             f"SMP options: {SMPOptions()} (seed and time_limit set per run)",
-             f"seeds: run r uses {options.seed} + r; each run in a fresh spawned process"]
+    lines = [
+        "learned-constraints benchmark: sequential manifold planning (SMP) on OMPL",
+        f"SMP options: {SMPOptions()} (seed and time_limit set per run)",
+        f"seeds: run r uses {options.seed} + r; each run in a fresh spawned process",
+    ]
     for scenario in scenarios:
         problem = get_problem(scenario.problem)
-        lines.append(f"problem {problem.name}: {problem.description}; d={problem.ambient_dim}; learnable stage "
-                     f"{problem.learnable} ({problem.names_of_stages()[problem.learnable]}), dataset {scenario.dataset}")
+        lines.append(
+            f"problem {problem.name}: {problem.description}; d={problem.ambient_dim}; learnable stage "
+            f"{problem.learnable} ({problem.names_of_stages()[problem.learnable]}), dataset {scenario.dataset}"
+        )
         for spec in options.constraints:
             lines.append(f"  {constraint_label(spec)}: {models[(scenario.problem, spec)] or 'analytic manifolds'}")
     return "\n".join(lines)
@@ -194,7 +218,7 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
     from .summary import write_summary
 
     started = time.perf_counter()
-    date = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
+    date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     scenarios = [get_scenario(name) for name in options.problems]
     for spec in options.constraints:
         check_constraint_spec(spec)
@@ -229,25 +253,42 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
         results = run_ray(todo, options.ray_address)
     else:
         results = run_local(todo, min(options.workers, max(len(todo), 1)), options.start_method)
-    with tqdm(total=len(jobs), initial=len(jobs) - len(todo), desc="benchmark", unit="run",
-              disable=not options.progress) as bar:
+    with tqdm(
+        total=len(jobs), initial=len(jobs) - len(todo), desc="benchmark", unit="run", disable=not options.progress
+    ) as bar:
         for _, row in results:
             rows.append(row)
             write_results(out / RESULTS_FILE, rows, columns)
             bar.update(1)
-            bar.set_postfix_str(f"{row['problem']} {row['label']} run {row['run']}: "
-                                f"{'error' if row.get('error') else 'solved' if row['solved'] else 'unsolved'}")
+            bar.set_postfix_str(
+                f"{row['problem']} {row['label']} run {row['run']}: "
+                f"{'error' if row.get('error') else 'solved' if row['solved'] else 'unsolved'}"
+            )
             if on_row is not None:
                 on_row(row)
     wall = time.perf_counter() - started
     labelled = [(spec, constraint_label(spec)) for spec in options.constraints]
-    logs = benchmark_experiments(rows, list(options.problems), labelled, time_limits, wall, options.seed, date,
-                                 _setup_text(options, scenarios, models))
+    logs = benchmark_experiments(
+        rows,
+        list(options.problems),
+        labelled,
+        time_limits,
+        wall,
+        options.seed,
+        date,
+        _setup_text(options, scenarios, models),
+    )
     for name, experiment in logs.items():
         (out / name).parent.mkdir(parents=True, exist_ok=True)
         write_log(out / name, experiment)
-    how = "Ray" if options.use_ray or options.ray_address is not None else f"{options.workers} worker(s), {options.start_method}"
-    note = (f"{len(rows)} runs ({len(todo)} in this call: wall time {wall:.0f} s with {how}; {os.cpu_count()} CPUs, "
-            f"load average {os.getloadavg()[0]:.1f} at the end); started {date} on {platform.node()}.")
+    how = (
+        "Ray"
+        if options.use_ray or options.ray_address is not None
+        else f"{options.workers} worker(s), {options.start_method}"
+    )
+    note = (
+        f"{len(rows)} runs ({len(todo)} in this call: wall time {wall:.0f} s with {how}; {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.1f} at the end); started {date} on {platform.node()}."
+    )
     write_summary(out, rows, list(options.problems), [constraint_label(c) for c in options.constraints], note)
     return BenchmarkReport(rows=rows, wall_s=wall, n_ran=len(todo), out=out)

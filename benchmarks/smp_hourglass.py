@@ -20,8 +20,18 @@ from problems.registry import get_problem
 
 
 def run_plan(problem: str, seed: int, constraint: str) -> dict:
-    command = [sys.executable, "-m", "learned_constraints", "plan", problem, "--seed", str(seed),
-               "--constraint", constraint, "--json"]
+    command = [
+        sys.executable,
+        "-m",
+        "learned_constraints",
+        "plan",
+        problem,
+        "--seed",
+        str(seed),
+        "--constraint",
+        constraint,
+        "--json",
+    ]
     completed = subprocess.run(command, capture_output=True, text=True)
     if completed.returncode not in (0, 1) or not completed.stdout.strip():
         raise RuntimeError(f"plan {problem} --seed {seed} failed ({completed.returncode}): {completed.stderr}")
@@ -59,19 +69,24 @@ def main() -> None:
                     length=result["path_length"],
                     off_manifold=float(errors.max()),
                     max_step=float(np.linalg.norm(np.diff(path, axis=0), axis=1).max()),
-                    endpoint_error=float(max(np.linalg.norm(path[0] - problem.start), np.linalg.norm(path[-1] - problem.goal))),
+                    endpoint_error=float(
+                        max(np.linalg.norm(path[0] - problem.start), np.linalg.norm(path[-1] - problem.goal))
+                    ),
                     clearance=clearance(problem, path),
                 )
             rows.append(row)
             print(json.dumps(row), flush=True)
         solved = [r for r in rows if r["solved"]]
-        print(f"{name} [{args.constraint}]: solved {len(solved)}/{len(rows)}; "
-              f"median time {np.median([r['time_s'] for r in rows]):.2f} s; "
-              f"median length {np.median([r['length'] for r in solved]):.3f}; "
-              f"max off-manifold {max(r['off_manifold'] for r in solved):.2e}; "
-              f"max step {max(r['max_step'] for r in solved):.3f}; "
-              f"max endpoint error {max(r['endpoint_error'] for r in solved):.1e}; "
-              f"min clearance {min(r['clearance'] for r in solved):.3f}", flush=True)
+        print(
+            f"{name} [{args.constraint}]: solved {len(solved)}/{len(rows)}; "
+            f"median time {np.median([r['time_s'] for r in rows]):.2f} s; "
+            f"median length {np.median([r['length'] for r in solved]):.3f}; "
+            f"max off-manifold {max(r['off_manifold'] for r in solved):.2e}; "
+            f"max step {max(r['max_step'] for r in solved):.3f}; "
+            f"max endpoint error {max(r['endpoint_error'] for r in solved):.1e}; "
+            f"min clearance {min(r['clearance'] for r in solved):.3f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -37,5 +37,7 @@ def cached_learned_sphere(path: Path, n_train: int, seed: int, progress: bool, *
     model = lc.ECoMaNN(progress=progress, seed=seed, **ecomann_options).fit(points)
     path.parent.mkdir(parents=True, exist_ok=True)
     model.save(path)
-    print(f"learned sphere: ECoMaNN trained on {n_train} points in {time.perf_counter() - started:.0f} s, saved to {path}")
+    print(
+        f"learned sphere: ECoMaNN trained on {n_train} points in {time.perf_counter() - started:.0f} s, saved to {path}"
+    )
     return model

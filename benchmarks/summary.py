@@ -41,19 +41,26 @@ def summary_table(rows: Sequence[Mapping], problems: Sequence[str], labels: Sequ
             n_solved = sum(bool(r.get("solved")) for r in good)
             times = _values(good, "time_s")
             max_errors = _values(good, "max_error")
-            entries.append({
-                "problem": problem, "constraint": label, "runs": len(good), "solved": n_solved,
-                "success": n_solved / len(good) if good else float("nan"),
-                "time_median": _median(times), "time_mean": float(times.mean()) if len(times) else float("nan"),
-                "length_median": _median(_values(good, "path_length")),
-                "max_error_median": _median(max_errors),
-                "max_error_worst": float(max_errors.max()) if len(max_errors) else float("nan"),
-                "mean_error_median": _median(_values(good, "mean_error")),
-                "collision_checks_median": _median(_values(good, "collision_checks", solved_only=False)),
-                "projection_failures_mean": float(np.mean(_values(good, "projection_failures", solved_only=False)))
-                if len(_values(good, "projection_failures", solved_only=False)) else float("nan"),
-                "errors": len(runs) - len(good),
-            })
+            entries.append(
+                {
+                    "problem": problem,
+                    "constraint": label,
+                    "runs": len(good),
+                    "solved": n_solved,
+                    "success": n_solved / len(good) if good else float("nan"),
+                    "time_median": _median(times),
+                    "time_mean": float(times.mean()) if len(times) else float("nan"),
+                    "length_median": _median(_values(good, "path_length")),
+                    "max_error_median": _median(max_errors),
+                    "max_error_worst": float(max_errors.max()) if len(max_errors) else float("nan"),
+                    "mean_error_median": _median(_values(good, "mean_error")),
+                    "collision_checks_median": _median(_values(good, "collision_checks", solved_only=False)),
+                    "projection_failures_mean": float(np.mean(_values(good, "projection_failures", solved_only=False)))
+                    if len(_values(good, "projection_failures", solved_only=False))
+                    else float("nan"),
+                    "errors": len(runs) - len(good),
+                }
+            )
     return entries
 
 
@@ -63,8 +70,10 @@ def _fmt(value: float, spec: str) -> str:
 
 def format_markdown(entries: Sequence[Mapping]) -> str:
     """The summary entries as a Markdown table."""
-    header = ("| problem | constraint | solved | time [s] median (mean) | path length median | "
-              "max error median (worst) | mean error median | collision checks median | projection failures mean |")
+    header = (
+        "| problem | constraint | solved | time [s] median (mean) | path length median | "
+        "max error median (worst) | mean error median | collision checks median | projection failures mean |"
+    )
     lines = [header, "|" + "---|" * 9]
     for e in entries:
         crashed = f", {e['errors']} crashed" if e["errors"] else ""
@@ -75,12 +84,16 @@ def format_markdown(entries: Sequence[Mapping]) -> str:
             f"{_fmt(e['mean_error_median'], '.1e')} | {_fmt(e['collision_checks_median'], '.0f')} | "
             f"{_fmt(e['projection_failures_mean'], '.1f')} |"
         )
-    notes = ("\nTimes, path lengths and errors over solved runs. Error: ground-truth ||h|| of each interpolated "
-             "path point on its own stage's manifold; per run its largest (max) and average (mean) value.\n")
+    notes = (
+        "\nTimes, path lengths and errors over solved runs. Error: ground-truth ||h|| of each interpolated "
+        "path point on its own stage's manifold; per run its largest (max) and average (mean) value.\n"
+    )
     return "\n".join(lines) + "\n" + notes
 
 
-def plot_summary(path: str | os.PathLike, rows: Sequence[Mapping], problems: Sequence[str], labels: Sequence[str]) -> None:
+def plot_summary(
+    path: str | os.PathLike, rows: Sequence[Mapping], problems: Sequence[str], labels: Sequence[str]
+) -> None:
     """Success rate, planning time and largest constraint error per problem and constraint (a PNG)."""
     import matplotlib
     from matplotlib.figure import Figure
@@ -93,17 +106,26 @@ def plot_summary(path: str | os.PathLike, rows: Sequence[Mapping], problems: Seq
     for j, label in enumerate(labels):
         positions = np.arange(len(problems)) + (j - (len(labels) - 1) / 2) * width
         color = colors[j % len(colors)]
-        success = [next((e["success"] for e in entries if e["problem"] == p and e["constraint"] == label), np.nan)
-                   for p in problems]
+        success = [
+            next((e["success"] for e in entries if e["problem"] == p and e["constraint"] == label), np.nan)
+            for p in problems
+        ]
         axes[0].bar(positions, success, width, label=label, color=color)
         for i, problem in enumerate(problems):
             runs = [r for r in rows if r["problem"] == problem and r.get("label") == label and not r.get("error")]
             for ax, key in ((axes[1], "time_s"), (axes[2], "max_error")):
                 values = _values(runs, key)
                 if len(values):
-                    ax.boxplot(values, positions=[positions[i]], widths=width * 0.8, patch_artist=True,
-                               boxprops={"facecolor": color, "alpha": 0.6}, medianprops={"color": "black"},
-                               showfliers=True, manage_ticks=False)
+                    ax.boxplot(
+                        values,
+                        positions=[positions[i]],
+                        widths=width * 0.8,
+                        patch_artist=True,
+                        boxprops={"facecolor": color, "alpha": 0.6},
+                        medianprops={"color": "black"},
+                        showfliers=True,
+                        manage_ticks=False,
+                    )
     titles = ("success rate", "planning time [s] (solved runs)", "max ground-truth ||h|| along path (solved runs)")
     for ax, title in zip(axes, titles):
         ax.set_title(title, fontsize=10)

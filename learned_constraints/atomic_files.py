@@ -26,9 +26,7 @@ def check_writable_destination(path: str | os.PathLike) -> Path:
     if path.is_dir():
         raise InvalidOption(f"Output '{path}' is a folder; give a file name.")
     if not path.parent.is_dir():
-        raise InvalidOption(
-            f"Output folder '{path.parent}' does not exist. Create it first or choose another path."
-        )
+        raise InvalidOption(f"Output folder '{path.parent}' does not exist. Create it first or choose another path.")
     return path
 
 

@@ -158,9 +158,7 @@ def augment(
     )
 
 
-def far_field_points(
-    X: np.ndarray, n_per_sample: int, rng: np.random.Generator
-) -> tuple[np.ndarray, np.ndarray]:
+def far_field_points(X: np.ndarray, n_per_sample: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Uniform points in the widened bounding box of X, with their offsets from the nearest sample.
 
     Args:

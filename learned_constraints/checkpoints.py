@@ -29,6 +29,7 @@ MODEL_KINDS = {"ecomann": ("learned_constraints.ecomann", "ECoMaNN"), "vae": ("l
 (the class's ``checkpoint_kind`` and ``_from_checkpoint(meta, arrays)``). Listed here, not
 registered by the model modules, so that loading imports only the model it needs."""
 
+
 def package_versions() -> dict[str, str]:
     """Versions of Python and of the packages a model depends on."""
     versions = {"python": platform.python_version()}
@@ -74,11 +75,7 @@ def read_checkpoint(path: str | os.PathLike) -> tuple[dict[str, Any], dict[str, 
                     "Pass a file written by `learned-constraints train` or model.save()."
                 )
             meta = json.loads(str(archive["meta"]))
-            arrays = {
-                name.removeprefix("array/"): archive[name]
-                for name in archive.files
-                if name.startswith("array/")
-            }
+            arrays = {name.removeprefix("array/"): archive[name] for name in archive.files if name.startswith("array/")}
     except CheckpointError:
         raise
     except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError, json.JSONDecodeError) as error:

@@ -20,7 +20,7 @@ COMMANDS = ("dataset", "train", "evaluate", "plan", "benchmark", "export")
 class _OneLineParser(argparse.ArgumentParser):
     """Usage errors as one line on stderr and exit status 2."""
 
-    def error(self, message: str) -> None:  # noqa: D401 - argparse hook
+    def error(self, message: str) -> None:
         sys.stderr.write(f"{self.prog}: error: {message} (see {self.prog} --help)\n")
         sys.exit(2)
 

@@ -395,7 +395,9 @@ def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernel
     namespace = _kernel_globals(evaluator.ambient_dim, evaluator.codim, cache=False)
     namespace["evaluate"] = evaluator.evaluate
     exec(compile(_KERNELS_SOURCE, "<constraint kernels>", "exec"), namespace)
-    return ConstraintKernels(function=namespace["function"], jacobian=namespace["jacobian"], project=namespace["project"])
+    return ConstraintKernels(
+        function=namespace["function"], jacobian=namespace["jacobian"], project=namespace["project"]
+    )
 
 
 KERNEL_CACHE_VARIABLE = "LEARNED_CONSTRAINTS_CACHE"
@@ -493,9 +495,7 @@ def mlp_kernels(layers: Layers) -> tuple[CompiledEvaluator, ConstraintKernels]:
     return _remember(("mlp", digest.hexdigest()), lambda: _cached_mlp_kernels(layers))
 
 
-def evaluator_kernels(
-    evaluate: Callable, ambient_dim: int, codim: int
-) -> tuple[CompiledEvaluator, ConstraintKernels]:
+def evaluator_kernels(evaluate: Callable, ambient_dim: int, codim: int) -> tuple[CompiledEvaluator, ConstraintKernels]:
     """Kernels around a model's own jitted ``evaluate(x, h_out, J_out)``, reused per function."""
     evaluator = CompiledEvaluator(ambient_dim=int(ambient_dim), codim=int(codim), evaluate=evaluate)
     return _remember(("evaluator", id(evaluate)), lambda: (evaluator, compile_constraint_kernels(evaluator)))

@@ -160,10 +160,9 @@ def _parameter_accessors(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
 def _forward_body(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     lines = []
     previous = "q"
-    for k, (weight, _) in enumerate(layers[:-1]):
-        lines.append(
-            f"            a.a{k} = (1.0 - 2.0 / ((2.0 * (weight{k}() * {previous} + bias{k}()).array()).exp() + 1.0)).matrix();"
-        )
+    for k in range(len(layers) - 1):
+        affine = f"weight{k}() * {previous} + bias{k}()"
+        lines.append(f"            a.a{k} = (1.0 - 2.0 / ((2.0 * ({affine}).array()).exp() + 1.0)).matrix();")
         previous = f"a.a{k}"
     last = len(layers) - 1
     if last == 0:
@@ -200,9 +199,7 @@ def _activation_members(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     )
 
 
-def header_source(
-    layers: list[tuple[np.ndarray, np.ndarray]], class_name: str, description: dict[str, str]
-) -> str:
+def header_source(layers: list[tuple[np.ndarray, np.ndarray]], class_name: str, description: dict[str, str]) -> str:
     """The C++ header defining ``learned_constraints::<class_name>``.
 
     Args:

@@ -23,7 +23,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
 
-    import numpy as np
     import ompl.util as ou
 
     import learned_constraints as lc
@@ -49,9 +48,12 @@ def main(argv: list[str] | None = None) -> int:
     training_s = time.perf_counter() - started
     model.save(out / "sphere_ecomann.npz")
     report = evaluate_projection(model, q, ground_truth_for(meta), seed=args.seed)
-    print(f"    trained in {training_s:.0f} s, estimated l = {model.codim}; projection success "
-          f"{100 * report.success_fraction:.1f} % of 1000 random points, median true error "
-          f"{report.median_true_error:.4f}", flush=True)
+    print(
+        f"    trained in {training_s:.0f} s, estimated l = {model.codim}; projection success "
+        f"{100 * report.success_fraction:.1f} % of 1000 random points, median true error "
+        f"{report.median_true_error:.4f}",
+        flush=True,
+    )
     plot_level_sets(model, out / "learned_sphere_level_sets.png", data=q)
 
     print("3/4 planning the hourglass with the learned sphere", flush=True)
@@ -59,14 +61,22 @@ def main(argv: list[str] | None = None) -> int:
     constraints = constraints_with_model(problem, model)
     result = plan(problem, SMPOptions(seed=args.seed), constraints)
     print("4/4 drawing the plan", flush=True)
-    plot_plan_3d(problem, result, out / "hourglass_learned_plan.png", constraints,
-                 title=f"hourglass on the learned sphere: length {result.path_length:.3f}")
+    plot_plan_3d(
+        problem,
+        result,
+        out / "hourglass_learned_plan.png",
+        constraints,
+        title=f"hourglass on the learned sphere: length {result.path_length:.3f}",
+    )
     if not result.solved:
         print(f"no plan found: stage '{result.failed_stage}' failed", file=sys.stderr)
         return 1
-    print(f"    solved in {result.time_s:.1f} s, path length {result.path_length:.3f} "
-          f"(shortest possible 7.516), largest distance from the true manifolds "
-          f"{result.max_violation:.4f}", flush=True)
+    print(
+        f"    solved in {result.time_s:.1f} s, path length {result.path_length:.3f} "
+        f"(shortest possible 7.516), largest distance from the true manifolds "
+        f"{result.max_violation:.4f}",
+        flush=True,
+    )
     print(f"pictures: {out / 'learned_sphere_level_sets.png'}, {out / 'hourglass_learned_plan.png'}")
     return 0
 

@@ -199,7 +199,9 @@ class ECoMaNN(LearnedManifold):
         except TypeError:  # not a sequence, e.g. a bare int
             sizes = []
         if not sizes or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
-            raise InvalidOption(f"hidden_sizes must be a non-empty sequence of integers >= 1, got {self.hidden_sizes!r}.")
+            raise InvalidOption(
+                f"hidden_sizes must be a non-empty sequence of integers >= 1, got {self.hidden_sizes!r}."
+            )
         if self.epsilon is not None and not (
             isinstance(self.epsilon, (int, float)) and np.isfinite(self.epsilon) and self.epsilon > 0
         ):
@@ -233,7 +235,7 @@ class ECoMaNN(LearnedManifold):
             description="ECoMaNN",
         )
 
-    def fit(self, X: npt.ArrayLike) -> "ECoMaNN":
+    def fit(self, X: npt.ArrayLike) -> ECoMaNN:
         """Learn h from on-manifold samples.
 
         Args:
@@ -259,9 +261,7 @@ class ECoMaNN(LearnedManifold):
         normalised = (X - offset) / scale
 
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
-        aligned, _ = align_normal_bases(
-            pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised
-        )
+        aligned, _ = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised)
         epsilon = pca.tangent_scale_ if self.epsilon is None else self.epsilon / scale
         if self.n_levels is None:
             n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))
@@ -496,7 +496,7 @@ class ECoMaNN(LearnedManifold):
         return arrays
 
     @classmethod
-    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "ECoMaNN":
+    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> ECoMaNN:
         params = dict(meta["hyperparameters"])
         # Options and terms that earlier versions had, at the values they always held (Adam, weight 0).
         params.pop("optimizer", None)

@@ -185,9 +185,9 @@ def ecomann_loss(
         directions_per_level = off_outputs.shape[1] // n_levels
         unit = (off_outputs / norms[:, off, None]).reshape(n_sources, n_levels, directions_per_level, codim)
         ray_valid = off_valid.reshape(n_sources, n_levels, directions_per_level)
-        ray_mean = (unit * ray_valid[..., None]).sum(1, keepdim=True) / ray_valid.sum(1, keepdim=True).clamp_min(
-            1.0
-        )[..., None]
+        ray_mean = (unit * ray_valid[..., None]).sum(1, keepdim=True) / ray_valid.sum(1, keepdim=True).clamp_min(1.0)[
+            ..., None
+        ]
         terms["fraction"] = _weighted_mean(((unit - ray_mean) ** 2).sum(-1), ray_valid)
     else:
         for name in ("reflection", "same_level", "fraction"):

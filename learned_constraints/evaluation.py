@@ -86,7 +86,8 @@ class ProjectionReport:
 
         return (
             f"true projection inside the data's box for {percent(self.true_in_box_fraction)} of the probes; "
-            f"success there {percent(self.success_fraction_in_box)}, elsewhere {percent(self.success_fraction_outside_box)}"
+            f"success there {percent(self.success_fraction_in_box)}, "
+            f"elsewhere {percent(self.success_fraction_outside_box)}"
         )
 
 
@@ -148,7 +149,9 @@ def evaluate_projection(
     success_fraction = median_error = None
     split: dict[str, float | None] = {}
     if ground_truth is not None:
-        true_errors = np.linalg.norm(np.asarray(ground_truth.h(projected), dtype=np.float64).reshape(len(probes), -1), axis=1)
+        true_errors = np.linalg.norm(
+            np.asarray(ground_truth.h(projected), dtype=np.float64).reshape(len(probes), -1), axis=1
+        )
         success = converged & (true_errors < threshold)
         success_fraction = float(success.mean())
         median_error = float(np.median(true_errors[success])) if success.any() else None

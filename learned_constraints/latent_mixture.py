@@ -57,7 +57,9 @@ class LatentMixture:
     covariances: np.ndarray
 
     def __post_init__(self) -> None:
-        weights, means, covariances = (np.asarray(a, dtype=np.float64) for a in (self.weights, self.means, self.covariances))
+        weights, means, covariances = (
+            np.asarray(a, dtype=np.float64) for a in (self.weights, self.means, self.covariances)
+        )
         k = weights.shape[0] if weights.ndim == 1 else -1
         if k < 1 or means.ndim != 2 or means.shape[0] != k or covariances.shape != (k, means.shape[1], means.shape[1]):
             raise ValueError(
@@ -78,7 +80,7 @@ class LatentMixture:
         return int(self.weights.shape[0])
 
     @classmethod
-    def fit(cls, codes: np.ndarray, n_components: int | None = None, seed: int = 0) -> "LatentMixture":
+    def fit(cls, codes: np.ndarray, n_components: int | None = None, seed: int = 0) -> LatentMixture:
         """Fit a mixture to latent codes.
 
         Args:
@@ -108,7 +110,9 @@ class LatentMixture:
             candidates = [k for k in COMPONENT_CANDIDATES if k * MIN_CODES_PER_COMPONENT <= len(train)] or [1]
         best, best_score = None, -np.inf
         for k in candidates:
-            mixture = GaussianMixture(k, covariance_type="full", reg_covar=COVARIANCE_FLOOR, random_state=seed).fit(train)
+            mixture = GaussianMixture(k, covariance_type="full", reg_covar=COVARIANCE_FLOOR, random_state=seed).fit(
+                train
+            )
             score = mixture.score(held_out) if held_out is not None else 0.0
             if best is None or score > best_score:
                 best, best_score = mixture, score
@@ -122,9 +126,13 @@ class LatentMixture:
 
     def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
         """The parameters as checkpoint arrays named ``prefix/weights`` etc."""
-        return {f"{prefix}/weights": self.weights, f"{prefix}/means": self.means, f"{prefix}/covariances": self.covariances}
+        return {
+            f"{prefix}/weights": self.weights,
+            f"{prefix}/means": self.means,
+            f"{prefix}/covariances": self.covariances,
+        }
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str) -> "LatentMixture":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str) -> LatentMixture:
         """Inverse of :meth:`to_arrays`."""
         return cls(arrays[f"{prefix}/weights"], arrays[f"{prefix}/means"], arrays[f"{prefix}/covariances"])

@@ -69,9 +69,13 @@ class LearnedManifold:
         """The learned constraint. X: shape (N, d) -> shape (N, l)."""
         X = self._points(X)
         with torch.no_grad():
-            return np.concatenate(
-                [self._h_torch(torch.from_numpy(X[i : i + _CHUNK])).numpy() for i in range(0, len(X), _CHUNK)]
-            ) if len(X) else np.zeros((0, self.codim_))
+            return (
+                np.concatenate(
+                    [self._h_torch(torch.from_numpy(X[i : i + _CHUNK])).numpy() for i in range(0, len(X), _CHUNK)]
+                )
+                if len(X)
+                else np.zeros((0, self.codim_))
+            )
 
     def jacobian(self, X: npt.ArrayLike) -> np.ndarray:
         """dh/dq by torch autograd. X: shape (N, d) -> shape (N, l, d)."""
@@ -85,8 +89,7 @@ class LearnedManifold:
             Q = torch.from_numpy(X[start : start + _CHUNK]).clone().requires_grad_(True)
             H = self._h_torch(Q)
             rows = [
-                torch.autograd.grad(H[:, k].sum(), Q, retain_graph=k + 1 < H.shape[1])[0]
-                for k in range(H.shape[1])
+                torch.autograd.grad(H[:, k].sum(), Q, retain_graph=k + 1 < H.shape[1])[0] for k in range(H.shape[1])
             ]
             values.append(H.detach().numpy())
             jacobians.append(torch.stack(rows, dim=1).numpy())

@@ -53,7 +53,9 @@ def plot_level_sets(
         coarse = X.reshape(resolution, resolution, 3)[::10, ::10].reshape(-1, 3)
         J = model.jacobian(coarse)[:, 0, :]
         J = J / np.maximum(np.linalg.norm(J, axis=1, keepdims=True), 1e-12)
-        ax.quiver(coarse[:, free[0]], coarse[:, free[1]], J[:, free[0]], J[:, free[1]], color="k", alpha=0.6, width=0.003)
+        ax.quiver(
+            coarse[:, free[0]], coarse[:, free[1]], J[:, free[0]], J[:, free[1]], color="k", alpha=0.6, width=0.003
+        )
         if data is not None:
             near = np.abs(data[:, fixed] - value) < 0.05
             ax.scatter(data[near, free[0]], data[near, free[1]], s=3, color="yellow", label="data near the plane")

@@ -76,7 +76,7 @@ class LocalPCA:
         self.n_neighbors = n_neighbors
         self.codim = codim
 
-    def fit(self, X: npt.ArrayLike) -> "LocalPCA":
+    def fit(self, X: npt.ArrayLike) -> LocalPCA:
         """Compute the neighbourhoods, local bases and l.
 
         Args:

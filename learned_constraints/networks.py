@@ -33,9 +33,7 @@ class TanhMLP(nn.Module):
     ) -> None:
         super().__init__()
         sizes = [int(in_features), *map(int, hidden_sizes), int(out_features)]
-        self.layers = nn.ModuleList(
-            nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes[:-1], sizes[1:])
-        )
+        self.layers = nn.ModuleList(nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes[:-1], sizes[1:]))
         self.reset_parameters(generator)
 
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
@@ -55,7 +53,4 @@ class TanhMLP(nn.Module):
 
     def numpy_weights(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The layers as ``(W, b)`` pairs, W of shape (out, in), b of shape (out,), float64 copies."""
-        return [
-            (layer.weight.detach().numpy().copy(), layer.bias.detach().numpy().copy())
-            for layer in self.layers
-        ]
+        return [(layer.weight.detach().numpy().copy(), layer.bias.detach().numpy().copy()) for layer in self.layers]

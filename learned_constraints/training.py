@@ -2,9 +2,10 @@
 
 ``train_module(module, loss, data, options)`` splits the rows of ``data`` (a dict of tensors that
 share their first dimension, one row per training unit) into a training and a validation part,
-runs mini-batch Adam (halving the step size when the selection loss stalls), evaluates the validation loss after every epoch, keeps the
-parameters of the best epoch, stops early when the validation loss has not improved for
-``patience`` epochs, and restores the best parameters at the end. Ctrl-C stops training and also
+runs mini-batch Adam (halving the step size when the selection loss stalls), evaluates the
+validation loss after every epoch, keeps the parameters of the best epoch, stops early when the
+validation loss has not improved for ``patience`` epochs, and restores the best parameters at the
+end. Ctrl-C stops training and also
 keeps the best parameters so far (the result says it was interrupted).
 
 Deterministic given ``options.seed``: the split and the batch order come from seeded generators,

@@ -27,7 +27,6 @@ from .networks import TanhMLP
 from .training import TrainingOptions, train_module
 from .vae_compiled import build_vae_evaluator
 
-
 PAPER_BETA = 0.25
 """The paper's KL weight (with its fixed decoder variance)."""
 
@@ -279,7 +278,7 @@ class VAE(LearnedManifold):
         self.sample_in_box = sample_in_box
 
     @classmethod
-    def from_preset(cls, name: str, **overrides) -> "VAE":
+    def from_preset(cls, name: str, **overrides) -> VAE:
         """The paper's VAE for dataset ``name`` (nav, sphere, plane, orient, tilt, handover).
 
         Args:
@@ -319,7 +318,9 @@ class VAE(LearnedManifold):
     def _check_choices(self) -> None:
         for name, choices in (("decoder_variance", DECODER_VARIANCES), ("latent_prior", LATENT_PRIORS)):
             if getattr(self, name) not in choices:
-                raise InvalidOption(f"{name} must be one of {', '.join(map(repr, choices))}, got {getattr(self, name)!r}.")
+                raise InvalidOption(
+                    f"{name} must be one of {', '.join(map(repr, choices))}, got {getattr(self, name)!r}."
+                )
         check_component_count(self.mixture_components)
         trips = self.round_trips
         if isinstance(trips, bool) or not isinstance(trips, (int, np.integer)) or trips < 0:
@@ -384,7 +385,7 @@ class VAE(LearnedManifold):
 
         return loss
 
-    def fit(self, X: npt.ArrayLike) -> "VAE":
+    def fit(self, X: npt.ArrayLike) -> VAE:
         """Learn the VAE from on-manifold points.
 
         Args:
@@ -436,7 +437,9 @@ class VAE(LearnedManifold):
         self.training_seconds_ = result.seconds
         self.interrupted_ = result.interrupted
         self.decoder_std_ = (
-            float(torch.exp(0.5 * networks["decoder_log_variance"].value).item()) if "decoder_log_variance" in networks else None
+            float(torch.exp(0.5 * networks["decoder_log_variance"].value).item())
+            if "decoder_log_variance" in networks
+            else None
         )
         self.data_hash_ = data_hash(X)
         self.reference_normals_ = self._normal_basis_at_origin() if self.codim_ > 1 else np.zeros((d, 0))
@@ -656,7 +659,10 @@ class VAE(LearnedManifold):
     def _checkpoint_meta(self) -> dict:
         return {
             "latent_dim": int(self.latent_dim),
-            "hidden_sizes": [int(width) for width in (self.encoder_.layers[i].out_features for i in range(len(self.encoder_.layers) - 1))],
+            "hidden_sizes": [
+                int(width)
+                for width in (self.encoder_.layers[i].out_features for i in range(len(self.encoder_.layers) - 1))
+            ],
             "beta": None if self.beta is None else float(self.beta),
             "epochs": None if self.epochs is None else int(self.epochs),
             "batch_size": int(self.batch_size),
@@ -689,7 +695,7 @@ class VAE(LearnedManifold):
         return arrays
 
     @classmethod
-    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "VAE":
+    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> VAE:
         """Rebuild a fitted VAE (the training-time attributes ``training_seconds_`` and
         ``interrupted_`` are not stored)."""
         model = cls(
@@ -729,7 +735,9 @@ class VAE(LearnedManifold):
                 for index, layer in enumerate(network.layers):
                     layer.weight.copy_(torch.from_numpy(arrays[f"{part}/{index}/weight"]))
                     layer.bias.copy_(torch.from_numpy(arrays[f"{part}/{index}/bias"]))
-        model.latent_mixture_ = LatentMixture.from_arrays(arrays, "latent_mixture") if model.latent_prior == "mixture" else None
+        model.latent_mixture_ = (
+            LatentMixture.from_arrays(arrays, "latent_mixture") if model.latent_prior == "mixture" else None
+        )
         model.decoder_std_ = meta.get("decoder_std")
         model.best_epoch_ = int(meta["best_epoch"])
         model.best_validation_loss_ = float(meta["best_validation_loss"])

@@ -101,11 +101,18 @@ def _damped_gram(jacobian, damping):
 
 
 @numba.njit(cache=True)
-def _evaluate(x, h_out, jacobian_out, encoder, encoder_table, decoder, decoder_table,
-              mean, scale, reference, counts, constants):
+def _evaluate(
+    x, h_out, jacobian_out, encoder, encoder_table, decoder, decoder_table, mean, scale, reference, counts, constants
+):
     d = x.size
     m, max_steps, width, halvings = counts[0], counts[1], counts[2], counts[3]
-    damping, max_step, tolerance, radius, small_step = constants[0], constants[1], constants[2], constants[3], constants[4]
+    damping, max_step, tolerance, radius, small_step = (
+        constants[0],
+        constants[1],
+        constants[2],
+        constants[3],
+        constants[4],
+    )
     latent = np.empty(m)
     decoded = np.empty(d)
     jacobian = np.empty((d, m))
@@ -213,7 +220,19 @@ def build_vae_evaluator(
 
     @numba.njit
     def evaluate(x, h_out, jacobian_out):
-        _evaluate(x, h_out, jacobian_out, encoder_params, encoder_table, decoder_params, decoder_table,
-                  mean, scale, reference, counts, constants)
+        _evaluate(
+            x,
+            h_out,
+            jacobian_out,
+            encoder_params,
+            encoder_table,
+            decoder_params,
+            decoder_table,
+            mean,
+            scale,
+            reference,
+            counts,
+            constants,
+        )
 
     return evaluate

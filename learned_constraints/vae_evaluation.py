@@ -19,8 +19,8 @@ from scipy.spatial import cKDTree
 
 from .evaluation import GroundTruth
 from .exceptions import InvalidOption
-from .validation import check_samples
 from .vae import VAE
+from .validation import check_samples
 
 
 @dataclass(frozen=True)

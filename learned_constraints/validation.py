@@ -40,8 +40,7 @@ def check_samples(
         raise InvalidData(f"{name} is complex; configurations must be real numbers, shape (N, d).")
     if X.ndim == 1 and ambient_dim is not None and X.shape[0] == ambient_dim:
         raise InvalidData(
-            f"{name} has shape {X.shape}; expected (N, {ambient_dim}). "
-            f"For a single point use X.reshape(1, -1)."
+            f"{name} has shape {X.shape}; expected (N, {ambient_dim}). For a single point use X.reshape(1, -1)."
         )
     if X.ndim != 2:
         raise InvalidData(
@@ -54,9 +53,7 @@ def check_samples(
             "Use data of the matching dimension, or a model trained on it."
         )
     if X.shape[0] < min_samples:
-        raise InvalidData(
-            f"{name} has {X.shape[0]} points; at least {min_samples} are needed. Provide more samples."
-        )
+        raise InvalidData(f"{name} has {X.shape[0]} points; at least {min_samples} are needed. Provide more samples.")
     finite = np.isfinite(X)
     if not finite.all():
         bad_rows = np.flatnonzero(~finite.all(axis=1))

@@ -10,7 +10,6 @@ from learned_constraints.exceptions import InvalidOption, unknown_name_error
 from .ompl_setup import PLANNERS
 
 
-
 @dataclass(frozen=True)
 class SMPOptions:
     """How SMP plans each stage.
@@ -59,8 +58,16 @@ class SMPOptions:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
                 raise InvalidOption(f"{name} must be an integer, got {value!r}.")
-        for name in ("time_limit", "candidate_separation", "improvement", "delta", "goal_bias", "simplify_time",
-                     "goal_tolerance", "planner_range"):
+        for name in (
+            "time_limit",
+            "candidate_separation",
+            "improvement",
+            "delta",
+            "goal_bias",
+            "simplify_time",
+            "goal_tolerance",
+            "planner_range",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, numbers.Real) or (value is None and name == "planner_range")):
                 raise InvalidOption(f"{name} must be a number, got {value!r}.")

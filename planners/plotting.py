@@ -25,11 +25,18 @@ def _surface(ax, manifold, problem: Problem, color: str) -> None:
     if isinstance(manifold, Sphere):
         u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 40), np.linspace(0, np.pi, 20))
         c, r = manifold.center, manifold.radius
-        ax.plot_wireframe(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v), c[2] + r * np.cos(v),
-                          color=color, linewidth=0.3, alpha=0.5)
+        ax.plot_wireframe(
+            c[0] + r * np.cos(u) * np.sin(v),
+            c[1] + r * np.sin(u) * np.sin(v),
+            c[2] + r * np.cos(v),
+            color=color,
+            linewidth=0.3,
+            alpha=0.5,
+        )
     elif isinstance(manifold, Paraboloid):
-        x, y = np.meshgrid(np.linspace(problem.lower[0], problem.upper[0], 25),
-                           np.linspace(problem.lower[1], problem.upper[1], 25))
+        x, y = np.meshgrid(
+            np.linspace(problem.lower[0], problem.upper[0], 25), np.linspace(problem.lower[1], problem.upper[1], 25)
+        )
         z = manifold.curvature * (x**2 + y**2) + manifold.offset
         z = np.where((z >= problem.lower[2]) & (z <= problem.upper[2]), z, np.nan)
         ax.plot_wireframe(x, y, z, color=color, linewidth=0.3, alpha=0.5)
@@ -95,7 +102,11 @@ def plot_plan_3d(
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     ax.set_zlabel("z")
-    status = f"length {result.path_length:.3f}, {result.time_s:.1f} s" if result.solved else f"failed at {result.failed_stage}"
+    status = (
+        f"length {result.path_length:.3f}, {result.time_s:.1f} s"
+        if result.solved
+        else f"failed at {result.failed_stage}"
+    )
     ax.set_title(title or f"{problem.name}: {status}")
     ax.legend(loc="upper left")
     with atomic_write(out, "wb") as handle:

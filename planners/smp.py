@@ -212,7 +212,9 @@ class SequentialManifoldPlanner:
         self.hit_time_cap = False
 
     # -- one solve -------------------------------------------------------------------------
-    def _solve_stage(self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float) -> list[tuple[np.ndarray, float]]:
+    def _solve_stage(
+        self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float
+    ) -> list[tuple[np.ndarray, float]]:
         """Plan stage ``index`` from ``start``; returns (interpolated path (M, d), length) per kept end."""
         problem, options = self.problem, self.options
         d = problem.ambient_dim
@@ -353,7 +355,9 @@ class SequentialManifoldPlanner:
                 for candidate in frontier:
                     for points, length in self._solve_stage(index, candidate.end, pool, budget):
                         children.append(_Candidate(points[-1], candidate.cost + length, [*candidate.segments, points]))
-            stage_reports.append(StageResult(names[index], bool(children), time.perf_counter() - t_stage, len(frontier)))
+            stage_reports.append(
+                StageResult(names[index], bool(children), time.perf_counter() - t_stage, len(frontier))
+            )
             if not children:
                 return self._failure(stage_reports, names[index], time.perf_counter() - t_start)
             children.sort(key=lambda c: c.cost + (0.0 if last else float(np.linalg.norm(c.end - problem.goal))))
@@ -364,10 +368,20 @@ class SequentialManifoldPlanner:
 
     def _failure(self, stages: list[StageResult], failed: str, elapsed: float) -> PlanResult:
         names = self.problem.names_of_stages()
-        stages += [StageResult(name, False, 0.0, 0) for name in names[len(stages):]]
+        stages += [StageResult(name, False, 0.0, 0) for name in names[len(stages) :]]
         d = self.problem.ambient_dim
-        return PlanResult(False, elapsed, float("nan"), float("nan"), stages, np.zeros((0, d)),
-                          np.zeros(0, dtype=int), failed, self.n_collision_checks, self.hit_time_cap)
+        return PlanResult(
+            False,
+            elapsed,
+            float("nan"),
+            float("nan"),
+            stages,
+            np.zeros((0, d)),
+            np.zeros(0, dtype=int),
+            failed,
+            self.n_collision_checks,
+            self.hit_time_cap,
+        )
 
     def _success(self, best: _Candidate, stages: list[StageResult], elapsed: float) -> PlanResult:
         problem = self.problem
@@ -383,7 +397,9 @@ class SequentialManifoldPlanner:
             stage.n_points = len(points)
         # Consecutive stages share their transition point: keep it once.
         path = np.vstack([segments[0], *[s[1:] for s in segments[1:]]])
-        stage_index = np.concatenate([np.full(len(segments[0]), 0), *[np.full(len(s) - 1, i) for i, s in enumerate(segments) if i]])
+        stage_index = np.concatenate(
+            [np.full(len(segments[0]), 0), *[np.full(len(s) - 1, i) for i, s in enumerate(segments) if i]]
+        )
         return PlanResult(
             solved=True,
             time_s=elapsed,

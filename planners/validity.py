@@ -103,4 +103,3 @@ class MujocoValidityChecker:
         """OMPL's state validity callback: reads the state's d coordinates."""
         q = np.fromiter((state[i] for i in range(self.ambient_dim)), dtype=np.float64, count=self.ambient_dim)
         return bool(self.is_valid(q))
-

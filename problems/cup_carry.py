@@ -78,7 +78,8 @@ def cup_carry() -> Problem:
         validity=tuple(checker(model) for model in models),
         learnable=2,
         dataset="orient",
-        description="6-DOF arm: reach (hand level), grasp, carry the cup upright out of one shelf and into the other, place",
+        description="6-DOF arm: reach (hand level), grasp, carry the cup upright out of one shelf and into the other, "
+        "place",
         stage_names=("reach", "grasp", "carry upright", "place"),
         plot=robot_plot(("arm6", "cup_carry"), models, azimuth=0.0, elevation=-40.0, distance=2.2),
     )

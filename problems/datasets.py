@@ -37,7 +37,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from learned_constraints.data_files import write_dataset
-from learned_constraints.exceptions import InvalidOption, unknown_name_error
+from learned_constraints.exceptions import InvalidOption
 from learned_constraints.projection import project_points
 from planners.validity import MujocoValidityChecker
 
@@ -59,6 +59,7 @@ GENERATOR_VERSION = 1
 PROJECTION_TOLERANCE = 1e-10  # ||h|| after Gauss-Newton
 BATCH = 2048  # candidates per round (fixed, so the first k points do not depend on N)
 ATTEMPTS_PER_POINT = 40  # default attempt budget: this many candidates per requested point
+
 
 def generate_dataset(
     name: str,
@@ -145,7 +146,9 @@ def ground_truth_for(meta: dict[str, Any]):
     if info.name == "circle":
         return UnitCircle3D()
     if info.name == "plane":
-        return EndEffectorOnPlane(Kinematics(load_model("arm3")), (0.0, 0.0, 1.0), parameters.get("offset", PLANE_OFFSET))
+        return EndEffectorOnPlane(
+            Kinematics(load_model("arm3")), (0.0, 0.0, 1.0), parameters.get("offset", PLANE_OFFSET)
+        )
     if info.name == "orient":
         return EndEffectorUpright(Kinematics(load_model("arm6")))
     if info.name == "tilt":
@@ -253,8 +256,14 @@ def _projector(value_and_jacobian) -> Callable[[np.ndarray], tuple[np.ndarray, n
 def _plane(n, rng, budget, bar):
     model = load_model("arm3", "scene")
     manifold = EndEffectorOnPlane(Kinematics(model), (0.0, 0.0, 1.0), PLANE_OFFSET)
-    setup = _RobotSetup("plane", model, _uniform_joints(*joint_limits(model, 3)),
-                        _projector(manifold.value_and_jacobian), "arm3/scene", "ee")
+    setup = _RobotSetup(
+        "plane",
+        model,
+        _uniform_joints(*joint_limits(model, 3)),
+        _projector(manifold.value_and_jacobian),
+        "arm3/scene",
+        "ee",
+    )
     q, meta = _robot_samples(setup, n, rng, budget, bar)
     meta["parameters"] = {"normal": [0.0, 0.0, 1.0], "offset": PLANE_OFFSET}
     return q, meta
@@ -263,8 +272,14 @@ def _plane(n, rng, budget, bar):
 def _orient(n, rng, budget, bar):
     model = load_model("arm6", "scene")
     manifold = EndEffectorUpright(Kinematics(model))
-    setup = _RobotSetup("orient", model, _uniform_joints(*joint_limits(model, 6)),
-                        _projector(manifold.value_and_jacobian), "arm6/scene", "ee")
+    setup = _RobotSetup(
+        "orient",
+        model,
+        _uniform_joints(*joint_limits(model, 6)),
+        _projector(manifold.value_and_jacobian),
+        "arm6/scene",
+        "ee",
+    )
     q, meta = _robot_samples(setup, n, rng, budget, bar)
     meta["parameters"] = {"axis": "z of site ee", "up": [0.0, 0.0, 1.0]}
     return q, meta
@@ -298,7 +313,10 @@ def _tilt(n, rng, budget, bar):
 
     setup = _RobotSetup("tilt", model, draw, project, "arm6/scene", "ee")
     q, meta = _robot_samples(setup, n, rng, budget, bar)
-    meta["parameters"] = {"tolerance": TILT_TOLERANCE, "max_tilt_deg": float(np.degrees(2 * np.arctan(TILT_TOLERANCE / 2)))}
+    meta["parameters"] = {
+        "tolerance": TILT_TOLERANCE,
+        "max_tilt_deg": float(np.degrees(2 * np.arctan(TILT_TOLERANCE / 2))),
+    }
     return q, meta
 
 
@@ -314,7 +332,10 @@ def _handover(n, rng, budget, bar):
         z = kin.rotations[:, 0, :, 2]
         values = np.column_stack([kin.positions[:, 0, 2] - kin.positions[:, 1, 2], upright_residual(z)])
         jacobian = np.concatenate(
-            [(kin.jacp[:, 0, 2] - kin.jacp[:, 1, 2])[:, None, :], upright_jacobian(z, axis_jacobian(z, kin.jacr[:, 0]))],
+            [
+                (kin.jacp[:, 0, 2] - kin.jacp[:, 1, 2])[:, None, :],
+                upright_jacobian(z, axis_jacobian(z, kin.jacr[:, 0])),
+            ],
             axis=1,
         )
         return values, jacobian
@@ -328,8 +349,10 @@ def _handover(n, rng, budget, bar):
     setup = _RobotSetup("handover", model, _uniform_joints(lower, upper), project, "handover/scene", "ee")
     q, meta = _robot_samples(setup, n, rng, budget, bar)
     meta["parameters"] = {"sites": ["ee", "tray"], "up": [0.0, 0.0, 1.0]}
-    meta["sampling"] = ("arm joints uniform, projected onto [p_ee_z - p_tray_z, upright(z_ee)] = 0; base x, y "
-                        "then set so that p_tray = p_ee")
+    meta["sampling"] = (
+        "arm joints uniform, projected onto [p_ee_z - p_tray_z, upright(z_ee)] = 0; base x, y "
+        "then set so that p_tray = p_ee"
+    )
     return q, meta
 
 

@@ -64,7 +64,9 @@ class PointSceneValidity:
         self.radius = float(radius)
         self.lower = np.asarray(lower, dtype=np.float64)
         self.upper = np.asarray(upper, dtype=np.float64)
-        self._model = mujoco.MjModel.from_xml_string(point_scene_xml(self.obstacles, self.radius, self.lower, self.upper))
+        self._model = mujoco.MjModel.from_xml_string(
+            point_scene_xml(self.obstacles, self.radius, self.lower, self.upper)
+        )
 
     def __call__(self) -> MujocoValidityChecker:
         return MujocoValidityChecker(self._model, lower=self.lower, upper=self.upper)

@@ -55,7 +55,7 @@ class Problem:
     description: str = ""
     tolerance: float = 1e-6
     stage_names: tuple[str, ...] = field(default=())
-    plot: Callable[["Problem", object, str], None] | None = None
+    plot: Callable[[Problem, object, str], None] | None = None
 
     def __post_init__(self) -> None:
         d = len(self.lower)
@@ -92,7 +92,7 @@ class Problem:
         """A label per stage (its manifold's name unless given)."""
         return self.stage_names or tuple(m.name for m in self.manifolds)
 
-    def with_endpoints(self, start: Sequence[float] | None = None, goal: Sequence[float] | None = None) -> "Problem":
+    def with_endpoints(self, start: Sequence[float] | None = None, goal: Sequence[float] | None = None) -> Problem:
         """A copy with another start and/or goal, e.g. for a user's own query."""
         from dataclasses import replace
 

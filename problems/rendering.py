@@ -113,8 +113,12 @@ def render_path(
             model, data = posed(i)
             position = data.site_xpos[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)]
             mujoco.mjv_initGeom(
-                scene.geoms[scene.ngeom], int(mujoco.mjtGeom.mjGEOM_SPHERE), np.array([0.008, 0.0, 0.0]),
-                position.copy(), np.eye(3).ravel(), TRACE_RGBA,
+                scene.geoms[scene.ngeom],
+                int(mujoco.mjtGeom.mjGEOM_SPHERE),
+                np.array([0.008, 0.0, 0.0]),
+                position.copy(),
+                np.eye(3).ravel(),
+                TRACE_RGBA,
             )
             scene.ngeom += 1
         pixels = renderer.render()

@@ -31,7 +31,6 @@ from .analytic.base import AnalyticManifold
 from .inequalities import Inequality
 from .robots import Kinematics, SiteKinematics, axis_jacobian
 
-
 POLE = 1e-9  # 1 + z_z below this counts as the downward pole, where h is set to (2 / POLE, 0)
 
 
@@ -51,7 +50,9 @@ def upright_residual(z: np.ndarray) -> np.ndarray:
 def upright_jacobian(z: np.ndarray, z_jacobian: np.ndarray) -> np.ndarray:
     """d(upright_residual)/dq from z (..., 3) and dz/dq (..., 3, d) -> (..., 2, d)."""
     denominator = np.maximum(1.0 + z[..., 2], POLE)[..., None, None]
-    return 2.0 * z_jacobian[..., :2, :] / denominator - 2.0 * z[..., :2, None] * z_jacobian[..., 2:3, :] / denominator**2
+    return (
+        2.0 * z_jacobian[..., :2, :] / denominator - 2.0 * z[..., :2, None] * z_jacobian[..., 2:3, :] / denominator**2
+    )
 
 
 class RobotManifold(AnalyticManifold):
@@ -336,7 +337,9 @@ def inverse_kinematics(
             jacobians.append(upright_jacobian(z, axis_jacobian(z, kin.jacr[:, 0])))
         return np.concatenate(values, axis=1), np.concatenate(jacobians, axis=1)
 
-    X, converged = project_points(value_and_jacobian, np.asarray(initial, dtype=np.float64)[None], tol=tol, max_iter=200)
+    X, converged = project_points(
+        value_and_jacobian, np.asarray(initial, dtype=np.float64)[None], tol=tol, max_iter=200
+    )
     if not converged[0]:
         raise InvalidOption(
             f"No configuration near {np.round(initial, 3).tolist()} puts the end effector at "

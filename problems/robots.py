@@ -253,9 +253,7 @@ def skew(vectors: np.ndarray) -> np.ndarray:
     """Cross-product matrices: v (..., 3) -> [v]x (..., 3, 3), so [v]x w = v x w."""
     x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
     zero = np.zeros_like(x)
-    return np.stack(
-        [np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], axis=-2
-    )
+    return np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], axis=-2)
 
 
 def axis_jacobian(axis: np.ndarray, jacr: np.ndarray) -> np.ndarray:

@@ -118,7 +118,9 @@ def files(tmp_path_factory):
 def model_file(files):
     """A tiny trained ECoMaNN (d=3, l=1) on the sphere dataset."""
     out = files["root"] / "ecomann.npz"
-    assert main(["train", "ecomann", "--data", str(files["dataset"]), "--out", str(out), "--epochs", "1", "--quiet"]) == 0
+    assert (
+        main(["train", "ecomann", "--data", str(files["dataset"]), "--out", str(out), "--epochs", "1", "--quiet"]) == 0
+    )
     return out
 
 
@@ -174,20 +176,40 @@ def _expect_cli_error(argv, capsys, match):
 
 CLI_CASES = [
     # dataset
-    ("dataset", ["dataset", "no-such-dataset", "--out", "@new:a.npz"], r"Unknown dataset 'no-such-dataset'\. Available"),
+    (
+        "dataset",
+        ["dataset", "no-such-dataset", "--out", "@new:a.npz"],
+        r"Unknown dataset 'no-such-dataset'\. Available",
+    ),
     ("dataset", ["dataset", "sphere", "--out", "@new:a.npz", "--n", "0"], r"--n must be >= 1, got 0"),
     ("dataset", ["dataset", "sphere", "--out", "@new:a.npz", "--n", "-5"], r"--n must be >= 1"),
     ("dataset", ["dataset", "sphere", "--out", "@new:a.npz", "--n", "ten"], r"invalid int value: 'ten'"),
     ("dataset", ["dataset", "sphere", "--out", "@new:a.npz", "--seed", "-1"], r"--seed must be a non-negative"),
     ("dataset", ["dataset", "sphere", "--out", "@new:a.npz", "--seed", "1.5"], r"invalid int value: '1\.5'"),
-    ("dataset", ["dataset", "sphere", "--out", "@new:no_folder/a.npz", "--n", "10"], r"Output folder .* does not exist"),
+    (
+        "dataset",
+        ["dataset", "sphere", "--out", "@new:no_folder/a.npz", "--n", "10"],
+        r"Output folder .* does not exist",
+    ),
     ("dataset", ["dataset", "sphere", "--out", "@root", "--n", "10"], r"is a folder; give a file name"),
     ("dataset", ["dataset", "sphere"], r"the following arguments are required: --out"),
     # train: data files
     ("train", ["train", "ecomann", "--data", "@missing", "--out", "@new:m.npz"], r"does not exist\. Generate one"),
-    ("train", ["train", "ecomann", "--data", "@empty", "--out", "@new:m.npz"], r"Cannot read data file .*corrupt or truncated"),
-    ("train", ["train", "ecomann", "--data", "@truncated", "--out", "@new:m.npz"], r"Cannot read data file .*corrupt or truncated"),
-    ("train", ["train", "ecomann", "--data", "@foreign", "--out", "@new:m.npz"], r"has no array 'q'; it is not a dataset"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@empty", "--out", "@new:m.npz"],
+        r"Cannot read data file .*corrupt or truncated",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@truncated", "--out", "@new:m.npz"],
+        r"Cannot read data file .*corrupt or truncated",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@foreign", "--out", "@new:m.npz"],
+        r"has no array 'q'; it is not a dataset",
+    ),
     ("train", ["train", "ecomann", "--data", "@text_npy", "--out", "@new:m.npz"], r"Cannot read data file"),
     ("train", ["train", "ecomann", "--data", "@pickle_npy", "--out", "@new:m.npz"], r"Cannot read data file"),
     ("train", ["train", "ecomann", "--data", "@pickle_npz", "--out", "@new:m.npz"], r"Cannot read data file"),
@@ -198,39 +220,131 @@ CLI_CASES = [
     # train: data contents
     ("train", ["train", "ecomann", "--data", "@one_d", "--out", "@new:m.npz"], r"must be 2-D with shape \(N, d\)"),
     ("train", ["train", "ecomann", "--data", "@three_d", "--out", "@new:m.npz"], r"must be 2-D with shape \(N, d\)"),
-    ("train", ["train", "ecomann", "--data", "@nan", "--out", "@new:m.npz"], r"NaN or inf in 1 row\(s\) \(first: row 7\)"),
-    ("train", ["train", "ecomann", "--data", "@inf_csv", "--out", "@new:m.npz"], r"NaN or inf in 1 row\(s\) \(first: row 3\)"),
-    ("train", ["train", "ecomann", "--data", "@identical", "--out", "@new:m.npz", "--epochs", "1"], r"[Aa]ll points .* equal"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@nan", "--out", "@new:m.npz"],
+        r"NaN or inf in 1 row\(s\) \(first: row 7\)",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@inf_csv", "--out", "@new:m.npz"],
+        r"NaN or inf in 1 row\(s\) \(first: row 3\)",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@identical", "--out", "@new:m.npz", "--epochs", "1"],
+        r"[Aa]ll points .* equal",
+    ),
     ("train", ["train", "ecomann", "--data", "@too_few", "--out", "@new:m.npz"], r"5 points.*needs at least 11"),
     ("train", ["train", "ecomann", "--data", "@zero_rows", "--out", "@new:m.npz"], r"0 points"),
-    ("train", ["train", "ecomann", "--data", "@one_column", "--out", "@new:m.npz"], r"d=1; learning a constraint needs d >= 2"),
-    ("train", ["train", "ecomann", "--data", "@complex", "--out", "@new:m.npz"], r"is complex; configurations must be real"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@one_column", "--out", "@new:m.npz"],
+        r"d=1; learning a constraint needs d >= 2",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@complex", "--out", "@new:m.npz"],
+        r"is complex; configurations must be real",
+    ),
     ("train", ["train", "ecomann", "--data", "@list_meta", "--out", "@new:m.npz"], r"'meta' that is not a JSON object"),
-    ("train", ["train", "ecomann", "--data", "@meta_d6", "--out", "@new:m.npz"], r"metadata says d=6 but q has 3 columns"),
-    ("train", ["train", "ecomann", "--data", "@model", "--out", "@new:m.npz"], r"has no array 'q'; it is not a dataset"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@meta_d6", "--out", "@new:m.npz"],
+        r"metadata says d=6 but q has 3 columns",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@model", "--out", "@new:m.npz"],
+        r"has no array 'q'; it is not a dataset",
+    ),
     ("train", ["train", "vae", "--data", "@nan", "--out", "@new:m.npz", "--latent-dim", "2"], r"NaN or inf"),
     ("train", ["train", "vae", "--data", "@one_d", "--out", "@new:m.npz", "--latent-dim", "2"], r"must be 2-D"),
     # train: options
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "0"], r"--codim must be >= 1, got 0"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "-2"], r"--codim must be >= 1"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "0"],
+        r"--codim must be >= 1, got 0",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "-2"],
+        r"--codim must be >= 1",
+    ),
     ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "3"], r"1 <= l <= d-1 = 2"),
     ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "7"], r"1 <= l <= d-1 = 2"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--epochs", "0"], r"--epochs must be >= 1"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--epochs", "-3"], r"--epochs must be >= 1"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--seed", "-1"], r"--seed must be a non-negative"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--seed", "abc"], r"invalid int value: 'abc'"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "2"], r"--latent-dim is a VAE option"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--epochs", "0"],
+        r"--epochs must be >= 1",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--epochs", "-3"],
+        r"--epochs must be >= 1",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--seed", "-1"],
+        r"--seed must be a non-negative",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--seed", "abc"],
+        r"invalid int value: 'abc'",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "2"],
+        r"--latent-dim is a VAE option",
+    ),
     ("train", ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz"], r"needs --latent-dim M"),
     ("train", ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "3"], r"latent_dim"),
-    ("train", ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "5"], r"latent_dim=5 exceeds"),
-    ("train", ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "0"], r"--latent-dim must be >= 1"),
-    ("train", ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "1"], r"--codim is an ECoMaNN option"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--hidden", "64,0"], r"--hidden: hidden layer widths must be integers >= 1 .*got '64,0'"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--hidden", "wide"], r"--hidden: hidden layer widths must be integers >= 1 .*got 'wide'"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--beta", "0.1"], r"--beta is the VAE's KL weight"),
-    ("train", ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "2", "--beta", "-1"], r"--beta must be a finite number >= 0"),
-    ("train", ["train", "svm", "--data", "@dataset", "--out", "@new:m.npz"], r"Unknown model kind 'svm'\. Available: ecomann, vae"),
-    ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@new:no_folder/m.npz"], r"Output folder .* does not exist"),
+    (
+        "train",
+        ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "5"],
+        r"latent_dim=5 exceeds",
+    ),
+    (
+        "train",
+        ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "0"],
+        r"--latent-dim must be >= 1",
+    ),
+    (
+        "train",
+        ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--codim", "1"],
+        r"--codim is an ECoMaNN option",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--hidden", "64,0"],
+        r"--hidden: hidden layer widths must be integers >= 1 .*got '64,0'",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--hidden", "wide"],
+        r"--hidden: hidden layer widths must be integers >= 1 .*got 'wide'",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:m.npz", "--beta", "0.1"],
+        r"--beta is the VAE's KL weight",
+    ),
+    (
+        "train",
+        ["train", "vae", "--data", "@dataset", "--out", "@new:m.npz", "--latent-dim", "2", "--beta", "-1"],
+        r"--beta must be a finite number >= 0",
+    ),
+    (
+        "train",
+        ["train", "svm", "--data", "@dataset", "--out", "@new:m.npz"],
+        r"Unknown model kind 'svm'\. Available: ecomann, vae",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@dataset", "--out", "@new:no_folder/m.npz"],
+        r"Output folder .* does not exist",
+    ),
     ("train", ["train", "ecomann", "--data", "@dataset", "--out", "@root"], r"is a folder"),
     ("train", ["train", "ecomann", "--out", "@new:m.npz"], r"required: --data"),
     # evaluate
@@ -241,7 +355,11 @@ CLI_CASES = [
     ("evaluate", ["evaluate", "@dataset", "--data", "@dataset"], r"not a learned-constraints model \(format None"),
     ("evaluate", ["evaluate", "@text_npy", "--data", "@dataset"], r"Cannot read model file"),
     ("evaluate", ["evaluate", "@pickle_npz", "--data", "@dataset"], r"Cannot read model file"),
-    ("evaluate", ["evaluate", "@pickle_npy", "--data", "@dataset"], r"Cannot read model file|not a learned-constraints model"),
+    (
+        "evaluate",
+        ["evaluate", "@pickle_npy", "--data", "@dataset"],
+        r"Cannot read model file|not a learned-constraints model",
+    ),
     ("evaluate", ["evaluate", "@model", "--data", "@missing"], r"Data file .* does not exist"),
     ("evaluate", ["evaluate", "@model", "--data", "@truncated"], r"Cannot read data file"),
     ("evaluate", ["evaluate", "@model", "--data", "@foreign"], r"has no array 'q'"),
@@ -275,19 +393,81 @@ CLI_CASES = [
     ("plan", ["plan", "hourglass", "--plot", "@new:no_folder/plan.png"], r"Output folder .* does not exist"),
     ("plan", ["plan", "hourglass", "--plot", "@root"], r"is a folder"),
     # benchmark
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--runs", "0", "--out", "@new:b"], r"runs must be an integer >= 1, got 0"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--runs", "-2", "--out", "@new:b"], r"runs must be an integer >= 1"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--time", "-5", "--out", "@new:b"], r"time limit must be > 0 seconds, got -5"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--time", "0", "--out", "@new:b"], r"time limit must be > 0"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--workers", "0", "--out", "@new:b"], r"workers must be an integer >= 1"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--seed", "0", "--out", "@new:b"], r"seed must be an integer >= 1"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--seed", "x", "--out", "@new:b"], r"invalid int value"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--constraint", "analytic", "--out", "@new:b"], r"given twice"),
-    ("benchmark", ["benchmark", "--problem", "no-such-problem", "--constraint", "analytic", "--runs", "1", "--out", "@new:b"], r"Unknown problem 'no-such-problem'"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "@missing", "--runs", "1", "--out", "@new:b"], r"does not exist|Unknown constraint"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "@foreign", "--runs", "1", "--out", "@new:b"], r"not a learned-constraints model"),
-    ("benchmark", ["benchmark", "--problem", "cup-carry", "--constraint", "@model", "--runs", "1", "--out", "@new:b"], r"d=3, l=1, but problem 'cup-carry' needs d=6"),
-    ("benchmark", ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--runs", "1", "--out", "@dataset"], r"file|folder"),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--runs", "0", "--out", "@new:b"],
+        r"runs must be an integer >= 1, got 0",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--runs", "-2", "--out", "@new:b"],
+        r"runs must be an integer >= 1",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--time", "-5", "--out", "@new:b"],
+        r"time limit must be > 0 seconds, got -5",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--time", "0", "--out", "@new:b"],
+        r"time limit must be > 0",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--workers", "0", "--out", "@new:b"],
+        r"workers must be an integer >= 1",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--seed", "0", "--out", "@new:b"],
+        r"seed must be an integer >= 1",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--seed", "x", "--out", "@new:b"],
+        r"invalid int value",
+    ),
+    (
+        "benchmark",
+        [
+            "benchmark",
+            "--problem",
+            "hourglass",
+            "--constraint",
+            "analytic",
+            "--constraint",
+            "analytic",
+            "--out",
+            "@new:b",
+        ],
+        r"given twice",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "no-such-problem", "--constraint", "analytic", "--runs", "1", "--out", "@new:b"],
+        r"Unknown problem 'no-such-problem'",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "@missing", "--runs", "1", "--out", "@new:b"],
+        r"does not exist|Unknown constraint",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "@foreign", "--runs", "1", "--out", "@new:b"],
+        r"not a learned-constraints model",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "cup-carry", "--constraint", "@model", "--runs", "1", "--out", "@new:b"],
+        r"d=3, l=1, but problem 'cup-carry' needs d=6",
+    ),
+    (
+        "benchmark",
+        ["benchmark", "--problem", "hourglass", "--constraint", "analytic", "--runs", "1", "--out", "@dataset"],
+        r"file|folder",
+    ),
     ("benchmark", ["benchmark", "--constraint", "analytic"], r"required: --problem"),
     # export
     ("export", ["export", "@missing", "--out", "@new:e"], r"Model file .* does not exist"),
@@ -304,9 +484,7 @@ CLI_CASES = [
 ]
 
 
-@pytest.mark.parametrize(
-    "entry, argv, match", CLI_CASES, ids=[f"{case[0]}-{i}" for i, case in enumerate(CLI_CASES)]
-)
+@pytest.mark.parametrize("entry, argv, match", CLI_CASES, ids=[f"{case[0]}-{i}" for i, case in enumerate(CLI_CASES)])
 def test_cli_bad_input_exits_2_with_one_line(entry, argv, match, files, model_file, vae_file, capsys):
     argv = [_file(files, model_file, vae_file, token) for token in argv]
     _expect_cli_error(argv, capsys, match)
@@ -334,14 +512,20 @@ OVERWRITE_CASES = [
 @pytest.mark.parametrize(
     "entry, argv", OVERWRITE_CASES, ids=[f"{case[0]}-{i}" for i, case in enumerate(OVERWRITE_CASES)]
 )
-def test_failed_command_leaves_existing_output_byte_identical(entry, argv, files, model_file, vae_file, tmp_path, capsys):
+def test_failed_command_leaves_existing_output_byte_identical(
+    entry, argv, files, model_file, vae_file, tmp_path, capsys
+):
     out = tmp_path / "existing.out"
     original = b"earlier output \x00\x01 that must survive\n" * 50
     out.write_bytes(original)
     folder = tmp_path / "export_dir"
     folder.mkdir()
     argv = [
-        str(out) if token == "{out}" else str(folder) if token == "{folder}" else _file(files, model_file, vae_file, token)
+        str(out)
+        if token == "{out}"
+        else str(folder)
+        if token == "{folder}"
+        else _file(files, model_file, vae_file, token)
         for token in argv
     ]
     _expect_cli_error(argv, capsys, r"error")
@@ -357,7 +541,11 @@ GOOD = _sphere_points(60, 11)
 BAD_ARRAYS = {
     "1-D": (np.linspace(0, 1, 30), InvalidData, r"must be 2-D"),
     "3-D": (np.zeros((20, 3, 2)), InvalidData, r"must be 2-D"),
-    "NaN": (np.where(np.arange(60)[:, None] == 4, np.nan, GOOD), InvalidData, r"NaN or inf in 1 row\(s\) \(first: row 4\)"),
+    "NaN": (
+        np.where(np.arange(60)[:, None] == 4, np.nan, GOOD),
+        InvalidData,
+        r"NaN or inf in 1 row\(s\) \(first: row 4\)",
+    ),
     "inf": (np.where(np.arange(60)[:, None] == 9, -np.inf, GOOD), InvalidData, r"NaN or inf"),
     "strings": ([["a", "b", "c"]] * 20, InvalidData, r"numeric array"),
     "ragged": ([[1.0, 2.0, 3.0], [1.0, 2.0]], InvalidData, r"numeric array"),
@@ -463,7 +651,13 @@ def test_vae_fit_rejects_bad_options_and_degenerate_data(kwargs, X, error, match
 
 
 MODEL_CALL_CASES = [
-    ("h", np.zeros(3), {}, InvalidData, r"shape \(3,\); expected \(N, 3\)\. For a single point use X\.reshape\(1, -1\)"),
+    (
+        "h",
+        np.zeros(3),
+        {},
+        InvalidData,
+        r"shape \(3,\); expected \(N, 3\)\. For a single point use X\.reshape\(1, -1\)",
+    ),
     ("h", np.zeros((5, 4)), {}, DimensionMismatch, r"d=4 columns, but the model or problem has d=3"),
     ("h", np.zeros((5, 2)), {}, DimensionMismatch, r"d=2 columns"),
     ("h", np.zeros((2, 3, 3)), {}, InvalidData, r"must be 2-D"),
@@ -554,7 +748,9 @@ def test_corrupt_checkpoint_is_refused_in_one_line_by_load_and_the_cli(case, mod
     with pytest.raises(CheckpointError, match=CORRUPT_CHECKPOINTS[case]):
         lc.load(path)
     CASES["lc.load"] += 1
-    _expect_cli_error(["evaluate", str(path), "--data", str(tmp_path / "unused.npy")], capsys, CORRUPT_CHECKPOINTS[case])
+    _expect_cli_error(
+        ["evaluate", str(path), "--data", str(tmp_path / "unused.npy")], capsys, CORRUPT_CHECKPOINTS[case]
+    )
     CASES["CLI evaluate"] += 1
 
 
@@ -738,8 +934,22 @@ def test_learned_constraint_callbacks_reject_bad_states(model, x, error, match):
         ({"time_limit": "5"}, InvalidOption, r"time_limit must be a number, got '5'"),
         ({"planner_range": float("nan")}, InvalidOption, r"planner_range must be > 0 or None, got nan"),
     ],
-    ids=["time-neg", "time-0", "planner", "candidates", "iterations", "goal_bias", "delta", "seed-neg", "seed-big",
-         "seed-float", "iterations-float", "candidates-str", "time-str", "range-nan"],
+    ids=[
+        "time-neg",
+        "time-0",
+        "planner",
+        "candidates",
+        "iterations",
+        "goal_bias",
+        "delta",
+        "seed-neg",
+        "seed-big",
+        "seed-float",
+        "iterations-float",
+        "candidates-str",
+        "time-str",
+        "range-nan",
+    ],
 )
 def test_smp_options_reject_absurd_settings(kwargs, error, match):
     from planners import SMPOptions
@@ -781,8 +991,18 @@ def test_plan_rejects_wrong_constraints_for_the_problem(model):
         ((np.full(3, np.nan), np.ones(3)), {}, InvalidData, r"finite"),
         ((-np.ones(4), np.ones(4)), {}, DimensionMismatch, r"4|3"),
         ((-np.ones(3), np.ones(3)), {"kind": "curved"}, UnknownName, r"Unknown constrained state space kind"),
-        ((-np.ones(3), np.ones(3)), {"kind": "atlas", "anchors": [np.zeros(4)]}, DimensionMismatch, r"anchors\[0\] has shape \(4,\); expected \(3,\)"),
-        ((-np.ones(3), np.ones(3)), {"kind": "atlas", "anchors": [np.full(3, np.nan)]}, InvalidData, r"anchors\[0\] contains NaN or inf"),
+        (
+            (-np.ones(3), np.ones(3)),
+            {"kind": "atlas", "anchors": [np.zeros(4)]},
+            DimensionMismatch,
+            r"anchors\[0\] has shape \(4,\); expected \(3,\)",
+        ),
+        (
+            (-np.ones(3), np.ones(3)),
+            {"kind": "atlas", "anchors": [np.full(3, np.nan)]},
+            InvalidData,
+            r"anchors\[0\] contains NaN or inf",
+        ),
     ],
     ids=["shape", "order", "nan", "d", "kind", "anchor-d", "anchor-nan"],
 )
@@ -807,8 +1027,13 @@ def test_real_process_stderr_is_one_line(entry, argv, match, files, model_file, 
     import sys
 
     argv = [_file(files, model_file, vae_file, token) for token in argv]
-    done = subprocess.run([sys.executable, "-m", "learned_constraints", *argv], capture_output=True, text=True,
-                          timeout=120, cwd=files["root"])
+    done = subprocess.run(
+        [sys.executable, "-m", "learned_constraints", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=files["root"],
+    )
     assert done.returncode == 2, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert re.search(match, done.stderr) and "Traceback" not in done.stderr

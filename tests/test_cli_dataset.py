@@ -49,7 +49,8 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, arguments, message):
 def test_the_console_script_prints_no_traceback(tmp_path):
     done = subprocess.run(
         [sys.executable, "-m", "learned_constraints", "dataset", "cube", "--out", str(tmp_path / "x.npz")],
-        capture_output=True, text=True,
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [

@@ -34,14 +34,18 @@ def test_evaluate_json_reports_success_against_the_ground_truth(trained_model, s
 
 
 @pytest.mark.parametrize("flags, box, bounds", [([], "training data", "data"), (["--no-box"], None, None)])
-def test_evaluate_projects_within_the_training_box_unless_no_box(trained_model, sphere_dataset, capsys, flags, box, bounds):
+def test_evaluate_projects_within_the_training_box_unless_no_box(
+    trained_model, sphere_dataset, capsys, flags, box, bounds
+):
     import learned_constraints as lc
     from learned_constraints.data_files import read_points
     from learned_constraints.evaluation import evaluate_projection
     from problems.datasets import ground_truth_for
 
     capsys.readouterr()
-    assert main(["evaluate", str(trained_model), "--data", str(sphere_dataset), "--json", "--probes", "50", *flags]) == 0
+    assert (
+        main(["evaluate", str(trained_model), "--data", str(sphere_dataset), "--json", "--probes", "50", *flags]) == 0
+    )
     result = json.loads(capsys.readouterr().out)
     assert result["projection_box"] == box
     X, meta = read_points(sphere_dataset)
@@ -65,7 +69,10 @@ def test_training_on_a_csv_with_a_given_codim(tmp_path, capsys):
     csv = tmp_path / "points.csv"
     np.savetxt(csv, x / np.linalg.norm(x, axis=1, keepdims=True), delimiter=",")
     out = tmp_path / "model.npz"
-    assert main(["train", "ecomann", "--data", str(csv), "--out", str(out), "--codim", "2", "--epochs", "1", "--quiet"]) == 0
+    assert (
+        main(["train", "ecomann", "--data", str(csv), "--out", str(out), "--codim", "2", "--epochs", "1", "--quiet"])
+        == 0
+    )
     assert "learned l=2" in capsys.readouterr().out
 
 
@@ -75,7 +82,10 @@ def test_hidden_widths_and_beta_reach_the_models(sphere_dataset, tmp_path):
     ecomann, vae = tmp_path / "ecomann.npz", tmp_path / "vae.npz"
     common = ["--data", str(sphere_dataset), "--epochs", "1", "--quiet"]
     assert main(["train", "ecomann", "--out", str(ecomann), "--hidden", "12,7", *common]) == 0
-    assert main(["train", "vae", "--out", str(vae), "--latent-dim", "2", "--hidden", "9,5", "--beta", "0.01", *common]) == 0
+    assert (
+        main(["train", "vae", "--out", str(vae), "--latent-dim", "2", "--hidden", "9,5", "--beta", "0.01", *common])
+        == 0
+    )
     assert tuple(lc.load(ecomann).hidden_sizes) == (12, 7)
     loaded = lc.load(vae)
     assert tuple(loaded.hidden_sizes) == (9, 5) and loaded.beta == 0.01

@@ -377,4 +377,3 @@ def test_unknown_format_exits_2(sphere_model_path, tmp_path, capsys):
         main(["export", str(sphere_model_path), "--format", "onnx", "--out", str(tmp_path / "out")])
     assert exit_info.value.code == 2
     assert "invalid choice: 'onnx'" in capsys.readouterr().err
-

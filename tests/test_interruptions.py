@@ -41,15 +41,19 @@ def _wait_for_training(log_path, process, timeout=240.0):
 def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path):
     data, model = tmp_path / "sphere.npy", tmp_path / "model.npz"
     _sphere_points(data)
-    subprocess.run(_cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "2"),
-                   check=True, capture_output=True)
+    subprocess.run(
+        _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "2"),
+        check=True,
+        capture_output=True,
+    )
     before = model.read_bytes()
     reference = lc.load(model).h(np.eye(3))
     log = tmp_path / "stderr.txt"
     with open(log, "w") as stderr:
         process = subprocess.Popen(
             _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500", "--seed", "1"),
-            stdout=subprocess.DEVNULL, stderr=stderr,
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
         )
         _wait_for_training(log, process)
         process.send_signal(signal.SIGKILL)
@@ -66,7 +70,9 @@ def test_ctrl_c_during_training_keeps_the_best_model_so_far_beside_the_output(tm
     with open(log, "w") as stderr:
         process = subprocess.Popen(
             _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500"),
-            stdout=subprocess.DEVNULL, stderr=stderr, preexec_fn=_default_sigint,
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
+            preexec_fn=_default_sigint,
         )
         _wait_for_training(log, process)
         process.send_signal(signal.SIGINT)
@@ -99,8 +105,13 @@ except KeyboardInterrupt:
 
 
 def test_ctrl_c_during_planning_returns_promptly():
-    process = subprocess.Popen([sys.executable, "-c", PLAN_FOREVER], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
+    process = subprocess.Popen(
+        [sys.executable, "-c", PLAN_FOREVER],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
     assert process.stdout.readline().strip() == "planning"
     time.sleep(2.0)
     sent = time.monotonic()

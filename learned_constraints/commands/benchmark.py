@@ -25,23 +25,50 @@ def add_parser(subparsers) -> None:
             "DIR/summary.png. Exit 0: every run finished; 1: some runs crashed; 2: bad input."
         ),
     )
-    parser.add_argument("--problem", action="append", required=True, metavar="NAME",
-                        help="problem name (repeat for several), e.g. hourglass, hourglass-obstacles")
-    parser.add_argument("--constraint", action="append", required=True, metavar="KIND",
-                        help="analytic, ecomann, vae (trained on the problem's dataset, cached) or a model file; repeat")
-    parser.add_argument("--runs", type=int, default=None, help="runs per problem and constraint (default: the scenario's, 20)")
-    parser.add_argument("--time", type=float, default=None, help="planning-time cap per run [s] (default: the scenario's, 60)")
+    parser.add_argument(
+        "--problem",
+        action="append",
+        required=True,
+        metavar="NAME",
+        help="problem name (repeat for several), e.g. hourglass, hourglass-obstacles",
+    )
+    parser.add_argument(
+        "--constraint",
+        action="append",
+        required=True,
+        metavar="KIND",
+        help="analytic, ecomann, vae (trained on the problem's dataset, cached) or a model file; repeat",
+    )
+    parser.add_argument(
+        "--runs", type=int, default=None, help="runs per problem and constraint (default: the scenario's, 20)"
+    )
+    parser.add_argument(
+        "--time", type=float, default=None, help="planning-time cap per run [s] (default: the scenario's, 60)"
+    )
     parser.add_argument("--workers", type=int, default=1, help="runs at once in local processes (default 1)")
-    parser.add_argument("--out", default="benchmark-results", metavar="DIR", help="output folder (default benchmark-results)")
+    parser.add_argument(
+        "--out", default="benchmark-results", metavar="DIR", help="output folder (default benchmark-results)"
+    )
     parser.add_argument("--resume", action="store_true", help="continue the benchmark in DIR, skipping finished runs")
-    parser.add_argument("--ray", metavar="ADDRESS", default=None,
-                        help="run on a Ray cluster at ADDRESS ('auto', ray://host:10001, or 'local'); needs the ray extra")
+    parser.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        default=None,
+        help="run on a Ray cluster at ADDRESS ('auto', ray://host:10001, or 'local'); needs the ray extra",
+    )
     parser.add_argument("--seed", type=int, default=1, help="run r uses seed SEED + r (default 1; OMPL ignores 0)")
     parser.add_argument("--cache", metavar="DIR", default=None, help="folder of trained models (default DIR/models)")
-    parser.add_argument("--start-method", default="spawn", choices=("spawn", "forkserver"),
-                        help="how each run's fresh process starts: spawn (default) or forkserver (libraries imported once)")
-    parser.add_argument("--no-count-projections", action="store_true",
-                        help="do not wrap project() to count projections and failures (times the bare planner)")
+    parser.add_argument(
+        "--start-method",
+        default="spawn",
+        choices=("spawn", "forkserver"),
+        help="how each run's fresh process starts: spawn (default) or forkserver (libraries imported once)",
+    )
+    parser.add_argument(
+        "--no-count-projections",
+        action="store_true",
+        help="do not wrap project() to count projections and failures (times the bare planner)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.set_defaults(run=run)
 
@@ -96,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     crashed = sum(bool(r.get("error")) for r in report.rows)
     solved = sum(bool(r.get("solved")) for r in report.rows)
     sys.stdout.write(
-        f"{len(report.rows)} runs ({report.n_ran} run now, {len(report.rows) - report.n_ran} resumed), {solved} solved, "
+        f"{len(report.rows)} runs ({report.n_ran} run now, {len(report.rows) - report.n_ran} resumed), "
+        f"{solved} solved, "
         f"{crashed} crashed; wall time {report.wall_s:.1f} s; results in {report.out}/ "
         "(results.csv, results.log, summary.md, summary.png)\n"
     )

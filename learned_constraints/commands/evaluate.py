@@ -25,8 +25,11 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
     parser.add_argument("--probes", type=int, default=1000, metavar="N", help="probe points (default 1000)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the probes (default 0)")
-    parser.add_argument("--no-box", action="store_true",
-                        help="let projections leave the training data's bounding box (the default keeps them in it)")
+    parser.add_argument(
+        "--no-box",
+        action="store_true",
+        help="let projections leave the training data's bounding box (the default keeps them in it)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.set_defaults(run=run)
 

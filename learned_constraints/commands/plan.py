@@ -14,8 +14,11 @@ def add_parser(subparsers) -> None:
         description="Plan PROBLEM with sequential manifold planning. Exit 0: solved; 1: no plan found; 2: bad input.",
     )
     parser.add_argument("problem", help="problem name, e.g. hourglass, hourglass-obstacles")
-    parser.add_argument("--constraint", default="analytic",
-                        help="'analytic' (default) or a model file: it replaces the problem's learnable manifold")
+    parser.add_argument(
+        "--constraint",
+        default="analytic",
+        help="'analytic' (default) or a model file: it replaces the problem's learnable manifold",
+    )
     parser.add_argument("--planner", default="rrtstar", help="rrtstar (default), informedrrtstar, rrtconnect")
     parser.add_argument("--time", type=float, default=60.0, help="time cap for the whole plan [s] (default 60)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -52,8 +55,10 @@ def run(args: argparse.Namespace) -> int:
             f"max ground-truth violation {result.max_violation:.2e}\n"
         )
         for stage in result.stages:
-            sys.stdout.write(f"  {stage.name}: {stage.path_length:.3f} long, {stage.time_s:.2f} s, "
-                             f"{stage.n_solves} solve(s), max violation {stage.max_violation:.2e}\n")
+            sys.stdout.write(
+                f"  {stage.name}: {stage.path_length:.3f} long, {stage.time_s:.2f} s, "
+                f"{stage.n_solves} solve(s), max violation {stage.max_violation:.2e}\n"
+            )
     else:
         sys.stdout.write(f"{problem.name}: no plan found; stage '{result.failed_stage}' found no path.\n")
     return 0 if result.solved else 1

@@ -74,9 +74,7 @@ def build_vae(options: TrainCommandOptions):
     from ..vae import VAE
 
     if options.codim is not None:
-        raise InvalidOption(
-            "--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M."
-        )
+        raise InvalidOption("--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M.")
     if options.latent_dim is None:
         raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
     kwargs = {"hidden_sizes": options.hidden_sizes}
@@ -100,13 +98,17 @@ def add_parser(subparsers) -> None:
     parser.add_argument("kind", help="model kind: " + ", ".join(sorted(MODEL_BUILDERS)))
     parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
     parser.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
-    parser.add_argument("--codim", type=int, default=None, metavar="L", help="number of constraints l (default: estimated)")
+    parser.add_argument(
+        "--codim", type=int, default=None, metavar="L", help="number of constraints l (default: estimated)"
+    )
     parser.add_argument("--latent-dim", type=int, default=None, metavar="M", help="latent dimension m (VAE)")
     parser.add_argument("--epochs", type=int, default=None, metavar="E", help="maximum training epochs")
     parser.add_argument(
         "--hidden", type=_widths, default=None, metavar="W,W,...", help="hidden layer widths, e.g. 64,64,64"
     )
-    parser.add_argument("--beta", type=float, default=None, metavar="B", help="KL weight of the VAE (default 0.1; the paper used 0.25)")
+    parser.add_argument(
+        "--beta", type=float, default=None, metavar="B", help="KL weight of the VAE (default 0.1; the paper used 0.25)"
+    )
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)

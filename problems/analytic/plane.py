@@ -50,4 +50,3 @@ class AffineSubspace(AnalyticManifold):
 def Plane(normal: npt.ArrayLike = (0.0, 0.0, 1.0), offset: float = 0.0) -> AffineSubspace:
     """The hyperplane normal . q = offset."""
     return AffineSubspace(np.asarray(normal, dtype=np.float64)[None, :], [offset], name="plane")
-

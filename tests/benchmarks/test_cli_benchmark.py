@@ -16,9 +16,26 @@ from learned_constraints.cli import main
 def test_benchmark_writes_every_output_from_any_folder(tmp_path):
     # Run from outside the repository: the command finds the repo's benchmarks/ folder itself.
     completed = subprocess.run(
-        [sys.executable, "-m", "learned_constraints", "benchmark", "--problem", "hourglass", "--constraint", "analytic",
-         "--runs", "1", "--time", "1", "--out", "out", "--no-progress"],
-        capture_output=True, text=True, cwd=tmp_path,
+        [
+            sys.executable,
+            "-m",
+            "learned_constraints",
+            "benchmark",
+            "--problem",
+            "hourglass",
+            "--constraint",
+            "analytic",
+            "--runs",
+            "1",
+            "--time",
+            "1",
+            "--out",
+            "out",
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
     )
     assert completed.returncode == 0, completed.stderr
     assert "1 runs (1 run now, 0 resumed)" in completed.stdout
@@ -38,8 +55,20 @@ def test_benchmark_writes_every_output_from_any_folder(tmp_path):
 
 def test_a_bad_problem_exits_2_with_one_line_in_a_fresh_process(tmp_path):
     completed = subprocess.run(
-        [sys.executable, "-m", "learned_constraints", "benchmark", "--problem", "nowhere", "--constraint", "analytic",
-         "--out", str(tmp_path / "o")], capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "learned_constraints",
+            "benchmark",
+            "--problem",
+            "nowhere",
+            "--constraint",
+            "analytic",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
     )
     assert completed.returncode == 2
     lines = completed.stderr.strip().splitlines()

@@ -20,8 +20,15 @@ def local_ray():
 
 def test_a_tiny_benchmark_runs_on_local_ray(tmp_path, local_ray):
     out = tmp_path / "bench"
-    options = BenchmarkOptions(problems=("hourglass",), constraints=("analytic",), out=out, runs=2, time_limit=1.0,
-                               use_ray=True, progress=False)
+    options = BenchmarkOptions(
+        problems=("hourglass",),
+        constraints=("analytic",),
+        out=out,
+        runs=2,
+        time_limit=1.0,
+        use_ray=True,
+        progress=False,
+    )
     report = run_benchmark(options)
     assert report.n_ran == 2
     rows = read_results(out / "results.csv")

@@ -105,12 +105,20 @@ def test_scenarios_and_jobs(tmp_path):
     model.write_bytes(b"")
     check_constraint_spec(str(model))
     assert constraint_label(str(model)) == "sphere-model" and constraint_label("vae") == "vae"
-    options = BenchmarkOptions(problems=("hourglass",), constraints=("analytic", str(model)), out=tmp_path, runs=3, seed=5)
-    jobs = plan_jobs(options, [get_scenario("hourglass")], {("hourglass", "analytic"): None,
-                                                             ("hourglass", str(model)): str(model)})
+    options = BenchmarkOptions(
+        problems=("hourglass",), constraints=("analytic", str(model)), out=tmp_path, runs=3, seed=5
+    )
+    jobs = plan_jobs(
+        options, [get_scenario("hourglass")], {("hourglass", "analytic"): None, ("hourglass", str(model)): str(model)}
+    )
     assert len(jobs) == 6 and all(isinstance(j, Job) for j in jobs)
     # Run r of every constraint shares seed 5 + r; the runs of one constraint have distinct seeds.
-    assert [(j.label, j.seed) for j in jobs[:4]] == [("analytic", 5), ("sphere-model", 5), ("analytic", 6), ("sphere-model", 6)]
+    assert [(j.label, j.seed) for j in jobs[:4]] == [
+        ("analytic", 5),
+        ("sphere-model", 5),
+        ("analytic", 6),
+        ("sphere-model", 6),
+    ]
     assert len({j.seed for j in jobs if j.label == "analytic"}) == 3
 
 

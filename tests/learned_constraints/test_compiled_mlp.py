@@ -10,11 +10,11 @@ import torch
 
 from learned_constraints import DimensionMismatch, InvalidData
 from learned_constraints.compiled_mlp import (
+    KERNEL_CACHE_VARIABLE,
     NONFINITE_INPUT,
     NOT_CONVERGED,
     OK,
     WRONG_SHAPE,
-    KERNEL_CACHE_VARIABLE,
     check_mlp_layers,
     compile_tanh_mlp,
     mlp_kernels,
@@ -169,7 +169,8 @@ evaluator, kernels = mlp_kernels(layers)
 h, J = np.zeros(1), np.zeros((1, 3))
 evaluator.evaluate(np.array([0.1, 0.2, 0.3]), h, J)
 stats = [kernel.stats for kernel in (kernels.function, kernels.jacobian, kernels.project)]
-print(repr(float(h[0])), sum(sum(s.cache_misses.values()) for s in stats), sum(sum(s.cache_hits.values()) for s in stats))
+misses = sum(sum(s.cache_misses.values()) for s in stats)
+print(repr(float(h[0])), misses, sum(sum(s.cache_hits.values()) for s in stats))
 """
 
 

@@ -321,7 +321,6 @@ def test_ecomann_compiled_equals_autograd_and_projects(ecomann):
     assert np.abs(ecomann.h(np.array(landed))).max() < constraint.getTolerance()
 
 
-
 def test_documented_snippet_plans_from_a_saved_model(ecomann, tmp_path):
     path = tmp_path / "sphere.npz"
     ecomann.save(path)

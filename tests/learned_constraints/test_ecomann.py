@@ -122,8 +122,12 @@ def test_data_flat_in_a_coordinate_get_a_box_of_some_width_there():
 
 @pytest.mark.parametrize(
     "bounds, match",
-    [("everywhere", "'data', None or"), ((np.zeros(2), np.ones(2)), "shape \\(3,\\)"),
-     ((np.ones(3), np.zeros(3)), "lower <= upper"), (5, "'data', None or")],
+    [
+        ("everywhere", "'data', None or"),
+        ((np.zeros(2), np.ones(2)), "shape \\(3,\\)"),
+        ((np.ones(3), np.zeros(3)), "lower <= upper"),
+        (5, "'data', None or"),
+    ],
 )
 def test_bad_projection_bounds_are_refused(sphere_model, bounds, match):
     with pytest.raises(InvalidOption, match=match):
@@ -148,7 +152,6 @@ def test_the_data_box_survives_a_checkpoint_and_an_older_checkpoint_projects_wit
     np.testing.assert_array_equal(older.project(starts)[0], model.project(starts, bounds=None)[0])
 
 
-
 def test_a_checkpoint_with_the_options_of_earlier_versions_loads(sphere_model, tmp_path):
     from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
 
@@ -162,6 +165,7 @@ def test_a_checkpoint_with_the_options_of_earlier_versions_loads(sphere_model, t
     older = lc.load(path)
     assert "optimizer" not in older.get_params()
     np.testing.assert_array_equal(older.h(X[:20]), model.h(X[:20]))
+
 
 @pytest.fixture(scope="module")
 def cap_model():
@@ -276,7 +280,11 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
         "far_points": far_points,
         "far_offsets": distances[None],
     }
-    slots = {"levels": torch.zeros(1), "coefficients": torch.zeros(1, 2), "mirror_slots": torch.zeros(1, dtype=torch.long)}
+    slots = {
+        "levels": torch.zeros(1),
+        "coefficients": torch.zeros(1, 2),
+        "mirror_slots": torch.zeros(1, dtype=torch.long),
+    }
     weights = ECoMaNNLossWeights()
     visited = []
 
@@ -296,9 +304,12 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
     first = far_points[0] - torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
     assert torch.allclose(visited[0], first, atol=1e-9)  # the first landing is one Gauss-Newton step
     assert not torch.allclose(visited[1], first)  # the second is another step from there
+
     def far_landing(offset, start_distance):
         offsets = torch.full((1, 4, 3), start_distance / np.sqrt(3.0), dtype=torch.float64)  # ||o|| = D(p)
-        terms = ecomann_loss(network, {**batch, "far_offsets": offsets}, slots, 2.0, 1e-3, weights, shifted_by(offset))[1]
+        terms = ecomann_loss(network, {**batch, "far_offsets": offsets}, slots, 2.0, 1e-3, weights, shifted_by(offset))[
+            1
+        ]
         return float(terms["far_landing"].detach())
 
     # Landing 0.5 along the tangent from 0.25 away: log(1 + (0.5 / 0.25)^2) after every step.

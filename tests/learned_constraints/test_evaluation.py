@@ -89,7 +89,7 @@ def test_success_is_split_by_where_the_true_projection_ends():
     assert report.true_in_box_fraction == pytest.approx(in_box.mean())
     # The exact model lands on the true sphere from every probe, so it succeeds in both parts.
     assert report.success_fraction_in_box == 1.0 and report.success_fraction_outside_box == 1.0
-    assert "for {:.1f} % of the probes".format(100 * in_box.mean()) in report.split_summary()
+    assert f"for {100 * in_box.mean():.1f} % of the probes" in report.split_summary()
 
 
 class PlaneAtZ(LearnedManifold):

@@ -44,7 +44,9 @@ def test_arrays_round_trip():
     arrays = mixture.to_arrays("prior")
     assert set(arrays) == {"prior/weights", "prior/means", "prior/covariances"}
     again = LatentMixture.from_arrays(arrays, "prior")
-    np.testing.assert_array_equal(again.sample(50, np.random.default_rng(0)), mixture.sample(50, np.random.default_rng(0)))
+    np.testing.assert_array_equal(
+        again.sample(50, np.random.default_rng(0)), mixture.sample(50, np.random.default_rng(0))
+    )
 
 
 @pytest.mark.parametrize("n_components", [0, -2, 1.5, True])

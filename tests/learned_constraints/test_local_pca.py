@@ -22,9 +22,7 @@ def plane_points(n, seed=0):
     return np.c_[xy, 0.5 * xy[:, 0] - 0.2 * xy[:, 1] + 0.3]
 
 
-@pytest.mark.parametrize(
-    "points, codim", [(sphere_points(1500), 1), (circle_points(500), 2), (plane_points(800), 1)]
-)
+@pytest.mark.parametrize("points, codim", [(sphere_points(1500), 1), (circle_points(500), 2), (plane_points(800), 1)])
 def test_codim_is_estimated_from_eigenvalue_gaps(points, codim):
     pca = LocalPCA().fit(points)
     assert pca.codim_ == codim

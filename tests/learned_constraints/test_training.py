@@ -64,7 +64,9 @@ def test_patience_stops_a_run_that_no_longer_improves():
     model = linear_model()
     constant = torch.nn.Parameter(torch.zeros((), dtype=torch.float64))
     model.register_parameter("unused", constant)
-    result = train_module(model, lambda batch: (batch["x"] * 0).sum() + constant * 0 + 1.0, regression_data(), options(patience=3))
+    result = train_module(
+        model, lambda batch: (batch["x"] * 0).sum() + constant * 0 + 1.0, regression_data(), options(patience=3)
+    )
     assert result.stopped_early and len(result.history) == 4 and result.best_epoch == 0
 
 

@@ -210,7 +210,9 @@ def test_round_trips_bring_draws_off_the_codes_back_to_the_data():
         radius, angle = np.hypot(points[:, 0], points[:, 1]), np.arctan2(points[:, 1], points[:, 0])
         return np.hypot(radius - 1, points[:, 2] - 0.3 * np.sin(2 * angle)).mean()
 
-    model = lc.VAE(latent_dim=2, hidden_sizes=(32, 32), epochs=80, batch_size=32, latent_prior="standard", progress=False)
+    model = lc.VAE(
+        latent_dim=2, hidden_sizes=(32, 32), epochs=80, batch_size=32, latent_prior="standard", progress=False
+    )
     model.fit(X)
     errors = []
     for trips in (0, 1):
@@ -239,11 +241,18 @@ def test_an_older_checkpoint_loads_as_the_papers_vae(sphere_vae, tmp_path):
     arrays = {name: value for name, value in arrays.items() if not name.startswith("latent_mixture/")}
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
-    assert (older.decoder_variance, older.latent_prior, older.latent_mixture_, older.round_trips) == ("fixed", "standard", None, 0)
+    assert (older.decoder_variance, older.latent_prior, older.latent_mixture_, older.round_trips) == (
+        "fixed",
+        "standard",
+        None,
+        0,
+    )
     assert (older.average_decay, older.sample_in_box) == (None, False)
     X = sphere_points(20, seed=4)
     np.testing.assert_array_equal(older.h(X), sphere_vae.h(X))
-    np.testing.assert_array_equal(older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2))))
+    np.testing.assert_array_equal(
+        older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2)))
+    )
 
 
 def test_beta_defaults_to_0_1_with_the_learned_variance_and_to_the_papers_0_25_with_the_fixed_one():
@@ -252,12 +261,27 @@ def test_beta_defaults_to_0_1_with_the_learned_variance_and_to_the_papers_0_25_w
 
 def test_presets_have_the_papers_settings():
     model = lc.VAE.from_preset("handover", seed=3)
-    assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == ((8, 6, 6, 4), 7, 0.25, 500, 3)
-    assert (model.decoder_variance, model.latent_prior, model.lr_patience, model.round_trips) == ("fixed", "standard", None, 0)
+    assert (model.hidden_sizes, model.latent_dim, model.beta, model.epochs, model.seed) == (
+        (8, 6, 6, 4),
+        7,
+        0.25,
+        500,
+        3,
+    )
+    assert (model.decoder_variance, model.latent_prior, model.lr_patience, model.round_trips) == (
+        "fixed",
+        "standard",
+        None,
+        0,
+    )
     assert (model.average_decay, model.sample_in_box) == (None, False)
     assert {name: (p.hidden_sizes, p.latent_dim) for name, p in PRESETS.items()} == {
-        "nav": ((6, 4), 2), "plane": ((12, 9, 6), 2), "sphere": ((8, 6, 6, 4), 2),
-        "orient": ((8, 6, 6, 4), 5), "tilt": ((8, 6, 6, 4), 3), "handover": ((8, 6, 6, 4), 7),
+        "nav": ((6, 4), 2),
+        "plane": ((12, 9, 6), 2),
+        "sphere": ((8, 6, 6, 4), 2),
+        "orient": ((8, 6, 6, 4), 5),
+        "tilt": ((8, 6, 6, 4), 3),
+        "handover": ((8, 6, 6, 4), 7),
     }
     with pytest.raises(lc.UnknownName, match="Unknown VAE preset 'torus'. Available: handover, nav"):
         lc.VAE.from_preset("torus")
@@ -270,12 +294,16 @@ def test_bad_latent_dim_raises(latent_dim):
 
 
 def test_latent_dim_above_d_raises():
-    with pytest.raises(lc.InvalidOption, match=r"latent_dim=4 exceeds the data's dimension d=3; use 1 <= latent_dim <= d - 1"):
+    with pytest.raises(
+        lc.InvalidOption, match=r"latent_dim=4 exceeds the data's dimension d=3; use 1 <= latent_dim <= d - 1"
+    ):
         lc.VAE(latent_dim=4, progress=False).fit(sphere_points(50))
 
 
 def test_latent_dim_equal_to_d_raises_unless_allowed():
-    with pytest.raises(lc.InvalidOption, match=r"latent_dim=3 equals the data's dimension d=3, which leaves no constraint"):
+    with pytest.raises(
+        lc.InvalidOption, match=r"latent_dim=3 equals the data's dimension d=3, which leaves no constraint"
+    ):
         lc.VAE(latent_dim=3, progress=False).fit(sphere_points(50))
 
 

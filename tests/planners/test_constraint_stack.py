@@ -42,8 +42,9 @@ def test_sampled_intersection_points_satisfy_both():
 
 def test_validity_filters_intersection_samples():
     rng = np.random.default_rng(0)
-    points = sample_intersection(Sphere(), Plane((0.0, 0.0, 1.0), 0.0), np.full(3, -2.0), np.full(3, 2.0),
-                                 lambda x: bool(x[0] > 0), 20, rng)
+    points = sample_intersection(
+        Sphere(), Plane((0.0, 0.0, 1.0), 0.0), np.full(3, -2.0), np.full(3, 2.0), lambda x: bool(x[0] > 0), 20, rng
+    )
     assert (points[:, 0] > 0).all()
 
 

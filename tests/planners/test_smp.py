@@ -119,7 +119,8 @@ def test_bad_options_raise(options, match):
 def test_same_seed_gives_the_same_plan():
     # OMPL seeds once per process, so each plan runs in a fresh interpreter.
     command = [sys.executable, "-m", "learned_constraints", "plan", "hourglass", "--seed", "7", "--json"]
-    first, second = (json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout)
-                     for _ in range(2))
+    first, second = (
+        json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout) for _ in range(2)
+    )
     assert first["path"] == second["path"]
     assert first["path_length"] == second["path_length"]

@@ -86,4 +86,6 @@ def test_bad_arguments(scene, checker):
     with pytest.raises(InvalidOption, match="geom_type must be one of"):
         ObjectShape("x", "sphere", (0.1,))
     with pytest.raises(InvalidOption, match="no body 'gripper'"):
-        scene_with_object(load_spec("arm6", "cup_carry"), ObjectShape("x", "box", (0.1, 0.1, 0.1)), "gripper", (0, 0, 0))
+        scene_with_object(
+            load_spec("arm6", "cup_carry"), ObjectShape("x", "box", (0.1, 0.1, 0.1)), "gripper", (0, 0, 0)
+        )

@@ -21,8 +21,15 @@ def generated():
 
 
 def test_the_paper_sizes_and_dimensions():
-    expected = {"nav": (15000, 2), "sphere": (10000, 3), "plane": (999, 3), "orient": (21153, 6),
-                "tilt": (2000, 6), "handover": (2002, 8), "circle": (1000, 3)}
+    expected = {
+        "nav": (15000, 2),
+        "sphere": (10000, 3),
+        "plane": (999, 3),
+        "orient": (21153, 6),
+        "tilt": (2000, 6),
+        "handover": (2002, 8),
+        "circle": (1000, 3),
+    }
     assert {name: (info.default_n, info.ambient_dim) for name, info in DATASETS.items()} == expected
 
 
@@ -54,8 +61,10 @@ def _local_dimension(q: np.ndarray, k: int) -> int:
     return int(np.bincount(dims).argmax())
 
 
-@pytest.mark.parametrize("name, n, k", [("sphere", 2000, 20), ("circle", 1000, 10), ("plane", 2000, 20),
-                                        ("orient", 6000, 40), ("handover", 3000, 30)])
+@pytest.mark.parametrize(
+    "name, n, k",
+    [("sphere", 2000, 20), ("circle", 1000, 10), ("plane", 2000, 20), ("orient", 6000, 40), ("handover", 3000, 30)],
+)
 def test_equality_datasets_are_locally_of_the_claimed_dimension(name, n, k):
     q, meta = generate_dataset(name, n=n, seed=1, progress=False)
     assert meta["kind"] == "equality"

@@ -19,9 +19,17 @@ def test_a_problem_of_ones_own_is_listed_and_built():
     def one_sphere() -> Problem:
         sphere = Sphere((0.0, 0.0, 0.0), 1.0)
         hourglass = get_problem("hourglass")
-        return Problem(name="test-one-sphere", lower=hourglass.lower, upper=hourglass.upper, manifolds=(sphere,),
-                       start=np.array([1.0, 0.0, 0.0]), goal=np.array([0.0, 1.0, 0.0]),
-                       validity=hourglass.validity[1:2], learnable=0, dataset="sphere")
+        return Problem(
+            name="test-one-sphere",
+            lower=hourglass.lower,
+            upper=hourglass.upper,
+            manifolds=(sphere,),
+            start=np.array([1.0, 0.0, 0.0]),
+            goal=np.array([0.0, 1.0, 0.0]),
+            validity=hourglass.validity[1:2],
+            learnable=0,
+            dataset="sphere",
+        )
 
     assert "test-one-sphere" in problem_names()
     assert get_problem("test-one-sphere").name == "test-one-sphere"
