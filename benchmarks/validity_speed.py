@@ -17,8 +17,8 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from planners.validity import MujocoValidityChecker
 from problems.robots import joint_limits, load_model
+from problems.validity import MujocoValidityChecker
 
 
 def best_rate(run, n: int, repeats: int) -> float:

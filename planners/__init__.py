@@ -1,11 +1,16 @@
-"""Sequential manifold planning on OMPL, and MuJoCo state validity checking."""
+"""Sequential manifold planning on OMPL.
+
+``MujocoValidityChecker`` lives with the scenes it checks, in :mod:`problems.validity`; it is
+re-exported here as ``planners.MujocoValidityChecker``.
+"""
+
+from problems.validity import MujocoValidityChecker
 
 from .constraint_stack import StackedConstraint
 from .goal_regions import IntersectionGoal, sample_intersection
 from .learned_stages import constraints_with_model
 from .options import SMPOptions
 from .smp import PlanResult, SequentialManifoldPlanner, StageResult, plan
-from .validity import MujocoValidityChecker
 
 __all__ = [
     "IntersectionGoal",

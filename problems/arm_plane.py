@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.validity import MujocoValidityChecker
-
 from .problem import Problem
 from .rendering import robot_plot
 from .robot_manifolds import EndEffectorOnPlane, inverse_kinematics
 from .robots import Kinematics, joint_limits, load_model
+from .validity import MujocoValidityChecker
 
 PLANE_HEIGHT = 0.3  # [m], the Plane dataset's plane
 REACH = 0.8  # [m], horizontal distance of start and goal from the base

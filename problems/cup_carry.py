@@ -25,13 +25,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.validity import MujocoValidityChecker
-
 from .attached_objects import ObjectShape, scene_with_object
 from .problem import Problem
 from .rendering import robot_plot
 from .robot_manifolds import EndEffectorAtPoint, EndEffectorUpright, inverse_kinematics
 from .robots import Kinematics, joint_limits, load_model, load_spec, site_id
+from .validity import MujocoValidityChecker
 
 CUP = ObjectShape("cup", "cylinder", (0.035, 0.05))
 PICK = np.array([0.55, 0.6, 0.455])  # [m], cup centre on the left board (5 mm above it)

@@ -3,7 +3,7 @@
 Every generator draws configurations at random, projects them onto the constraint by batched
 Gauss-Newton (``learned_constraints.projection.project_points``; for the robots on MuJoCo site
 Jacobians), wraps the full-turn joints into [-pi, pi), rejects joint-limit violations and
-collisions (a :class:`planners.validity.MujocoValidityChecker` on the robot's dataset scene), and
+collisions (a :class:`problems.validity.MujocoValidityChecker` on the robot's dataset scene), and
 keeps going until it has N points or its attempt budget is spent. Same name, N and seed give the
 same bytes.
 
@@ -39,7 +39,6 @@ from tqdm.auto import tqdm
 from learned_constraints.data_files import write_dataset
 from learned_constraints.exceptions import InvalidOption
 from learned_constraints.projection import project_points
-from planners.validity import MujocoValidityChecker
 
 from .analytic import Sphere, UnitCircle3D
 from .dataset_catalog import DATASETS, NAV_CENTER, NAV_RADIUS, PLANE_OFFSET, TILT_TOLERANCE, dataset_info
@@ -53,6 +52,7 @@ from .robot_manifolds import (
     upright_residual,
 )
 from .robots import Kinematics, axis_jacobian, joint_limits, load_model, robot_info
+from .validity import MujocoValidityChecker
 
 GENERATOR = "problems.datasets"
 GENERATOR_VERSION = 1

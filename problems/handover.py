@@ -19,14 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.validity import MujocoValidityChecker
-
 from .analytic import AffineSubspace
 from .attached_objects import ObjectShape, scene_with_object
 from .problem import Problem
 from .rendering import robot_plot
 from .robot_manifolds import Handover, inverse_kinematics
 from .robots import Kinematics, joint_limits, load_model, load_spec, site_id
+from .validity import MujocoValidityChecker
 
 OBJECT = ObjectShape("object", "cylinder", (0.035, 0.05), rgba=(0.2, 0.3, 0.9, 1.0))
 DOCK = np.array([0.7, 0.45])  # [m], base x, y where the mobile robot waits

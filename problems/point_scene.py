@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from planners.validity import MujocoValidityChecker
+from .validity import MujocoValidityChecker
 
 
 @dataclass(frozen=True)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
-from planners.validity import MujocoValidityChecker
 from problems.attached_objects import ObjectShape, scene_with_object
 from problems.robots import joint_limits, load_model, load_spec
+from problems.validity import MujocoValidityChecker
 
 
 @pytest.fixture(scope="module")
