@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m learned_constraints.demo --out demo
+	$(PY) -m learned_constraints_cli.demo --out demo
 
 test: $(STAMP)
 	$(PY) -m ruff check .

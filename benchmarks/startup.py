@@ -16,11 +16,11 @@ import time
 CASES = {
     "python itself": "pass",
     "learned-constraints --help": (
-        "from learned_constraints.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass"
+        "from learned_constraints_cli.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass"
     ),
     "import planners": "import planners",
     "plan hourglass --constraint analytic, up to the first solve": (
-        "from learned_constraints.cli import build_parser\nimport planners.smp, planners.learned_stages\n"
+        "from learned_constraints_cli.cli import build_parser\nimport planners.smp, planners.learned_stages\n"
         "from problems.registry import get_problem\nget_problem('hourglass')"
     ),
     "import learned_constraints; lc.ECoMaNN (torch)": "import learned_constraints as lc\nlc.ECoMaNN",

@@ -3,7 +3,7 @@
 A matrix of entry points x cases (missing, empty, truncated and foreign files; wrong shapes; NaN
 and inf; duplicated and too few points; absurd options; unwritable outputs), plus: a failed
 command leaves an existing output file byte-identical. The CLI runs in-process through
-``learned_constraints.cli.main``. ``test_zz_case_counts`` prints how many cases each entry point has.
+``learned_constraints_cli.cli.main``. ``test_zz_case_counts`` prints how many cases each entry point has.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import pytest
 import torch
 
 import learned_constraints as lc
-from learned_constraints.cli import main
 from learned_constraints.data_files import read_points, write_dataset
 from learned_constraints.exceptions import (
     CheckpointError,
@@ -30,6 +29,7 @@ from learned_constraints.exceptions import (
     NotFitted,
     UnknownName,
 )
+from learned_constraints_cli.cli import main
 
 torch.set_num_threads(1)
 

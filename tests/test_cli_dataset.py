@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from learned_constraints.cli import main
 from learned_constraints.data_files import read_points
+from learned_constraints_cli.cli import main
 from problems.datasets import ground_truth_for
 
 

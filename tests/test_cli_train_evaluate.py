@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from learned_constraints.cli import main
+from learned_constraints_cli.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -20,8 +20,8 @@ import pytest
 import torch
 
 import learned_constraints as lc
-from learned_constraints.cli import main
 from learned_constraints.cpp_export import export_cpp
+from learned_constraints_cli.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 CPP_DIR = REPO / "tests" / "cpp"

@@ -1,7 +1,8 @@
 """Imports run one way: learned_constraints (models, their OMPL constraint) at the bottom, then
 problems (manifolds, robots, scenes and their validity checking, datasets, problem definitions),
-then planners (SMP), then benchmarks. The command line stands on all of them; it lives in
-learned_constraints (the console script's package), and nothing imports it back."""
+then planners (SMP), then learned_constraints_cli (the command line and the benchmark runner),
+then the benchmark scripts. The one exception is ``python -m learned_constraints``, the command
+line's second entry point (learned_constraints/__main__.py)."""
 
 import ast
 from pathlib import Path
@@ -9,14 +10,10 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-LAYERS = ("learned_constraints", "problems", "planners", "benchmarks")
+LAYERS = ("learned_constraints", "problems", "planners", "learned_constraints_cli", "benchmarks")
 """Packages from the bottom up: each may import those before it, never those after it."""
-COMMAND_LINE = ("learned_constraints/cli.py", "learned_constraints/__main__.py", "learned_constraints/demo.py")
-COMMAND_LINE_FOLDERS = ("learned_constraints/commands",)
-
-
-def _is_command_line(relative: str) -> bool:
-    return relative in COMMAND_LINE or relative.startswith(COMMAND_LINE_FOLDERS)
+ENTRY_POINTS = {"learned_constraints/__main__.py": {"learned_constraints_cli"}}
+"""Modules allowed to import upwards, and what."""
 
 
 def _imported_packages(path: Path) -> set[str]:
@@ -39,19 +36,5 @@ def _modules():
 @pytest.mark.parametrize("layer, package, path", list(_modules()), ids=lambda v: str(v)[-60:])
 def test_no_module_imports_a_package_above_its_own(layer, package, path):
     relative = path.relative_to(REPO).as_posix()
-    above = set(LAYERS[layer + 1 :])
-    if _is_command_line(relative):
-        above = set()
+    above = set(LAYERS[layer + 1 :]) - ENTRY_POINTS.get(relative, set())
     assert not (_imported_packages(path) & above), f"{relative} imports {sorted(_imported_packages(path) & above)}"
-
-
-def test_nothing_imports_the_command_line():
-    for _, _, path in _modules():
-        relative = path.relative_to(REPO).as_posix()
-        if _is_command_line(relative):
-            continue
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.module:
-                module = node.module if node.level == 0 else f"learned_constraints.{node.module}"
-                assert not module.startswith(("learned_constraints.cli", "learned_constraints.commands")), relative

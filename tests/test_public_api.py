@@ -16,7 +16,7 @@ def test_all_names_import(package):
 
 
 def test_console_entry_point_runs_help(capsys):
-    from learned_constraints.cli import main
+    from learned_constraints_cli.cli import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--help"])
@@ -35,7 +35,7 @@ def _modules_after(statement: str) -> set[str]:
     "statement",
     [
         "import learned_constraints, planners, problems",
-        "from learned_constraints.cli import build_parser; build_parser()",
+        "from learned_constraints_cli.cli import build_parser; build_parser()",
         "from problems import get_problem; from planners import plan; get_problem('hourglass')",
     ],
     ids=["packages", "cli-parser", "analytic-problem"],

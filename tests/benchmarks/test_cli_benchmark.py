@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from learned_constraints.cli import main
+from learned_constraints_cli.cli import main
 
 
 def test_benchmark_writes_every_output_from_any_folder(tmp_path):

@@ -9,8 +9,15 @@ import sys
 
 import pytest
 
-from benchmarks.ompl_log import Experiment, Planner, RunField, benchmark_experiments, format_log, write_log
 from learned_constraints.exceptions import InvalidOption
+from learned_constraints_cli.benchmarking.ompl_log import (
+    Experiment,
+    Planner,
+    RunField,
+    benchmark_experiments,
+    format_log,
+    write_log,
+)
 
 FIELDS = [
     RunField("seed", "INTEGER", "seed"),

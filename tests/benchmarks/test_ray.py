@@ -6,7 +6,7 @@ import pytest
 
 ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
 
-from benchmarks.run import BenchmarkOptions, read_results, run_benchmark  # noqa: E402
+from learned_constraints_cli.benchmarking.run import BenchmarkOptions, read_results, run_benchmark  # noqa: E402
 
 
 @pytest.fixture

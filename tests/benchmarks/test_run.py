@@ -7,10 +7,17 @@ import json
 
 import pytest
 
-from benchmarks.learned_models import check_constraint_spec, constraint_label
-from benchmarks.registry import SCENARIOS, Scenario, get_scenario
-from benchmarks.run import BenchmarkOptions, Job, plan_jobs, read_results, run_benchmark, write_results
 from learned_constraints.exceptions import InvalidOption, UnknownName
+from learned_constraints_cli.benchmarking.learned_models import check_constraint_spec, constraint_label
+from learned_constraints_cli.benchmarking.registry import SCENARIOS, Scenario, get_scenario
+from learned_constraints_cli.benchmarking.run import (
+    BenchmarkOptions,
+    Job,
+    plan_jobs,
+    read_results,
+    run_benchmark,
+    write_results,
+)
 
 TINY = {"problems": ("hourglass",), "constraints": ("analytic",), "time_limit": 1.0, "progress": False}
 
@@ -126,7 +133,7 @@ def test_scenarios_and_jobs(tmp_path):
 def test_projection_counter_counts_each_projection_once(problem_name):
     import numpy as np
 
-    from benchmarks.jobs import _ProjectionCounter
+    from learned_constraints_cli.benchmarking.jobs import _ProjectionCounter
     from problems.registry import get_problem
 
     problem = get_problem(problem_name)
@@ -144,8 +151,8 @@ def test_projection_counter_counts_each_projection_once(problem_name):
 
 
 def test_cached_models_are_named_by_their_training_settings():
-    from benchmarks.learned_models import _settings_hash
     from learned_constraints import VAE, ECoMaNN
+    from learned_constraints_cli.benchmarking.learned_models import _settings_hash
 
     reference = _settings_hash(ECoMaNN(seed=0))
     assert _settings_hash(ECoMaNN(seed=0, progress=False)) == reference  # the progress bar trains nothing
@@ -155,7 +162,7 @@ def test_cached_models_are_named_by_their_training_settings():
 
 
 def test_the_source_hash_follows_every_edit_of_the_library(tmp_path):
-    from benchmarks.learned_models import _source_hash
+    from learned_constraints_cli.benchmarking.learned_models import _source_hash
 
     (tmp_path / "sub").mkdir()
     (tmp_path / "a.py").write_text("WEIGHT = 1.0\n")

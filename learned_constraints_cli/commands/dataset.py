@@ -25,11 +25,10 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from learned_constraints.atomic_files import check_writable_destination
+    from learned_constraints.exceptions import InvalidOption
     from problems.dataset_catalog import dataset_info
     from problems.datasets import generate_dataset, write_generated_dataset
-
-    from ..atomic_files import check_writable_destination
-    from ..exceptions import InvalidOption
 
     info = dataset_info(args.name)
     if args.n is not None and args.n < 1:

@@ -38,7 +38,7 @@ def ground_truth_of(meta: dict[str, Any]):
     """The dataset's true constraint, or ``None`` when the metadata names none we know."""
     if not meta:
         return None
-    from ..exceptions import UnknownName
+    from learned_constraints.exceptions import UnknownName
 
     try:
         from problems.datasets import ground_truth_for
@@ -51,9 +51,9 @@ def ground_truth_of(meta: dict[str, Any]):
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..checkpoints import load
-    from ..data_files import read_points
-    from ..evaluation import evaluate_projection
+    from learned_constraints.checkpoints import load
+    from learned_constraints.data_files import read_points
+    from learned_constraints.evaluation import evaluate_projection
 
     model = load(args.model)
     X, meta = read_points(args.data)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         ground_truth = None
     vae_report = None
     if ground_truth is not None and getattr(model, "checkpoint_kind", None) == "vae":
-        from ..vae_evaluation import evaluate_vae
+        from learned_constraints.vae_evaluation import evaluate_vae
 
         vae_report = evaluate_vae(model, X, ground_truth, kind=meta.get("kind", "equality"), seed=args.seed)
     bounds = None if args.no_box else "data"

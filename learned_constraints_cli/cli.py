@@ -1,6 +1,6 @@
 """The ``learned-constraints`` command line: a thin layer over the library.
 
-Every sub-command lives in ``learned_constraints/commands/<name>.py`` and provides
+Every sub-command lives in ``learned_constraints_cli/commands/<name>.py`` and provides
 ``add_parser(subparsers)``, which registers its arguments and sets ``run(args) -> int``.
 Exit status: 0 success, 1 the job ran but did not succeed (no plan found), 2 bad input or usage
 (one line on stderr, no traceback), 130 interrupted.
@@ -12,7 +12,7 @@ import argparse
 import importlib
 import sys
 
-from .exceptions import LearnedConstraintsError
+from learned_constraints.exceptions import LearnedConstraintsError
 
 COMMANDS = ("dataset", "train", "evaluate", "plan", "benchmark", "export")
 
@@ -34,9 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"learned_constraints.commands.{name}")
+            module = importlib.import_module(f"learned_constraints_cli.commands.{name}")
         except ModuleNotFoundError as error:
-            if error.name != f"learned_constraints.commands.{name}":
+            if error.name != f"learned_constraints_cli.commands.{name}":
                 raise
             continue
         module.add_parser(subparsers)

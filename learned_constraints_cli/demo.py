@@ -1,6 +1,6 @@
 """The main job, end to end: sample the unit sphere, learn it with ECoMaNN, plan the hourglass on it.
 
-    python -m learned_constraints.demo --out demo     (this is what ``make demo`` runs)
+    python -m learned_constraints_cli.demo --out demo     (this is what ``make demo`` runs)
 
 Writes into the output folder: ``sphere.npz`` (the dataset), ``sphere_ecomann.npz`` (the model),
 ``learned_sphere_level_sets.png`` (the paper's Fig. 1a: level sets and normals of the learned h on

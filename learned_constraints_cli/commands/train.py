@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..exceptions import InvalidOption
+from learned_constraints.exceptions import InvalidOption
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class TrainCommandOptions:
 
 def build_ecomann(options: TrainCommandOptions):
     """An unfitted :class:`~learned_constraints.ECoMaNN` for these options."""
-    from ..ecomann import ECoMaNN
+    from learned_constraints.ecomann import ECoMaNN
 
     if options.latent_dim is not None:
         raise InvalidOption(
@@ -71,7 +71,7 @@ def build_ecomann(options: TrainCommandOptions):
 
 def build_vae(options: TrainCommandOptions):
     """An unfitted :class:`~learned_constraints.VAE`; its fit rejects latent_dim >= d."""
-    from ..vae import VAE
+    from learned_constraints.vae import VAE
 
     if options.codim is not None:
         raise InvalidOption("--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M.")
@@ -140,9 +140,9 @@ def _save_interrupted(model, out: Path) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..atomic_files import check_writable_destination
-    from ..data_files import read_points
-    from ..exceptions import unknown_name_error
+    from learned_constraints.atomic_files import check_writable_destination
+    from learned_constraints.data_files import read_points
+    from learned_constraints.exceptions import unknown_name_error
 
     if args.kind not in MODEL_BUILDERS:
         raise unknown_name_error("model kind", args.kind, MODEL_BUILDERS)

@@ -30,12 +30,11 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     import ompl.util as ou
 
+    from learned_constraints.atomic_files import check_writable_destination
     from planners.learned_stages import constraints_with_model
     from planners.options import SMPOptions
     from planners.smp import plan
     from problems.registry import get_problem
-
-    from ..atomic_files import check_writable_destination
 
     ou.setLogLevel(ou.LOG_ERROR)
     options = SMPOptions(planner=args.planner, time_limit=args.time, seed=args.seed)

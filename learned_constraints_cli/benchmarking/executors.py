@@ -20,7 +20,7 @@ from .jobs import Job, failed_row, run_job
 
 START_METHODS = ("spawn", "forkserver")
 FORKSERVER_PRELOAD = [
-    "benchmarks.jobs",
+    "learned_constraints_cli.benchmarking.jobs",
     "planners",
     "problems.registry",
     "problems.hourglass",
@@ -34,7 +34,7 @@ FORKSERVER_PRELOAD = [
 def run_local(jobs: Sequence[Job], workers: int, start_method: str = "spawn") -> Iterable[tuple[Job, dict]]:
     """Run ``jobs`` in a local pool, a fresh ``start_method`` process per job; yields (job, row) as each ends.
 
-    A job that raises, or whose process dies, yields a :func:`~benchmarks.jobs.failed_row`.
+    A job that raises, or whose process dies, yields a :func:`~learned_constraints_cli.benchmarking.jobs.failed_row`.
     """
     context = multiprocessing.get_context(start_method)
     if start_method == "forkserver":
@@ -72,7 +72,7 @@ def run_ray(jobs: Sequence[Job], address: str | None) -> Iterable[tuple[Job, dic
     from ray import cloudpickle
 
     # A fresh worker process per run (max_calls=1), so that each run seeds OMPL. The jobs module
-    # travels by value (the cluster needs only the installed packages, not the repo's benchmarks/).
+    # travels by value, so that workers with another version of this package run this one's jobs.
     cloudpickle.register_pickle_by_value(jobs_module)
     remote = ray.remote(num_cpus=1, max_calls=1, max_retries=0)(run_job)
     pending = {}

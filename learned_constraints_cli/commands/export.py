@@ -31,8 +31,8 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..checkpoints import load
-    from ..cpp_export import export_cpp
+    from learned_constraints.checkpoints import load
+    from learned_constraints.cpp_export import export_cpp
 
     model = load(args.model)
     header = export_cpp(model, args.out, class_name=args.class_name)

@@ -1,6 +1,6 @@
 """One benchmark run: the job a worker process receives and what it does with it.
 
-A job runs in a fresh process (see ``benchmarks.run``): it builds the problem, swaps in the
+A job runs in a fresh process (see ``learned_constraints_cli.benchmarking.run``): it builds the problem, swaps in the
 learned model if any, counts OMPL projections, plans with SMP seeded by the job's seed, and
 returns a row of plain values (OMPL objects cannot cross processes).
 """

@@ -1,17 +1,14 @@
 """``learned-constraints benchmark``: learned against analytic constraints over many seeded runs.
 
-A thin layer over ``benchmarks.run`` (the repository's top-level ``benchmarks/`` folder).
+A thin layer over :mod:`learned_constraints_cli.benchmarking.run`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 from pathlib import Path
-
-from ..exceptions import InvalidOption
 
 
 def add_parser(subparsers) -> None:
@@ -73,26 +70,10 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def _runner():
-    """``benchmarks.run``, from the repository this package was installed from (editable/clone)."""
-    try:
-        return importlib.import_module("benchmarks.run")
-    except ModuleNotFoundError as error:
-        if error.name not in ("benchmarks", "benchmarks.run"):
-            raise
-    root = Path(__file__).resolve().parents[2]
-    if (root / "benchmarks" / "run.py").is_file():
-        sys.path.insert(0, str(root))
-        sys.modules.pop("benchmarks", None)
-        return importlib.import_module("benchmarks.run")
-    raise InvalidOption(
-        "The benchmark runner lives in the repository's benchmarks/ folder, which this installation does not have; "
-        "run it from a clone of the repository (pip install -e . there)."
-    )
-
-
 def run(args: argparse.Namespace) -> int:
-    runner = _runner()
+    # Deferred: the runner imports the planners and MuJoCo, which `--help` should not wait for.
+    from learned_constraints_cli.benchmarking import run as runner
+
     options = runner.BenchmarkOptions(
         problems=tuple(args.problem),
         constraints=tuple(args.constraint),
