@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy.typing as npt
 import torch
 from scipy.spatial import cKDTree
 
-from .augmentation import augment, far_field_points, nearest_sample_offsets
+from .augmentation import AugmentedData, augment, far_field_points, nearest_sample_offsets
 from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss
 from .exceptions import InvalidData, InvalidOption
@@ -254,12 +254,46 @@ class ECoMaNN(LearnedManifold):
         if ambient_dim < 2:
             raise InvalidData(f"X has d={ambient_dim}; learning a constraint needs d >= 2.")
         training_options = self._check_options(n_points, ambient_dim)
-        offset = X.mean(axis=0)
-        scale = float(np.sqrt(((X - offset) ** 2).mean()))
-        if not scale > 0:
-            raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
-        normalised = (X - offset) / scale
+        offset, scale, normalised = _normalise(X)
+        rng = np.random.default_rng(self.seed)
+        training_set = self._training_set(normalised, scale, rng)
+        training_options = self._epoch_options(training_options, n_points, training_set.augmented.n_slots)
+        hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
+        generator = torch.Generator().manual_seed(int(self.seed))
+        network = TanhMLP(ambient_dim, hidden_sizes, training_set.pca.codim_, generator=generator)
+        _randomise_biases(network, generator)
+        loss = self._loss_function(network, training_set, normalised)
 
+        result = _train_in_training_dtype(network, loss, training_set.data, training_options)
+        self.network_ = network
+        self.input_offset_ = offset
+        self.input_scale_ = scale
+        self.output_scale_ = float(scale * training_set.epsilon * training_set.n_levels)
+        self.ambient_dim_ = ambient_dim
+        self.codim_ = training_set.pca.codim_
+        self._set_domain(X)
+        history, best_epoch, mined, interrupted = self._mine_and_train_on(
+            network, loss, training_set, training_options, result, X, normalised, rng
+        )
+        self.hidden_sizes_ = tuple(int(size) for size in hidden_sizes)
+        self.mined_points_ = mined
+        self.n_neighbors_ = training_set.pca.n_neighbors_
+        self.codim_scores_ = training_set.pca.gap_scores_
+        self.epsilon_ = float(training_set.epsilon * scale)
+        self.n_levels_ = training_set.n_levels
+        self.augmentation_kept_fraction_ = training_set.augmented.kept_fraction
+        self.history_ = history
+        self.best_epoch_ = best_epoch
+        self.interrupted_ = interrupted
+        self.data_hash_ = data_hash(X)
+        self.samples_ = X.copy()
+        self._samples_tree = None
+        self.n_samples_ = n_points
+        self.training_seconds_ = time.perf_counter() - started
+        return self
+
+    def _training_set(self, normalised: np.ndarray, scale: float, rng: np.random.Generator) -> _TrainingSet:
+        """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors."""
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
         aligned, _ = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised)
         epsilon = pca.tangent_scale_ if self.epsilon is None else self.epsilon / scale
@@ -267,78 +301,78 @@ class ECoMaNN(LearnedManifold):
             n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))
         else:
             n_levels = int(self.n_levels)
-        rng = np.random.default_rng(self.seed)
         augmented = augment(normalised, aligned, epsilon, n_levels, rng)
         far_points, far_offsets = far_field_points(normalised, far_points_per_sample(augmented.n_slots), rng)
-
-        generator = torch.Generator().manual_seed(int(self.seed))
-        hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
-        network = TanhMLP(ambient_dim, hidden_sizes, pca.codim_, generator=generator)
-        _randomise_biases(network, generator)
-
-        def training_tensor(array: np.ndarray) -> torch.Tensor:
-            return torch.from_numpy(np.ascontiguousarray(array)).to(TRAINING_DTYPE)
-
         data = {
-            "points": training_tensor(augmented.points),
-            "valid": training_tensor(augmented.valid),
-            "tangent_bases": training_tensor(pca.tangent_bases_),
-            "normal_bases": training_tensor(aligned),
-            "far_points": training_tensor(far_points),
-            "far_offsets": training_tensor(far_offsets),
+            "points": _training_tensor(augmented.points),
+            "valid": _training_tensor(augmented.valid),
+            "tangent_bases": _training_tensor(pca.tangent_bases_),
+            "normal_bases": _training_tensor(aligned),
+            "far_points": _training_tensor(far_points),
+            "far_offsets": _training_tensor(far_offsets),
         }
+        coefficients = np.concatenate([np.zeros((1, pca.codim_)), augmented.coefficients[augmented.directions[1:]]])
         slots = {
             "mirror_slots": torch.from_numpy(augmented.mirror_slots),
-            "levels": training_tensor(augmented.levels),
-            "coefficients": training_tensor(
-                np.concatenate([np.zeros((1, pca.codim_)), augmented.coefficients[augmented.directions[1:]]])
-            ),
+            "levels": _training_tensor(augmented.levels),
+            "coefficients": _training_tensor(coefficients),
         }
-        weights = self.loss_weights or ECoMaNNLossWeights()
+        return _TrainingSet(pca=pca, epsilon=epsilon, n_levels=n_levels, augmented=augmented, data=data, slots=slots)
+
+    def _epoch_options(self, options: TrainingOptions, n_points: int, n_slots: int) -> TrainingOptions:
+        """``options`` with the epoch count and the rows an epoch visits (see ``epochs``, ``max_points_per_epoch``)."""
         n_training = n_points - int(round(self.validation_fraction * n_points))
+        rows_per_epoch = None
         if self.max_points_per_epoch is not None:
-            rows_per_epoch = max(1, int(self.max_points_per_epoch) // augmented.n_slots)
+            rows_per_epoch = max(1, int(self.max_points_per_epoch) // n_slots)
             n_training = min(n_training, rows_per_epoch)
-        else:
-            rows_per_epoch = None
         epochs = self.epochs
         if epochs is None:
             steps_per_epoch = max(1, -(-n_training // int(self.batch_size)))
             epochs = max(MIN_EPOCHS, -(-MIN_STEPS // steps_per_epoch))
-        training_options = replace(training_options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
+        return replace(options, epochs=int(epochs), max_rows_per_epoch=rows_per_epoch)
+
+    def _loss_function(self, network: TanhMLP, training_set: _TrainingSet, normalised: np.ndarray):
+        """The mini-batch loss of :func:`ecomann_loss` for this network and data."""
+        weights = self.loss_weights or ECoMaNNLossWeights()
         tree = cKDTree(normalised)
-        samples = training_tensor(normalised)
+        samples = _training_tensor(normalised)
+        normal_bases = training_set.data["normal_bases"]
 
         def nearest_sample(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
             _, index = tree.query(points.numpy(), k=1)
             index = torch.from_numpy(index)
-            return samples[index], data["normal_bases"][index]
+            return samples[index], normal_bases[index]
+
+        landing = nearest_sample if weights.far_landing > 0 else None
+        output_levels, epsilon = float(training_set.n_levels), training_set.epsilon
 
         # One unit of network output stands for the full reach n_levels * epsilon, so that the
         # targets are O(1) whatever the dataset's epsilon.
         def loss(batch):
-            landing = nearest_sample if weights.far_landing > 0 else None
-            return ecomann_loss(network, batch, slots, float(n_levels), epsilon, weights, landing)
+            return ecomann_loss(network, batch, training_set.slots, output_levels, epsilon, weights, landing)
 
-        result = _train_in_training_dtype(network, loss, data, training_options)
-        self.network_ = network
-        self.input_offset_ = offset
-        self.input_scale_ = scale
-        self.output_scale_ = float(scale * epsilon * n_levels)
-        self.ambient_dim_ = ambient_dim
-        self.codim_ = pca.codim_
-        self._set_domain(X)
+        return loss
+
+    def _mine_and_train_on(
+        self, network, loss, training_set: _TrainingSet, options: TrainingOptions, result, X, normalised, rng
+    ) -> tuple[list[dict], int, list[int], bool]:
+        """Mining rounds after the first training (see ``mining_rounds``).
+
+        Returns:
+            ``(history, best_epoch, mined points per round, interrupted)`` over all the training.
+        """
         history, best_epoch = list(result.history), result.best_epoch
         mined = []
         for _ in range(int(self.mining_rounds)):
             if result.interrupted:
                 break
-            n_mined = self._mine_spurious_zeros(X, normalised, data, epsilon * n_levels, rng)
+            n_mined = self._mine_spurious_zeros(X, normalised, training_set.data, training_set.reach, rng)
             mined.append(n_mined)
             if n_mined < MINING_STOP_SHARE * MINING_PROBES:
                 break
-            extra = replace(training_options, epochs=max(1, training_options.epochs // 3))
-            result = _train_in_training_dtype(network, loss, data, extra)
+            extra = replace(options, epochs=max(1, options.epochs // 3))
+            result = _train_in_training_dtype(network, loss, training_set.data, extra)
             offset_epochs = len(history)
             if result.best_epoch >= 0:
                 best_epoch = offset_epochs + result.best_epoch
@@ -346,22 +380,7 @@ class ECoMaNN(LearnedManifold):
                 {**record, "epoch": offset_epochs + index, "mined_points": n_mined}
                 for index, record in enumerate(result.history)
             )
-        self.hidden_sizes_ = tuple(int(size) for size in hidden_sizes)
-        self.mined_points_ = mined
-        self.n_neighbors_ = pca.n_neighbors_
-        self.codim_scores_ = pca.gap_scores_
-        self.epsilon_ = float(epsilon * scale)
-        self.n_levels_ = n_levels
-        self.augmentation_kept_fraction_ = augmented.kept_fraction
-        self.history_ = history
-        self.best_epoch_ = best_epoch
-        self.interrupted_ = result.interrupted
-        self.data_hash_ = data_hash(X)
-        self.samples_ = X.copy()
-        self._samples_tree = None
-        self.n_samples_ = n_points
-        self.training_seconds_ = time.perf_counter() - started
-        return self
+        return history, best_epoch, mined, result.interrupted
 
     def _mine_spurious_zeros(
         self, X: np.ndarray, normalised: np.ndarray, data: dict, reach: float, rng: np.random.Generator
@@ -541,6 +560,36 @@ class ECoMaNN(LearnedManifold):
         model.training_seconds_ = float(meta["training_seconds"])
         model.history_ = list(meta.get("history") or [])
         return model
+
+
+@dataclass(frozen=True)
+class _TrainingSet:
+    """What ECoMaNN trains on, in normalised coordinates (see :meth:`ECoMaNN._training_set`)."""
+
+    pca: LocalPCA
+    epsilon: float
+    n_levels: int
+    augmented: AugmentedData
+    data: dict[str, torch.Tensor]
+    slots: dict[str, torch.Tensor]
+
+    @property
+    def reach(self) -> float:
+        """n_levels * epsilon: how far the labelled copies reach, and what one unit of output means."""
+        return self.epsilon * self.n_levels
+
+
+def _normalise(X: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """``(offset (d,), scale, (X - offset) / scale)``: zero mean and unit RMS spread per axis."""
+    offset = X.mean(axis=0)
+    scale = float(np.sqrt(((X - offset) ** 2).mean()))
+    if not scale > 0:
+        raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
+    return offset, scale, (X - offset) / scale
+
+
+def _training_tensor(array: np.ndarray) -> torch.Tensor:
+    return torch.from_numpy(np.ascontiguousarray(array)).to(TRAINING_DTYPE)
 
 
 def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: TrainingOptions):
