@@ -166,26 +166,20 @@ class ECoMaNN(LearnedManifold):
     def codim(self, value: int | None) -> None:
         self._requested_codim = value
 
-    def get_params(self) -> dict[str, Any]:
-        """The constructor arguments, JSON-friendly (loss weights as a dict)."""
-        weights = self.loss_weights
-        return {
-            "codim": self._requested_codim,
-            "hidden_sizes": None if self.hidden_sizes is None else [int(size) for size in self.hidden_sizes],
-            "n_neighbors": self.n_neighbors,
-            "epsilon": self.epsilon,
-            "n_levels": self.n_levels,
-            "epochs": self.epochs,
-            "max_points_per_epoch": self.max_points_per_epoch,
-            "batch_size": self.batch_size,
-            "learning_rate": self.learning_rate,
-            "validation_fraction": self.validation_fraction,
-            "patience": self.patience,
-            "loss_weights": None if weights is None else asdict(weights),
-            "mining_rounds": self.mining_rounds,
-            "progress": self.progress,
-            "seed": self.seed,
-        }
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The constructor arguments as given (scikit-learn's), with ``codim`` as requested, not fitted."""
+        params = super().get_params(deep=deep)
+        params["codim"] = self._requested_codim
+        return params
+
+    def _json_params(self) -> dict[str, Any]:
+        """:meth:`get_params` in JSON types (loss weights as a dict, widths as a list)."""
+        params = self.get_params()
+        if params["hidden_sizes"] is not None:
+            params["hidden_sizes"] = [int(size) for size in params["hidden_sizes"]]
+        if params["loss_weights"] is not None:
+            params["loss_weights"] = asdict(params["loss_weights"])
+        return params
 
     # -- fitting ----------------------------------------------------------------------------
     def _hidden_sizes_for(self, ambient_dim: int):
@@ -486,7 +480,7 @@ class ECoMaNN(LearnedManifold):
     # -- checkpoints ---------------------------------------------------------------------------
     def _checkpoint_meta(self) -> dict:
         return {
-            "hyperparameters": self.get_params(),
+            "hyperparameters": self._json_params(),
             "network_hidden_sizes": list(self.hidden_sizes_),
             "mined_points": list(self.mined_points_),
             "normalisation": {

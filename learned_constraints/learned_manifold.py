@@ -1,8 +1,10 @@
 """The fitted-model interface shared by every learned constraint (ECoMaNN, VAE).
 
 A subclass supplies the constraint as a torch function ``_h_torch`` (N, d) -> (N, l); this class
-derives the numpy API of INTERFACE.md from it: ``h``, ``jacobian`` (torch autograd),
-``project`` (batched Gauss-Newton) and ``save``.
+derives the public numpy API from it: ``h``, ``jacobian`` (torch autograd), ``project`` (batched
+Gauss-Newton) and ``save``. Models are scikit-learn estimators (``BaseEstimator``): the
+constructor stores its arguments as given, ``get_params``/``set_params`` and ``sklearn.clone``
+work, and what ``fit`` learns ends in ``_``.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import os
 import numpy as np
 import numpy.typing as npt
 import torch
+from sklearn.base import BaseEstimator
 
 from .checkpoints import save_checkpoint
 from .exceptions import InvalidOption, NotFitted
@@ -23,7 +26,7 @@ MIN_DOMAIN_WIDTH = 0.01
 """Narrowest side of the projection box ``domain_``, as a fraction of its widest side."""
 
 
-class LearnedManifold:
+class LearnedManifold(BaseEstimator):
     """Base class of fitted models: h(q) = 0 describes the learned manifold.
 
     Subclasses implement ``_h_torch``, ``_checkpoint_meta``, ``_checkpoint_arrays`` and the

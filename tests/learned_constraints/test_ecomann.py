@@ -354,3 +354,19 @@ def test_bad_input_is_refused(X, options, error, match):
 def test_negative_loss_weights_are_refused():
     with pytest.raises(InvalidOption, match="'same_level' must be a number >= 0"):
         ECoMaNNLossWeights(same_level=-1.0)
+
+
+def test_ecomann_follows_the_scikit_learn_estimator_conventions():
+    from sklearn.base import clone
+
+    weights = ECoMaNNLossWeights(on_manifold=2.0)
+    model = lc.ECoMaNN(codim=None, hidden_sizes=(8, 5), epochs=1, mining_rounds=0, loss_weights=weights,
+                       progress=False, seed=4)  # fmt: skip
+    assert model.get_params()["hidden_sizes"] == (8, 5) and model.get_params()["loss_weights"] is weights
+    model.fit(sphere_points(200))
+    assert model.codim == 1 and model.get_params()["codim"] is None  # fitted l; the argument as given
+    fresh = clone(model)
+    assert fresh.get_params() == model.get_params() and not hasattr(fresh, "network_")
+    assert fresh.set_params(codim=2, epochs=3) is fresh
+    assert (fresh.codim, fresh.epochs) == (2, 3)
+    assert "hidden_sizes=(8, 5)" in repr(model)

@@ -348,3 +348,14 @@ def test_unfitted_model_raises():
 def test_sample_rejects_bad_n(sphere_vae):
     with pytest.raises(lc.InvalidOption, match="n must be an integer >= 0"):
         sphere_vae.sample(-1)
+
+
+def test_vae_follows_the_scikit_learn_estimator_conventions():
+    from sklearn.base import clone
+
+    model = lc.VAE(2, hidden_sizes=(8,), epochs=2, seed=3, progress=False)
+    assert model.get_params()["latent_dim"] == 2 and model.get_params()["hidden_sizes"] == (8,)
+    model.fit(sphere_points(120))
+    fresh = clone(model)
+    assert fresh.get_params() == model.get_params() and not hasattr(fresh, "decoder_")
+    assert fresh.set_params(beta=0.5).beta_ == 0.5
