@@ -33,6 +33,10 @@ class SMPOptions:
         n_goal_samples: Points sampled on each intersection M_i ∩ M_{i+1} as goal states.
         simplify_time: Time for OMPL's path simplifier per kept stage path [s].
         goal_tolerance: Distance at which the final goal counts as reached.
+        project_endpoints: A start (goal) off the first (last) stage's constraint by more than that
+            constraint's tolerance, as a learned manifold may be, is refused with the distance
+            (``False``), or projected onto it, the plan then starting (ending) with the step from
+            the given point (``True``).
         seed: Seed of OMPL's and this planner's random numbers.
     """
 
@@ -49,6 +53,7 @@ class SMPOptions:
     n_goal_samples: int = 256
     simplify_time: float = 0.2
     goal_tolerance: float = 1e-6
+    project_endpoints: bool = False
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -92,5 +97,7 @@ class SMPOptions:
             raise InvalidOption(f"goal_bias must be in [0, 1], got {self.goal_bias}.")
         if self.candidate_separation < 0 or self.improvement < 0:
             raise InvalidOption("candidate_separation and improvement must be >= 0.")
+        if not isinstance(self.project_endpoints, bool):
+            raise InvalidOption(f"project_endpoints must be True or False, got {self.project_endpoints!r}.")
         if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral) or not 0 <= self.seed < 2**64:
             raise InvalidOption(f"seed must be an integer in [0, 2**64), got {self.seed!r}.")

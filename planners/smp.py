@@ -107,7 +107,7 @@ class _Candidate:
     segments: list[np.ndarray]  # one interpolated path (M_i, d) per finished stage
 
 
-def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint]) -> None:
+def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint], project_endpoints: bool) -> None:
     d = problem.ambient_dim
     if len(constraints) != problem.n_stages:
         raise InvalidOption(f"Give one constraint per stage ({problem.n_stages}), got {len(constraints)}.")
@@ -133,10 +133,31 @@ def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint]) -> Non
         raise InvalidOption(
             f"The goal is off the last manifold ({problem.names_of_stages()[-1]}): ||h|| = {goal_error:.3g}."
         )
+    if not project_endpoints:
+        names = problem.names_of_stages()
+        for label, point, constraint, stage in (
+            ("start", problem.start, constraints[0], names[0]),
+            ("goal", problem.goal, constraints[-1], names[-1]),
+        ):
+            _check_on_constraint(label, point, constraint, stage)
     if not problem.validity[0]().is_valid(problem.start):
         raise InvalidOption("The start is in collision or outside the joint limits.")
     if not problem.validity[-1]().is_valid(problem.goal):
         raise InvalidOption("The goal is in collision or outside the joint limits.")
+
+
+def _check_on_constraint(label: str, point: np.ndarray, constraint: ob.Constraint, stage: str) -> None:
+    """Refuse an endpoint farther from its stage's constraint than that constraint's tolerance."""
+    value = np.zeros(int(constraint.getCoDimension()))
+    constraint.function(np.array(point, dtype=np.float64), value)
+    distance, tolerance = float(np.linalg.norm(value)), float(constraint.getTolerance())
+    if distance > tolerance:
+        raise InvalidOption(
+            f"The {label} is off the constraint of stage '{stage}': ||h|| = {distance:.3g} > its tolerance "
+            f"{tolerance:g}. A learned constraint need not pass exactly through the {label}: project the {label} "
+            f"onto it first (model.project), or let the planner do it (SMPOptions(project_endpoints=True), "
+            "--project-endpoints)."
+        )
 
 
 def _onto(constraint: ob.Constraint, x: np.ndarray) -> np.ndarray:
@@ -204,7 +225,7 @@ class SequentialManifoldPlanner:
         self.problem = problem
         self.options = options or SMPOptions()
         self.constraints = list(problem.manifolds if constraints is None else constraints)
-        _check_inputs(problem, self.constraints)
+        _check_inputs(problem, self.constraints, self.options.project_endpoints)
         extent = float(np.max(problem.upper - problem.lower))
         self.planner_range = self.options.planner_range or 0.05 * extent
         self.rng = np.random.default_rng(self.options.seed)
@@ -386,7 +407,8 @@ class SequentialManifoldPlanner:
     def _success(self, best: _Candidate, stages: list[StageResult], elapsed: float) -> PlanResult:
         problem = self.problem
         segments = list(best.segments)
-        # A learned first/last manifold may not pass exactly through the task's start/goal.
+        # With project_endpoints, a learned first/last manifold may miss the task's start/goal: the
+        # path starts (ends) with the step from (to) the given point.
         if np.linalg.norm(segments[0][0] - problem.start) > 0:
             segments[0] = np.vstack([problem.start, segments[0]])
         if np.linalg.norm(segments[-1][-1] - problem.goal) > 0:

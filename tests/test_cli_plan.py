@@ -53,3 +53,28 @@ def test_model_file_that_is_not_ours_exits_2(tmp_path):
     completed = run_cli("plan", "hourglass", "--constraint", str(foreign))
     assert completed.returncode == 2
     assert "Cannot read model file" in completed.stderr
+
+
+def test_a_learned_first_stage_that_misses_the_start_is_refused_unless_projection_is_asked_for(tmp_path):
+    import learned_constraints as lc
+    from problems.datasets import generate_dataset
+
+    X, _ = generate_dataset("plane", n=300, seed=0, progress=False)
+    model = tmp_path / "plane.npz"
+    lc.ECoMaNN(epochs=1, mining_rounds=0, progress=False).fit(X).save(model)  # arm-plane's first stage
+    refused = run_cli("plan", "arm-plane", "--constraint", str(model), "--planner", "rrtconnect")
+    assert refused.returncode == 2
+    assert len(refused.stderr.strip().splitlines()) == 1 and "Traceback" not in refused.stderr
+    assert "The start is off the constraint of stage" in refused.stderr and "--project-endpoints" in refused.stderr
+    args = (
+        "plan",
+        "arm-plane",
+        "--constraint",
+        str(model),
+        "--planner",
+        "rrtconnect",
+        "--time",
+        "20",
+        "--project-endpoints",
+    )
+    assert run_cli(*args, "--json").returncode in (0, 1)  # planned (solved or not), not refused

@@ -137,7 +137,10 @@ def run_job(job: Job) -> dict:
     counters = [_ProjectionCounter(c) for c in constraints] if job.count_projections else []
     for counter in counters:
         counter.install()
-    result = plan(problem, SMPOptions(seed=job.seed, time_limit=job.time_limit), constraints)
+    # A learned first or last stage misses the problem's endpoints by its own error: the benchmark
+    # plans from their projections, and scores the whole path, the step from the true endpoint included.
+    options = SMPOptions(seed=job.seed, time_limit=job.time_limit, project_endpoints=True)
+    result = plan(problem, options, constraints)
     row.update(
         ompl_seed=int(ou.RNG.getSeed()),  # differs from seed if OMPL's random numbers had started before
         solved=bool(result.solved),

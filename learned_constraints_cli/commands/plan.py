@@ -24,6 +24,11 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
     parser.add_argument("--plot", metavar="PNG", help="write a picture of the plan")
+    parser.add_argument(
+        "--project-endpoints",
+        action="store_true",
+        help="project a start or goal that a learned first or last stage misses onto it (default: refuse)",
+    )
     parser.set_defaults(run=run)
 
 
@@ -37,7 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from problems.registry import get_problem
 
     ou.setLogLevel(ou.LOG_ERROR)
-    options = SMPOptions(planner=args.planner, time_limit=args.time, seed=args.seed)
+    options = SMPOptions(
+        planner=args.planner, time_limit=args.time, seed=args.seed, project_endpoints=args.project_endpoints
+    )
     problem = get_problem(args.problem)
     if args.plot:
         check_writable_destination(args.plot)

@@ -124,3 +124,27 @@ def test_same_seed_gives_the_same_plan():
     )
     assert first["path"] == second["path"]
     assert first["path_length"] == second["path_length"]
+
+
+def test_a_start_off_the_first_stages_constraint_is_refused_or_projected_when_asked():
+    from problems import Paraboloid
+
+    problem = get_problem("hourglass")
+    shifted = Paraboloid(0.5, 0.5 + 0.01)  # like a learned manifold that misses the start by 0.01
+    constraints = [shifted, *problem.manifolds[1:]]
+    fast = SMPOptions(seed=1, planner="rrtconnect")
+    expected = (
+        r"The start is off the constraint of stage 'upper paraboloid': \|\|h\|\| = 0\.01 > its tolerance 0\.0001\. "
+        r".*project_endpoints=True"
+    )
+    with pytest.raises(InvalidOption, match=expected):
+        plan(problem, fast, constraints)
+    result = plan(problem, replace(fast, project_endpoints=True), constraints)
+    assert result.solved
+    np.testing.assert_allclose(result.path[0], problem.start, atol=1e-12)  # the step from the given start
+    assert shifted.error(result.path[1:2])[0] < 1e-4
+
+
+def test_project_endpoints_must_be_a_bool():
+    with pytest.raises(InvalidOption, match="project_endpoints must be True or False"):
+        SMPOptions(project_endpoints="yes")
