@@ -1,7 +1,7 @@
 """Numba-compiled constraint callbacks: a tanh MLP's value and Jacobian at one point, and Newton.
 
 OMPL calls a constraint about 10^5 times per solve, one point at a time, so the cost of a call is
-what matters (``shared/notes/performance.md``). This module turns the layers of a tanh MLP
+what matters (``benchmarks/constraint_speed.py`` measures it). This module turns the layers of a tanh MLP
 (tanh on the hidden layers, linear output) into a jitted ``evaluate(x, h_out, J_out)`` computing
 h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
 such evaluator into the three kernels a :class:`~learned_constraints.LearnedConstraint` calls:

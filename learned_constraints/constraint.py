@@ -16,7 +16,7 @@ solved path::
     setup.setStartAndGoalStates(s, g, 1e-3)
     solved = setup.solve(5.0)                    # setup.getSolutionPath() lies on h = 0
 
-What each space needs (``shared/notes/ompl-python.md``):
+What each space needs (OMPL 2's Python bindings, ``ompl==2.0.1``):
 
 * ``"projected"``: ``ob.ProjectedStateSpace`` + ``ob.ConstrainedSpaceInformation``. OMPL calls
   this class's ``project(x)``, which runs the whole Newton loop in one callback.

@@ -157,7 +157,7 @@ class ECoMaNN(LearnedManifold):
     def codim(self) -> int | None:
         """l: the fitted number of constraints once fitted; before that the requested ``codim``.
 
-        The constructor argument and the fitted model's ``codim`` (INTERFACE.md) share a name; the
+        The constructor argument and the fitted model's ``codim`` (the public interface: l) share a name; the
         argument stays available, unchanged, as ``get_params()["codim"]``.
         """
         return self.codim_ if hasattr(self, "codim_") else self._requested_codim

@@ -1,7 +1,8 @@
 """The variational autoencoder baseline, usable both as a generator and as an equality constraint.
 
-The paper's VAE (see ``shared/notes/method.md`` section 2) is an encoder/decoder pair of tanh
-MLPs trained with a reconstruction error plus beta times the KL divergence to N(0, I). Its decoder
+The paper's VAE ("Learning Manifolds for Sequential Motion Planning", RSS 2020 workshop) is an
+encoder/decoder pair of tanh MLPs trained with a reconstruction error plus beta times the KL
+divergence to N(0, I). Its decoder
 maps the latent space R^m onto an m-dimensional *decoded manifold* in R^d; this module turns that
 manifold into a constraint h(q) = 0 of co-dimension l = d - m (definition in :class:`VAE`).
 

@@ -82,7 +82,7 @@ class PlanResult:
     hit_time_cap: bool = False
 
     def to_dict(self) -> dict:
-        """JSON-ready form (INTERFACE.md's ``plan --json``)."""
+        """JSON-ready form (what ``plan --json`` prints)."""
         finite = lambda v: None if v is None or not np.isfinite(v) else float(v)  # noqa: E731
         return {
             "solved": bool(self.solved),

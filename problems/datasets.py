@@ -118,7 +118,7 @@ def generate_dataset(
 
 
 def write_generated_dataset(path: str | os.PathLike, q: np.ndarray, meta: dict[str, Any]) -> None:
-    """Write a generated dataset as the ``.npz`` of INTERFACE.md (atomically)."""
+    """Write a generated dataset as a dataset ``.npz``: ``q`` (N, d) and a JSON ``meta`` (atomically)."""
     write_dataset(path, q, meta)
 
 

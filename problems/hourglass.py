@@ -1,4 +1,4 @@
-"""The paper's hourglass task: paraboloid, unit sphere, inverted paraboloid (method.md section 5).
+"""The papers' hourglass task: paraboloid, unit sphere, inverted paraboloid (their planning experiment).
 
 Start (1.5, 1.5, 2.75) on z = 0.5 (x^2 + y^2) + 0.5, then the unit sphere, then
 z = -0.5 (x^2 + y^2) - 0.5 to the goal (-1.5, -1.5, -2.75); x, y in [-2, 2], z in [-4, 4].

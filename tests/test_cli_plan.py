@@ -1,4 +1,4 @@
-"""``learned-constraints plan``: exit statuses, one-line errors, the JSON of INTERFACE.md, the picture."""
+"""``learned-constraints plan``: exit statuses, one-line errors, the JSON the README documents, the picture."""
 
 import json
 import subprocess

@@ -2,7 +2,8 @@
 
 Both start a new process per run (``max_tasks_per_child=1`` / ``max_calls=1``): OMPL's random
 numbers can be seeded only before their first use in a process, and forked copies of a process
-that used them would share one stream (OMPL notes, section 6).
+that used them would share one stream (OMPL's ``RNG::setSeed`` warns and has no effect after
+the first draw).
 """
 
 from __future__ import annotations

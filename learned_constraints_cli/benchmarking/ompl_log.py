@@ -34,7 +34,7 @@ as ``ompl/_benchmark_statistics.py`` (``readBenchmarkLog``) reads it::
     .
 
 The post-run event of ``ot.Benchmark`` hands Python a copy of the run's properties, so custom
-fields never reach OMPL's own log (see the OMPL notes); writing the log here avoids that.
+fields set there never reach OMPL's own log; writing the log here avoids that.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The benchmark runner: every (problem, constraint, run) planned in a fresh process, results kept as they come.
 
 OMPL's random numbers can be seeded only before their first use in a process, and forked
-workers share one stream (OMPL notes, section 6), so each run is a job for a *spawned* process
+workers share one stream, so each run is a job for a *spawned* process
 that serves exactly one job (``max_tasks_per_child=1``, or Ray's ``max_calls=1``) with its own
 seed. Run ``r`` of every problem and constraint uses seed ``seed + r`` (``seed`` >= 1: OMPL
 replaces 0 by 1): the constraints face the same random draws.
