@@ -1,8 +1,9 @@
 """Start-up time of the command line and the planning packages, each in a fresh interpreter.
 
-Run: ``python benchmarks/startup.py [--repeats 5]``. For each case prints the median wall time of a
-fresh ``python -c`` that does it (interpreter start included) and whether torch was imported. The
-analytic cases should stay far below torch's own import time.
+Run: ``python -m benchmarks.startup [--repeats 5] [--write]``. For each case prints the median wall
+time of a fresh ``python -c`` that does it (interpreter start included) and whether torch was
+imported; ``--write`` also puts the table into ``docs/results.md``. The analytic cases should stay
+far below torch's own import time.
 """
 
 from __future__ import annotations
@@ -12,6 +13,9 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
+
+from benchmarks.results_page import RESULTS_PAGE, write_section
 
 CASES = {
     "python itself": "pass",
@@ -41,10 +45,17 @@ def time_case(code: str, repeats: int) -> tuple[float, bool]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
+    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    rows = ["| case | median wall time | torch imported |", "|---|---|---|"]
     for name, code in CASES.items():
         seconds, imported_torch = time_case(code, args.repeats)
         print(f"{name:62s} {seconds:6.2f} s   torch imported: {imported_torch}", flush=True)
+        rows.append(f"| {name} | {seconds:.2f} s | {'yes' if imported_torch else 'no'} |")
+    if args.write:
+        body = f"## Start-up\n\nFresh interpreters, median of {args.repeats}.\n\n" + "\n".join(rows)
+        write_section("startup", f"python -m benchmarks.startup --repeats {args.repeats} --write", body, args.page)
     return 0
 
 

@@ -1,0 +1,31 @@
+"""docs/results.md is written by the measuring scripts: sections replaced in place, with provenance."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+from benchmarks.results_page import write_section
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_a_section_is_replaced_and_the_others_are_kept(tmp_path):
+    page = tmp_path / "results.md"
+    write_section("first", "python -m benchmarks.first", "## First\n\n| a |\n|---|\n| 1 |", page)
+    write_section("second", "python -m benchmarks.second", "## Second\n\nold", page)
+    write_section("first", "python -m benchmarks.first", "## First\n\n| a |\n|---|\n| 2 |", page)
+    text = page.read_text()
+    assert text.startswith("# Measured results")
+    assert text.count("<!-- results: first -->") == 1 and "| 2 |" in text and "| 1 |" not in text
+    assert "## Second\n\nold" in text and text.index("## First") < text.index("## Second")
+    assert "Measured by `python -m benchmarks.first` on " in text and "commit " in text and " cores, " in text
+
+
+def test_the_startup_script_writes_its_table(tmp_path):
+    page = tmp_path / "results.md"
+    command = [sys.executable, "-m", "benchmarks.startup", "--repeats", "1", "--write", "--page", str(page)]
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    text = page.read_text()
+    assert "| learned-constraints --help |" in text and "| no |" in text  # the CLI starts without torch
+    assert "| import learned_constraints; lc.ECoMaNN (torch) |" in text and "| yes |" in text
