@@ -29,3 +29,20 @@ def test_the_startup_script_writes_its_table(tmp_path):
     text = page.read_text()
     assert "| learned-constraints --help |" in text and "| no |" in text  # the CLI starts without torch
     assert "| import learned_constraints; lc.ECoMaNN (torch) |" in text and "| yes |" in text
+
+
+def _write_in_small_form(module: str, *arguments: str, page: Path) -> str:
+    command = [sys.executable, "-m", module, *arguments, "--write", "--page", str(page)]
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return page.read_text()
+
+
+def test_the_dataset_and_validity_scripts_write_their_tables(tmp_path):
+    page = tmp_path / "results.md"
+    text = _write_in_small_form("benchmarks.dataset_speed", "sphere", "plane", "--n", "40", page=page)
+    assert "## Dataset generation" in text and "| sphere | 40 | 3, 1 |" in text and "| plane | 40 | 3, 1 |" in text
+    text = _write_in_small_form("benchmarks.validity_speed", "--n", "200", "--repeats", "1", page=page)
+    assert "## Dataset generation" in text  # the other section is kept
+    assert "## Validity checks (6-DOF cup-carry scene)" in text and "| is_valid (single) |" in text
+    assert "Measured by `python -m benchmarks.validity_speed --n 200 --repeats 1 --write`" in text
