@@ -27,8 +27,10 @@ TITLE = (
 def _commit() -> str:
     try:
         done = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO,
-                               capture_output=True, text=True)  # fmt: skip
+        # Changes to the results page itself (earlier sections of this run) do not count.
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                f":!{RESULTS_PAGE.relative_to(REPO).as_posix()}"],
+                               cwd=REPO, capture_output=True, text=True)  # fmt: skip
     except OSError:
         return "unknown"
     if done.returncode:
