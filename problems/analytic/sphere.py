@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -27,18 +29,21 @@ class Sphere(AnalyticManifold):
         super().__init__(center.size, 1, "sphere")
         self.center = center
         self.radius = float(radius)
+        self._center = center.tolist()
 
+    # OMPL's callbacks, once per state (about 10^5 times a solve): Python floats, not numpy calls,
+    # whose per-call overhead on d = 3 would cost several times the arithmetic.
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
-        out[0] = np.linalg.norm(x - self.center) - self.radius
+        out[0] = math.dist(x.tolist(), self._center) - self.radius
 
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
-        offset = x - self.center
-        norm = np.linalg.norm(offset)
+        offset = [a - b for a, b in zip(x.tolist(), self._center)]
+        norm = math.hypot(*offset)
         if norm < 1e-12:  # the centre: every direction is a normal; pick the first axis.
             out[:, :] = 0.0
             out[0, 0] = 1.0
         else:
-            out[0, :] = offset / norm
+            out[0, :] = [component / norm for component in offset]
 
     def h(self, X: np.ndarray) -> np.ndarray:
         return (np.linalg.norm(X - self.center, axis=1) - self.radius)[:, None]
