@@ -4,7 +4,9 @@ Prints, per problem: success count, median planning time and path length (along 
 path, on the surfaces), the largest distance of any path point from its nearest manifold, the
 largest step between consecutive points, and (with obstacles) the smallest clearance.
 
-    python benchmarks/smp_hourglass.py [--seeds 10] [--constraint analytic|MODEL]
+    python -m benchmarks.smp_hourglass [--seeds 10] [--constraint analytic|MODEL] [--write]
+
+``--write`` also puts the table into ``docs/results.md`` (one section per constraint).
 """
 
 from __future__ import annotations
@@ -13,9 +15,11 @@ import argparse
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
+from benchmarks.results_page import RESULTS_PAGE, write_section
 from problems.registry import get_problem
 
 
@@ -50,12 +54,18 @@ def clearance(problem, path: np.ndarray) -> float:
     return float(np.min(gaps) - factory.radius)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--constraint", default="analytic")
     parser.add_argument("--problem", action="append", default=None)
-    args = parser.parse_args()
+    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
+    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    table = [
+        "| problem | solved | median time | median length | largest distance from the manifolds | least clearance |",
+        "|---|---|---|---|---|---|",
+    ]
     for name in args.problem or ["hourglass", "hourglass-obstacles"]:
         problem = get_problem(name)
         rows = []
@@ -87,6 +97,21 @@ def main() -> None:
             f"min clearance {min(r['clearance'] for r in solved):.3f}",
             flush=True,
         )
+        table.append(
+            f"| {name} | {len(solved)}/{len(rows)} | {np.median([r['time_s'] for r in rows]):.2f} s | "
+            f"{np.median([r['length'] for r in solved]):.3f} | {max(r['off_manifold'] for r in solved):.1e} | "
+            f"{min(r['clearance'] for r in solved):.3f} |"
+        )
+    if args.write:
+        label = "analytic" if args.constraint == "analytic" else Path(args.constraint).name
+        body = (
+            f"## Sequential manifold planning: the hourglass, {label} constraints\n\n"
+            f"Seeds 0-{args.seeds - 1}, default planner (RRT*), each plan a fresh `learned-constraints plan` "
+            "process (its time is the plan's own, without start-up).\n\n" + "\n".join(table)
+        )
+        problems = "".join(f" --problem {name}" for name in args.problem or [])
+        command = f"python -m benchmarks.smp_hourglass --seeds {args.seeds} --constraint {args.constraint}{problems}"
+        write_section(f"smp_hourglass_{label}", f"{command} --write", body, args.page)
 
 
 if __name__ == "__main__":

@@ -46,3 +46,10 @@ def test_the_dataset_and_validity_scripts_write_their_tables(tmp_path):
     assert "## Dataset generation" in text  # the other section is kept
     assert "## Validity checks (6-DOF cup-carry scene)" in text and "| is_valid (single) |" in text
     assert "Measured by `python -m benchmarks.validity_speed --n 200 --repeats 1 --write`" in text
+
+
+def test_the_hourglass_benchmark_writes_its_table(tmp_path):
+    arguments = ("--seeds", "1", "--problem", "hourglass")
+    text = _write_in_small_form("benchmarks.smp_hourglass", *arguments, page=tmp_path / "results.md")
+    assert "## Sequential manifold planning: the hourglass, analytic constraints" in text
+    assert "| hourglass | 1/1 |" in text
