@@ -12,11 +12,10 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-from benchmarks.results_page import RESULTS_PAGE, write_section
+from benchmarks.results_page import add_write_options, write_section
 from problems.dataset_catalog import dataset_names
 from problems.datasets import generate_dataset, ground_truth_for
 
@@ -25,8 +24,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("names", nargs="*", help="datasets (default: all)")
     parser.add_argument("--n", type=int, default=None, help="points per dataset (default: the paper's)")
-    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
-    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
+    add_write_options(parser)
     args = parser.parse_args(argv)
     rows = {}
     for name in args.names or dataset_names():

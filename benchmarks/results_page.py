@@ -8,6 +8,7 @@ is regenerated, never retyped. The page is replaced atomically.
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import os
 import platform
@@ -43,6 +44,12 @@ def machine() -> str:
     processor = platform.processor() or platform.machine()
     system = f"{platform.system()} {platform.release()}"
     return f"{os.cpu_count()} cores, {processor}, {system}, Python {platform.python_version()}"
+
+
+def add_write_options(parser: argparse.ArgumentParser) -> None:
+    """The measuring scripts' ``--write`` (and the hidden ``--page``, for the tests)."""
+    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
+    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
 
 
 def write_section(name: str, command: str, body: str, page: Path = RESULTS_PAGE) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.results_page import RESULTS_PAGE, write_section
+from benchmarks.results_page import add_write_options, write_section
 from problems.registry import get_problem
 
 
@@ -59,8 +59,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--constraint", default="analytic")
     parser.add_argument("--problem", action="append", default=None)
-    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
-    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
+    add_write_options(parser)
     args = parser.parse_args(argv)
     table = [
         "| problem | solved | median time | median length | largest distance from the manifolds | least clearance |",

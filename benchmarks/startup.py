@@ -13,9 +13,8 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-from benchmarks.results_page import RESULTS_PAGE, write_section
+from benchmarks.results_page import add_write_options, write_section
 
 CASES = {
     "python itself": "pass",
@@ -45,8 +44,7 @@ def time_case(code: str, repeats: int) -> tuple[float, bool]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
-    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
-    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
+    add_write_options(parser)
     args = parser.parse_args(argv)
     rows = ["| case | median wall time | torch imported |", "|---|---|---|"]
     for name, code in CASES.items():

@@ -12,13 +12,12 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import mujoco
 import mujoco.batch
 import numpy as np
 
-from benchmarks.results_page import RESULTS_PAGE, write_section
+from benchmarks.results_page import add_write_options, write_section
 from problems.robots import joint_limits, load_model
 from problems.validity import MujocoValidityChecker
 
@@ -36,8 +35,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--n", type=int, default=20000)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--write", action="store_true", help="also write the table into docs/results.md")
-    parser.add_argument("--page", type=Path, default=RESULTS_PAGE, help=argparse.SUPPRESS)
+    add_write_options(parser)
     args = parser.parse_args(argv)
     model = load_model("arm6", "cup_carry")
     lower, upper = joint_limits(model)

@@ -2,8 +2,8 @@
 
 The checker is exact geometry: the sphere collides with a box when the distance from its centre
 to the box is less than its radius. That is what MuJoCo's own sphere-box test decides on the same
-scene (:func:`point_scene_xml`; the tests compare the two on random points), without a MuJoCo
-call per state.
+scene (``tests/problems/test_point_scene.py`` builds it and compares the two on random points),
+without a MuJoCo call per state.
 """
 
 from __future__ import annotations
@@ -34,30 +34,6 @@ class Box:
         """Whether points X, shape (N, 3), lie inside the box grown by ``margin``; (N,) bool."""
         offset = np.abs(X - np.asarray(self.center)) - np.asarray(self.half_size)
         return np.all(offset <= margin, axis=1)
-
-
-def point_scene_xml(obstacles: Sequence[Box], radius: float, lower: np.ndarray, upper: np.ndarray) -> str:
-    """MJCF of a point robot (sphere of ``radius``) with slide joints x, y, z and box obstacles."""
-    boxes = "\n".join(
-        f'    <geom name="obstacle{i}" type="box" pos="{b.center[0]} {b.center[1]} {b.center[2]}" '
-        f'size="{b.half_size[0]} {b.half_size[1]} {b.half_size[2]}" contype="2" conaffinity="1" rgba="0.8 0.3 0.3 1"/>'
-        for i, b in enumerate(obstacles)
-    )
-    joints = "\n".join(
-        f'      <joint name="{axis}" type="slide" axis="{v}" range="{lo} {hi}" limited="true"/>'
-        for axis, v, lo, hi in zip("xyz", ("1 0 0", "0 1 0", "0 0 1"), lower, upper)
-    )
-    return f"""<mujoco model="point">
-  <option gravity="0 0 0"/>
-  <worldbody>
-{boxes}
-    <body name="point">
-{joints}
-      <geom name="point" type="sphere" size="{radius}" contype="1" conaffinity="2" rgba="0.2 0.4 0.9 1"/>
-    </body>
-  </worldbody>
-</mujoco>
-"""
 
 
 class PointValidityChecker:

@@ -1,5 +1,7 @@
 """The point robot's validity checker agrees with MuJoCo's own collision test on the same scene."""
 
+from collections.abc import Sequence
+
 import mujoco
 import numpy as np
 import ompl.base as ob
@@ -7,8 +9,32 @@ import pytest
 
 from learned_constraints import DimensionMismatch
 from problems.hourglass import LOWER, POINT_RADIUS, UPPER, hourglass_obstacles
-from problems.point_scene import PointSceneValidity, point_scene_xml
+from problems.point_scene import Box, PointSceneValidity
 from problems.validity import MujocoValidityChecker
+
+
+def point_scene_xml(obstacles: Sequence[Box], radius: float, lower: np.ndarray, upper: np.ndarray) -> str:
+    """The reference: MuJoCo's version of the scene, a sphere of ``radius`` on slide joints x, y, z among boxes."""
+    boxes = "\n".join(
+        f'    <geom name="obstacle{i}" type="box" pos="{b.center[0]} {b.center[1]} {b.center[2]}" '
+        f'size="{b.half_size[0]} {b.half_size[1]} {b.half_size[2]}" contype="2" conaffinity="1" rgba="0.8 0.3 0.3 1"/>'
+        for i, b in enumerate(obstacles)
+    )
+    joints = "\n".join(
+        f'      <joint name="{axis}" type="slide" axis="{v}" range="{lo} {hi}" limited="true"/>'
+        for axis, v, lo, hi in zip("xyz", ("1 0 0", "0 1 0", "0 0 1"), lower, upper)
+    )
+    return f"""<mujoco model="point">
+  <option gravity="0 0 0"/>
+  <worldbody>
+{boxes}
+    <body name="point">
+{joints}
+      <geom name="point" type="sphere" size="{radius}" contype="1" conaffinity="2" rgba="0.2 0.4 0.9 1"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
 
 
 @pytest.fixture(scope="module")
