@@ -209,6 +209,40 @@ def compile_tanh_mlp(layers: Layers) -> CompiledEvaluator:
     return CompiledEvaluator(ambient_dim=layers[0][0].shape[1], codim=layers[-1][0].shape[0], evaluate=evaluate)
 
 
+def feature_mlp_evaluator(features: Callable, n_features: int, layers: Layers) -> Callable:
+    """The jitted ``evaluate(q (d,), h_out (l,), J_out (l, d))`` of a tanh MLP of features phi(q).
+
+    Args:
+        features: A jitted ``features(q (d,), f_out (n,), J_out (n, d))`` writing phi(q) and dphi/dq.
+        n_features: n.
+        layers: The MLP on the features, its first layer taking n inputs (see :data:`Layers`).
+
+    Raises:
+        DimensionMismatch: The first layer does not take ``n_features`` inputs.
+    """
+    mlp = compile_tanh_mlp(layers)
+    if mlp.ambient_dim != n_features:
+        raise DimensionMismatch(f"The MLP takes {mlp.ambient_dim} inputs, but there are {n_features} features.")
+    mlp_evaluate, codim = mlp.evaluate, mlp.codim
+
+    @numba.njit(cache=False)
+    def evaluate(q, h_out, J_out):
+        ambient_dim = q.shape[0]
+        phi = np.empty(n_features)
+        phi_jacobian = np.empty((n_features, ambient_dim))
+        mlp_jacobian = np.empty((codim, n_features))
+        features(q, phi, phi_jacobian)
+        mlp_evaluate(phi, h_out, mlp_jacobian)
+        for r in range(codim):
+            for j in range(ambient_dim):
+                s = 0.0
+                for k in range(n_features):
+                    s += mlp_jacobian[r, k] * phi_jacobian[k, j]
+                J_out[r, j] = s
+
+    return evaluate
+
+
 _KERNELS_SOURCE = """
 tiny = np.finfo(np.float64).tiny
 state_in = types.Array(types.float64, 1, "A", readonly=True)

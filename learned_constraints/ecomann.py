@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -27,9 +28,11 @@ import torch
 from scipy.spatial import cKDTree
 
 from .augmentation import AugmentedData, augment, far_field_points, nearest_sample_offsets
+from .compiled_mlp import feature_mlp_evaluator
 from .data_files import data_hash
-from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss
-from .exceptions import InvalidData, InvalidOption
+from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
+from .exceptions import DimensionMismatch, InvalidData, InvalidOption
+from .kinematic_features import KinematicFeatures
 from .learned_manifold import LearnedManifold
 from .local_pca import LocalPCA, check_codim, default_n_neighbors
 from .networks import TanhMLP
@@ -60,6 +63,8 @@ nearer the data is kept (see :meth:`ECoMaNN.project`). Measured with the seed-0 
 probes each for probe seeds 0, 1, 2: Handover 94.1/94.0/94.9 % -> 96.1/96.0/96.9 %, Orient
 96.6/96.5/96.3 % -> 96.8/96.9/96.9 %, Sphere, Circle, Plane 100 % unchanged; a share of 0.25
 lowered both (92.3 %, 94.7 %), 0.75 gave 95.6 % and 96.9 %."""
+FEATURE_ARRAY_PREFIX = "features_"
+"""Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
 MIN_STEPS, MIN_EPOCHS = 30_000, 30
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Orient
 with 10 000 steps stopped improving only because it ran out of epochs (best epoch = last)."""
@@ -93,11 +98,20 @@ class ECoMaNN(LearnedManifold):
             train on (a third of the epochs more). Stops as soon as fewer than 1 % of the probes
             end far from the data, so a model without spurious zeros costs one batch of
             projections. 0 turns mining off.
+        features: What the network sees of q: ``None``, q itself; or a robot's
+            :class:`~learned_constraints.kinematic_features.KinematicFeatures`, the poses of named
+            sites (forward kinematics, stored in the checkpoint). A constraint on a site's pose
+            (keep the cup upright) is simple in those, however it twists the joint space. The
+            local PCA, the off-manifold copies and h's units stay in joint space.
         progress: Show a progress bar on stderr.
         seed: Seeds initialisation, augmentation, split and batch order.
 
     Attributes (after ``fit``):
-        network_: The trained :class:`TanhMLP` on normalised inputs.
+        network_: The trained :class:`TanhMLP` on normalised inputs (normalised q, or normalised
+            features with ``features``).
+        features_: ``features`` (or ``None``).
+        feature_offset_, feature_scale_: The features' normalisation, as ``input_offset_`` and
+            ``input_scale_`` are q's (``None`` without features).
         input_offset_: Subtracted from q before the network, shape (d,).
         input_scale_: q is divided by it after the offset [data units].
         output_scale_: The network output is multiplied by it, n_levels * epsilon [data units].
@@ -134,6 +148,7 @@ class ECoMaNN(LearnedManifold):
         patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
         mining_rounds: int = 8,
+        features: KinematicFeatures | None = None,
         progress: bool = True,
         seed: int = 0,
     ) -> None:
@@ -150,6 +165,7 @@ class ECoMaNN(LearnedManifold):
         self.patience = patience
         self.loss_weights = loss_weights
         self.mining_rounds = mining_rounds
+        self.features = features
         self.progress = progress
         self.seed = seed
 
@@ -179,6 +195,7 @@ class ECoMaNN(LearnedManifold):
             params["hidden_sizes"] = [int(size) for size in params["hidden_sizes"]]
         if params["loss_weights"] is not None:
             params["loss_weights"] = asdict(params["loss_weights"])
+        params.pop("features")  # stored apart, as arrays (see _checkpoint_arrays)
         return params
 
     # -- fitting ----------------------------------------------------------------------------
@@ -249,19 +266,20 @@ class ECoMaNN(LearnedManifold):
             raise InvalidData(f"X has d={ambient_dim}; learning a constraint needs d >= 2.")
         training_options = self._check_options(n_points, ambient_dim)
         offset, scale, normalised = _normalise(X)
+        self.input_offset_, self.input_scale_ = offset, scale
+        self._set_features(X)
         rng = np.random.default_rng(self.seed)
         training_set = self._training_set(normalised, scale, rng)
         training_options = self._epoch_options(training_options, n_points, training_set.augmented.n_slots)
         hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         generator = torch.Generator().manual_seed(int(self.seed))
-        network = TanhMLP(ambient_dim, hidden_sizes, training_set.pca.codim_, generator=generator)
+        n_inputs = ambient_dim if self.features_ is None else self.features_.n_features
+        network = TanhMLP(n_inputs, hidden_sizes, training_set.pca.codim_, generator=generator)
         _randomise_biases(network, generator)
         loss = self._loss_function(network, training_set, normalised)
 
         result = _train_in_training_dtype(network, loss, training_set.data, training_options)
         self.network_ = network
-        self.input_offset_ = offset
-        self.input_scale_ = scale
         self.output_scale_ = float(scale * training_set.epsilon * training_set.n_levels)
         self.ambient_dim_ = ambient_dim
         self.codim_ = training_set.pca.codim_
@@ -285,6 +303,32 @@ class ECoMaNN(LearnedManifold):
         self.n_samples_ = n_points
         self.training_seconds_ = time.perf_counter() - started
         return self
+
+    def _set_features(self, X: np.ndarray) -> None:
+        """``features_`` and the normalisation of the features over the samples X (N, d)."""
+        self.features_ = self.features
+        self.feature_offset_ = self.feature_scale_ = None
+        if self.features is None:
+            return
+        if not isinstance(self.features, KinematicFeatures):
+            raise InvalidOption(f"features must be KinematicFeatures or None, got {self.features!r}.")
+        if self.features.ambient_dim != X.shape[1]:
+            raise DimensionMismatch(
+                f"The features take d={self.features.ambient_dim} joints ({', '.join(self.features.joint_names)}), "
+                f"but X has d={X.shape[1]} columns. Give one column per planned joint, in that order."
+            )
+        self.feature_offset_, self.feature_scale_, _ = _normalise(self.features.value_and_jacobian(X)[0])
+
+    def _network_value_and_jacobian(self, network: TanhMLP, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """h and dh/dx of the network at normalised points x (M, d): through the features if any."""
+        if self.features_ is None:
+            return mlp_value_and_jacobian(network, points)
+        dtype = points.dtype
+        q = torch.as_tensor(self.input_offset_, dtype=dtype) + self.input_scale_ * points
+        features, feature_jacobians = self.features_.torch_value_and_jacobian(q)
+        inputs = (features - torch.as_tensor(self.feature_offset_, dtype=dtype)) / self.feature_scale_
+        outputs, jacobians = mlp_value_and_jacobian(network, inputs)
+        return outputs, (jacobians @ feature_jacobians) * (self.input_scale_ / self.feature_scale_)
 
     def _training_set(self, normalised: np.ndarray, scale: float, rng: np.random.Generator) -> _TrainingSet:
         """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors."""
@@ -343,8 +387,10 @@ class ECoMaNN(LearnedManifold):
 
         # One unit of network output stands for the full reach n_levels * epsilon, so that the
         # targets are O(1) whatever the dataset's epsilon.
+        value_and_jacobian = partial(self._network_value_and_jacobian, network)
+
         def loss(batch):
-            return ecomann_loss(network, batch, training_set.slots, output_levels, epsilon, weights, landing)
+            return ecomann_loss(value_and_jacobian, batch, training_set.slots, output_levels, epsilon, weights, landing)
 
         return loss
 
@@ -455,13 +501,18 @@ class ECoMaNN(LearnedManifold):
         return self._samples_tree
 
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
-        offset = torch.from_numpy(self.input_offset_)
-        return self.output_scale_ * self.network_((Q - offset) / self.input_scale_)
+        if self.features_ is None:
+            offset, scale = torch.from_numpy(self.input_offset_), self.input_scale_
+        else:
+            Q = self.features_.torch_value_and_jacobian(Q)[0]
+            offset, scale = torch.from_numpy(self.feature_offset_), self.feature_scale_
+        return self.output_scale_ * self.network_((Q - offset) / scale)
 
     def mlp_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The network with the input normalisation and output scale folded in.
 
-        h(q) = W_n tanh(... tanh(W_1 q + b_1) ...) + b_n exactly, for compiled evaluation.
+        h(q) = W_n tanh(... tanh(W_1 q + b_1) ...) + b_n exactly, for compiled evaluation; with
+        ``features``, h(q) is this MLP of the features phi(q), not of q.
 
         Returns:
             ``[(W (out, in), b (out,)), ...]``, float64 copies, first layer first.
@@ -469,13 +520,24 @@ class ECoMaNN(LearnedManifold):
         self._check_fitted()
         layers = self.network_.numpy_weights()
         first_weight, first_bias = layers[0]
-        layers[0] = (
-            first_weight / self.input_scale_,
-            first_bias - first_weight @ self.input_offset_ / self.input_scale_,
-        )
+        offset, scale = self.input_offset_, self.input_scale_
+        if self.features_ is not None:
+            offset, scale = self.feature_offset_, self.feature_scale_
+        layers[0] = (first_weight / scale, first_bias - first_weight @ offset / scale)
         last_weight, last_bias = layers[-1]
         layers[-1] = (last_weight * self.output_scale_, last_bias * self.output_scale_)
         return layers
+
+    def compiled_evaluator(self):
+        """With ``features``: the jitted ``evaluate(q, h_out, J_out)`` of h = MLP(phi(q)); else ``None``."""
+        self._check_fitted()
+        if self.features_ is None:
+            return None
+        if getattr(self, "_compiled_evaluator", None) is None:
+            self._compiled_evaluator = feature_mlp_evaluator(
+                self.features_.compiled(), self.features_.n_features, self.mlp_layers()
+            )
+        return self._compiled_evaluator
 
     # -- checkpoints ---------------------------------------------------------------------------
     def _checkpoint_meta(self) -> dict:
@@ -497,10 +559,20 @@ class ECoMaNN(LearnedManifold):
             "interrupted": self.interrupted_,
             "training_seconds": self.training_seconds_,
             "history": self.history_,
+            **self._features_meta(),
         }
+
+    def _features_meta(self) -> dict:
+        if self.features_ is None:
+            return {}
+        meta, _ = self.features_.to_checkpoint()
+        return {"features": meta, "feature_scale": self.feature_scale_}
 
     def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
         arrays = {"input_offset": self.input_offset_}
+        if self.features_ is not None:
+            arrays["feature_offset"] = self.feature_offset_
+            arrays.update({FEATURE_ARRAY_PREFIX + k: v for k, v in self.features_.to_checkpoint()[1].items()})
         if self.samples_ is not None:
             arrays["samples"] = self.samples_
         for index, (weight, bias) in enumerate(self.network_.numpy_weights()):
@@ -519,9 +591,15 @@ class ECoMaNN(LearnedManifold):
         if params.get("loss_weights") is not None:
             weights = {name: value for name, value in params["loss_weights"].items() if name != "far_step"}
             params["loss_weights"] = ECoMaNNLossWeights(**weights)
-        model = cls(**params)
+        features = None
+        if meta.get("features") is not None:
+            prefix = FEATURE_ARRAY_PREFIX
+            feature_arrays = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+            features = KinematicFeatures.from_checkpoint(meta["features"], feature_arrays)
+        model = cls(**params, features=features)
         ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
-        network = TanhMLP(ambient_dim, hidden_sizes, codim)
+        n_inputs = ambient_dim if features is None else features.n_features
+        network = TanhMLP(n_inputs, hidden_sizes, codim)
         state = {}
         for index in range(len(network.layers)):
             state[f"layers.{index}.weight"] = torch.from_numpy(np.asarray(arrays[f"layer{index}_weight"], np.float64))
@@ -531,6 +609,13 @@ class ECoMaNN(LearnedManifold):
         if offset.shape != (ambient_dim,):
             raise ValueError(f"input_offset has shape {offset.shape}, expected ({ambient_dim},)")
         model.network_ = network
+        model.features_ = features
+        model.feature_offset_ = model.feature_scale_ = None
+        if features is not None:
+            model.feature_offset_ = np.asarray(arrays["feature_offset"], dtype=np.float64)
+            model.feature_scale_ = float(meta["feature_scale"])
+            if model.feature_offset_.shape != (features.n_features,):
+                raise ValueError(f"feature_offset has shape {model.feature_offset_.shape}, expected ({n_inputs},)")
         model.hidden_sizes_ = hidden_sizes
         model.mined_points_ = list(meta.get("mined_points") or [])
         model.input_offset_ = offset

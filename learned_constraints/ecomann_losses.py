@@ -116,8 +116,12 @@ def _weighted_mean(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
     return (values * weights).sum() / weights.sum().clamp_min(1.0)
 
 
+ValueAndJacobian = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
+"""The network's h and input Jacobian at normalised points: (M, d) -> ((M, l), (M, l, d)), differentiable."""
+
+
 def ecomann_loss(
-    network: TanhMLP,
+    value_and_jacobian: ValueAndJacobian,
     batch: dict[str, torch.Tensor],
     slots: dict[str, torch.Tensor],
     output_levels: float,
@@ -128,7 +132,8 @@ def ecomann_loss(
     """The weighted total loss on a mini-batch of sources and every term separately.
 
     Args:
-        network: Maps normalised points (M, d) to h (M, l).
+        value_and_jacobian: The network's h and Jacobian at normalised points (e.g.
+            :func:`mlp_value_and_jacobian` with the network bound).
         batch: ``points`` (B, P, d), ``valid`` (B, P) float 0/1, ``tangent_bases`` (B, d, d-l),
             ``normal_bases`` (B, d, l), ``far_points`` (B, F, d) and ``far_offsets`` (B, F, d) (from the
             nearest sample), all in normalised coordinates.
@@ -147,7 +152,7 @@ def ecomann_loss(
     """
     points, valid = batch["points"], batch["valid"]
     n_sources, n_slots, ambient_dim = points.shape
-    outputs, jacobians = mlp_value_and_jacobian(network, points.reshape(-1, ambient_dim))
+    outputs, jacobians = value_and_jacobian(points.reshape(-1, ambient_dim))
     codim = outputs.shape[1]
     outputs = outputs.reshape(n_sources, n_slots, codim) * output_levels  # in levels
     jacobians = jacobians.reshape(n_sources, n_slots, codim, ambient_dim)
@@ -195,7 +200,7 @@ def ecomann_loss(
 
     far_points, far_offsets = batch["far_points"], batch["far_offsets"]
     if far_points.shape[1]:
-        far_outputs, far_jacobians = mlp_value_and_jacobian(network, far_points.reshape(-1, ambient_dim))
+        far_outputs, far_jacobians = value_and_jacobian(far_points.reshape(-1, ambient_dim))
         far_offsets = far_offsets.reshape(-1, ambient_dim)
         far_distances = torch.linalg.vector_norm(far_offsets, dim=-1).clamp_min(level_size)
         far_norms = torch.linalg.vector_norm(far_outputs, dim=-1) * output_levels
@@ -206,7 +211,7 @@ def ecomann_loss(
             landings = []
             for step_index in range(LANDING_STEPS):
                 if step_index:
-                    landed = landed - _gauss_newton_steps(*mlp_value_and_jacobian(network, landed))
+                    landed = landed - _gauss_newton_steps(*value_and_jacobian(landed))
                 target, target_normals = nearest_sample(landed.detach())
                 miss = landed - target
                 off_manifold = (torch.einsum("md,mdk->mk", miss, target_normals) ** 2).sum(-1) / level_size**2

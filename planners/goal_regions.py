@@ -1,14 +1,14 @@
-"""The goal of an SMP stage: the intersection of the current manifold with the next one.
+"""The goal of an SMP stage: where the next stage's manifold begins.
 
 OMPL's RRT* and RRTConnect grow towards states drawn from a ``GoalSampleableRegion``; this one
-draws from a pool of points sampled on M_i ∩ M_{i+1} in advance (random points in the bounds,
-projected onto both constraints at once, kept if valid in both stages' free space), so every
-reached goal lies exactly on both manifolds.
+draws from a pool of points sampled in advance on M_i ∩ M_{i+1} (on M_{i+1} alone after a free
+stage): random points in the bounds, projected onto the constraints at once, kept if valid in
+both stages' free space. So every reached goal lies exactly on the manifolds.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import ompl.base as ob
@@ -16,11 +16,11 @@ import ompl.base as ob
 from learned_constraints.exceptions import InvalidOption
 
 from .constraint_stack import StackedConstraint
+from .ompl_setup import write_state
 
 
 def sample_intersection(
-    current: ob.Constraint,
-    following: ob.Constraint,
+    constraints: Sequence[ob.Constraint],
     lower: np.ndarray,
     upper: np.ndarray,
     is_valid: Callable[[np.ndarray], bool],
@@ -28,11 +28,10 @@ def sample_intersection(
     rng: np.random.Generator,
     max_rounds: int = 20,
 ) -> np.ndarray:
-    """Valid points on both manifolds.
+    """Valid points on every one of ``constraints`` at once.
 
     Args:
-        current: Constraint of M_i.
-        following: Constraint of M_{i+1}.
+        constraints: E.g. those of M_i and M_{i+1}.
         lower: Lower bounds, shape (d,).
         upper: Upper bounds, shape (d,).
         is_valid: Validity of one configuration (both stages' free space).
@@ -42,7 +41,7 @@ def sample_intersection(
     Returns:
         Points, shape (n, d) with n <= n_samples (fewer only if the intersection is hard to hit).
     """
-    stack = StackedConstraint([current, following])
+    stack = StackedConstraint(constraints)
     found: list[np.ndarray] = []
     count = 0
     for _ in range(max_rounds):
@@ -93,7 +92,7 @@ class IntersectionGoal(ob.GoalSampleableRegion):
         return float(np.linalg.norm(self._value))
 
     def sampleGoal(self, state) -> None:
-        state.copy(self.pool[self.rng.integers(len(self.pool))])
+        write_state(state, self.pool[self.rng.integers(len(self.pool))])
 
     def maxSampleCount(self) -> int:
         return int(len(self.pool))

@@ -6,7 +6,7 @@ import os
 
 import ompl.base as ob
 
-from learned_constraints.exceptions import DimensionMismatch
+from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 from problems.problem import Problem
 
 
@@ -19,10 +19,15 @@ def constraints_with_model(problem: Problem, model) -> list[ob.Constraint]:
 
     Raises:
         DimensionMismatch: The model's d or l differs from the learnable stage's manifold.
+        InvalidOption: The problem has no learnable stage (a task file names each stage's constraint).
     """
     from learned_constraints.checkpoints import load
     from learned_constraints.constraint import LearnedConstraint
 
+    if problem.learnable is None:
+        raise InvalidOption(
+            f"Problem '{problem.name}' has no stage a model can replace: its stages name their own constraints."
+        )
     if isinstance(model, (str, os.PathLike)):
         model = load(model)
     target = problem.manifolds[problem.learnable]
@@ -36,6 +41,6 @@ def constraints_with_model(problem: Problem, model) -> list[ob.Constraint]:
             f"The model has l={model.codim} constraints, but stage '{problem.names_of_stages()[problem.learnable]}' "
             f"of '{problem.name}' has l={target.codim}. Train with --codim {target.codim}."
         )
-    constraints: list[ob.Constraint] = list(problem.manifolds)
+    constraints: list[ob.Constraint | None] = list(problem.stage_constraints())
     constraints[problem.learnable] = LearnedConstraint(model)
     return constraints

@@ -15,19 +15,32 @@ PLANNERS = {
 }
 
 
-def projected_space(
-    constraint: ob.Constraint, lower: np.ndarray, upper: np.ndarray, delta: float
-) -> tuple[ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation]:
-    """A ProjectedStateSpace of ``constraint`` inside the box [lower, upper] (both shape (d,))."""
+def _box_space(lower: np.ndarray, upper: np.ndarray) -> ob.RealVectorStateSpace:
     ambient = ob.RealVectorStateSpace(len(lower))
     bounds = ob.RealVectorBounds(len(lower))
     for i, (low, high) in enumerate(zip(lower, upper)):
         bounds.setLow(i, float(low))
         bounds.setHigh(i, float(high))
     ambient.setBounds(bounds)
-    space = ob.ProjectedStateSpace(ambient, constraint)
+    return ambient
+
+
+def projected_space(
+    constraint: ob.Constraint, lower: np.ndarray, upper: np.ndarray, delta: float
+) -> tuple[ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation]:
+    """A ProjectedStateSpace of ``constraint`` inside the box [lower, upper] (both shape (d,))."""
+    space = ob.ProjectedStateSpace(_box_space(lower, upper), constraint)
     space.setDelta(float(delta))
     return space, ob.ConstrainedSpaceInformation(space)
+
+
+def free_space(
+    lower: np.ndarray, upper: np.ndarray, delta: float
+) -> tuple[ob.RealVectorStateSpace, ob.SpaceInformation]:
+    """The box [lower, upper] (both shape (d,)) for free motion, motions checked every ``delta``."""
+    space = _box_space(lower, upper)
+    space.setLongestValidSegmentFraction(float(delta) / space.getMaximumExtent())
+    return space, ob.SpaceInformation(space)
 
 
 def make_planner(name: str, space_information: ob.SpaceInformation, planner_range: float, goal_bias: float):
@@ -44,8 +57,17 @@ def make_planner(name: str, space_information: ob.SpaceInformation, planner_rang
 def state_from_array(space_information: ob.SpaceInformation, x: np.ndarray):
     """A new OMPL state holding x, shape (d,)."""
     state = space_information.allocState()
-    state.copy(np.ascontiguousarray(x, dtype=np.float64))
+    write_state(state, x)
     return state
+
+
+def write_state(state, x: np.ndarray) -> None:
+    """Write x (d,) into an OMPL state: a constrained space's (``copy``) or a plain vector's (items)."""
+    if hasattr(state, "copy"):
+        state.copy(np.ascontiguousarray(x, dtype=np.float64))
+    else:
+        for i, value in enumerate(x):
+            state[i] = float(value)
 
 
 def state_to_array(state, dim: int) -> np.ndarray:

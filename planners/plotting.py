@@ -80,9 +80,11 @@ def plot_plan_3d(
     rng = np.random.default_rng(0)
     figure = Figure(figsize=(7, 7))  # no pyplot: no backend to choose, no global figure state
     ax = figure.add_subplot(projection="3d")
-    constraints = list(problem.manifolds if constraints is None else constraints)
+    constraints = list(problem.stage_constraints() if constraints is None else constraints)
     for index, (manifold, constraint) in enumerate(zip(problem.manifolds, constraints)):
         color = STAGE_COLORS[index % len(STAGE_COLORS)]
+        if constraint is None:
+            continue
         if constraint is manifold:
             _surface(ax, manifold, problem, color)
         else:

@@ -22,7 +22,15 @@ from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 from problems.problem import Problem
 
 from .goal_regions import IntersectionGoal, sample_intersection
-from .ompl_setup import make_planner, path_to_array, polyline_length, projected_space, state_from_array, state_to_array
+from .ompl_setup import (
+    free_space,
+    make_planner,
+    path_to_array,
+    polyline_length,
+    projected_space,
+    state_from_array,
+    state_to_array,
+)
 from .options import SMPOptions
 
 
@@ -36,7 +44,8 @@ class StageResult:
         time_s: Planning time of all of this stage's solves [s].
         n_solves: RRT* solves run for this stage (one per kept candidate start).
         path_length: Length of this stage's interpolated path in the chosen plan.
-        max_violation: Largest ground-truth ||h_i|| along it.
+        max_violation: Largest ground-truth ||h_i|| along it (NaN: no ground truth).
+        max_model_violation: Largest ||h_i|| of the constraint it planned on (NaN: a free stage).
         n_points: Interpolated states in it.
     """
 
@@ -46,6 +55,7 @@ class StageResult:
     n_solves: int
     path_length: float = float("nan")
     max_violation: float = float("nan")
+    max_model_violation: float = float("nan")
     n_points: int = 0
 
     def to_dict(self) -> dict:
@@ -61,13 +71,14 @@ class PlanResult:
         time_s: Total planning time [s].
         path_length: Length of the joined interpolated path.
         max_violation: Largest ground-truth constraint error along the path, each point measured
-            on its own stage's manifold.
+            on its own stage's manifold (NaN unless every constrained stage has a ground truth).
         stages: One entry per manifold.
         path: Configurations, shape (M, d).
         stage_index: Stage of each configuration, shape (M,).
         failed_stage: Name of the first stage that found no path, if any.
         n_collision_checks: Validity checks made, goal sampling included.
         hit_time_cap: A solve was cut by the time cap (then the plan may vary between runs).
+        max_model_violation: Largest ||h|| of each stage's own planning constraint along its part.
     """
 
     solved: bool
@@ -80,6 +91,7 @@ class PlanResult:
     failed_stage: str | None = None
     n_collision_checks: int = 0
     hit_time_cap: bool = False
+    max_model_violation: float = float("nan")
 
     def to_dict(self) -> dict:
         """JSON-ready form (what ``plan --json`` prints)."""
@@ -89,6 +101,7 @@ class PlanResult:
             "time_s": float(self.time_s),
             "path_length": finite(self.path_length),
             "max_violation": finite(self.max_violation),
+            "max_model_violation": finite(self.max_model_violation),
             "failed_stage": self.failed_stage,
             "n_collision_checks": int(self.n_collision_checks),
             "stages": [stage.to_dict() for stage in self.stages],
@@ -107,43 +120,47 @@ class _Candidate:
     segments: list[np.ndarray]  # one interpolated path (M_i, d) per finished stage
 
 
-def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint], project_endpoints: bool) -> None:
+def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint | None], project_endpoints: bool) -> None:
     d = problem.ambient_dim
+    names = problem.names_of_stages()
     if len(constraints) != problem.n_stages:
         raise InvalidOption(f"Give one constraint per stage ({problem.n_stages}), got {len(constraints)}.")
-    for name, constraint in zip(problem.names_of_stages(), constraints):
+    for name, constraint in zip(names, constraints):
+        if constraint is None:
+            continue
         if not isinstance(constraint, ob.Constraint):
-            raise InvalidOption(f"The constraint of stage '{name}' is {constraint!r}, not an ompl.base.Constraint.")
+            raise InvalidOption(
+                f"The constraint of stage '{name}' is {constraint!r}, not an ompl.base.Constraint (or None: free)."
+            )
         if int(constraint.getAmbientDimension()) != d:
             raise DimensionMismatch(
                 f"The constraint of stage '{name}' has d={constraint.getAmbientDimension()}, but problem "
                 f"'{problem.name}' has d={d}. Use a model trained on this problem's configurations."
             )
-    for label, point in (("start", problem.start), ("goal", problem.goal)):
+    for index in range(problem.n_stages - 1):
+        if constraints[index + 1] is None and problem.stage_goal(index) is None:
+            raise InvalidOption(
+                f"Stage '{names[index]}' is followed by the free stage '{names[index + 1]}', so it has no manifold "
+                "to end on: give it a goal configuration of its own."
+            )
+    endpoints = [("start", problem.start, 0)]
+    endpoints += [(f"goal of stage '{names[i]}'", problem.stage_goal(i), i) for i in range(problem.n_stages)]
+    endpoints = [(label, point, i) for label, point, i in endpoints if point is not None]
+    endpoints[-1] = ("goal", problem.goal, problem.n_stages - 1)
+    for label, point, index in endpoints:
         if np.any(point < problem.lower) or np.any(point > problem.upper):
             raise InvalidOption(f"The {label} {np.round(point, 4).tolist()} lies outside the problem's bounds.")
-    start_error = float(problem.manifolds[0].error(problem.start[None])[0])
-    if start_error > problem.tolerance:
-        raise InvalidOption(
-            f"The start is off the first manifold ({problem.names_of_stages()[0]}): ||h|| = {start_error:.3g} "
-            f"> {problem.tolerance:g}. Project it onto the manifold first."
-        )
-    goal_error = float(problem.manifolds[-1].error(problem.goal[None])[0])
-    if goal_error > problem.tolerance:
-        raise InvalidOption(
-            f"The goal is off the last manifold ({problem.names_of_stages()[-1]}): ||h|| = {goal_error:.3g}."
-        )
-    if not project_endpoints:
-        names = problem.names_of_stages()
-        for label, point, constraint, stage in (
-            ("start", problem.start, constraints[0], names[0]),
-            ("goal", problem.goal, constraints[-1], names[-1]),
-        ):
-            _check_on_constraint(label, point, constraint, stage)
-    if not problem.validity[0]().is_valid(problem.start):
-        raise InvalidOption("The start is in collision or outside the joint limits.")
-    if not problem.validity[-1]().is_valid(problem.goal):
-        raise InvalidOption("The goal is in collision or outside the joint limits.")
+        manifold = problem.manifolds[index]
+        error = 0.0 if manifold is None else float(manifold.error(point[None])[0])
+        if error > problem.tolerance:
+            raise InvalidOption(
+                f"The {label} is off the manifold of stage '{names[index]}': ||h|| = {error:.3g} "
+                f"> {problem.tolerance:g}. Project it onto the manifold first."
+            )
+        if not project_endpoints and constraints[index] is not None:
+            _check_on_constraint(label, point, constraints[index], names[index])
+        if not problem.validity[index]().is_valid(point):
+            raise InvalidOption(f"The {label} is in collision or outside the joint limits.")
 
 
 def _check_on_constraint(label: str, point: np.ndarray, constraint: ob.Constraint, stage: str) -> None:
@@ -160,10 +177,20 @@ def _check_on_constraint(label: str, point: np.ndarray, constraint: ob.Constrain
         )
 
 
-def _onto(constraint: ob.Constraint, x: np.ndarray) -> np.ndarray:
+def _largest_violation(constraint: ob.Constraint, points: np.ndarray) -> float:
+    """The largest ||h|| of ``constraint`` over ``points`` (M, d)."""
+    value = np.zeros(int(constraint.getCoDimension()))
+    largest = 0.0
+    for point in points:
+        constraint.function(np.ascontiguousarray(point), value)
+        largest = max(largest, float(np.linalg.norm(value)))
+    return largest
+
+
+def _onto(constraint: ob.Constraint | None, x: np.ndarray) -> np.ndarray:
     """x moved onto ``constraint`` by its own projection (a learned manifold differs slightly from the truth)."""
     y = np.array(x, dtype=np.float64)
-    if not bool(constraint.isSatisfied(y)):
+    if constraint is not None and not bool(constraint.isSatisfied(y)):
         constraint.project(y)
     return y
 
@@ -224,7 +251,7 @@ class SequentialManifoldPlanner:
     ) -> None:
         self.problem = problem
         self.options = options or SMPOptions()
-        self.constraints = list(problem.manifolds if constraints is None else constraints)
+        self.constraints = list(problem.stage_constraints() if constraints is None else constraints)
         _check_inputs(problem, self.constraints, self.options.project_endpoints)
         extent = float(np.max(problem.upper - problem.lower))
         self.planner_range = self.options.planner_range or 0.05 * extent
@@ -239,19 +266,21 @@ class SequentialManifoldPlanner:
         """Plan stage ``index`` from ``start``; returns (interpolated path (M, d), length) per kept end."""
         problem, options = self.problem, self.options
         d = problem.ambient_dim
-        last = index == problem.n_stages - 1
+        own_goal = problem.stage_goal(index)
         if self._already_there(index, start):
             return [(start[None, :], 0.0)]
         constraint = self.constraints[index]
-        space, si = projected_space(constraint, problem.lower, problem.upper, options.delta)
+        if constraint is None:
+            space, si = free_space(problem.lower, problem.upper, options.delta)
+        else:
+            space, si = projected_space(constraint, problem.lower, problem.upper, options.delta)
         setup = og.SimpleSetup(si)
-        checker = problem.validity[index]()
+        checker = problem.validity[index](start)
         setup.setStateValidityChecker(checker)
         setup.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
         setup.setStartState(state_from_array(si, start))
-        if last:
-            goal_state = state_from_array(si, _onto(constraint, problem.goal))
-            setup.setGoalState(goal_state, options.goal_tolerance)
+        if own_goal is not None:
+            setup.setGoalState(state_from_array(si, _onto(constraint, own_goal)), options.goal_tolerance)
         else:
             following = self.constraints[index + 1]
             goal = IntersectionGoal(si, following, pool, threshold=1e-6, rng=self.rng)
@@ -265,7 +294,7 @@ class SequentialManifoldPlanner:
         self.n_collision_checks += checker.n_checks
         if status != ob.PlannerStatus.EXACT_SOLUTION:
             return []
-        if options.planner == "rrtconnect" or last:
+        if options.planner == "rrtconnect" or own_goal is not None:
             ends = [setup.getSolutionPath()]
         else:
             ends = self._tree_paths(si, planner, following, d)
@@ -280,8 +309,10 @@ class SequentialManifoldPlanner:
 
     def _already_there(self, index: int, start: np.ndarray) -> bool:
         """Whether stage ``index`` starts on its own goal (e.g. a grasp stage entered at the grasp)."""
-        if index == self.problem.n_stages - 1:
-            return bool(np.linalg.norm(start - self.problem.goal) <= self.options.goal_tolerance)
+        own_goal = self.problem.stage_goal(index)
+        if own_goal is not None:
+            target = _onto(self.constraints[index], own_goal)
+            return bool(np.linalg.norm(start - target) <= self.options.goal_tolerance)
         following = self.constraints[index + 1]
         value = np.zeros(int(following.getCoDimension()))
         following.function(start, value)
@@ -346,8 +377,7 @@ class SequentialManifoldPlanner:
         problem = self.problem
         here, there = problem.validity[index](), problem.validity[index + 1]()
         pool = sample_intersection(
-            self.constraints[index],
-            self.constraints[index + 1],
+            [c for c in self.constraints[index : index + 2] if c is not None],
             problem.lower,
             problem.upper,
             lambda x: here.is_valid(x) and there.is_valid(x),
@@ -370,7 +400,7 @@ class SequentialManifoldPlanner:
         for index in range(problem.n_stages):
             t_stage = time.perf_counter()
             last = index == problem.n_stages - 1
-            pool = None if last else self._pool(index)
+            pool = None if problem.stage_goal(index) is not None else self._pool(index)
             children: list[_Candidate] = []
             if pool is None or len(pool):
                 for candidate in frontier:
@@ -407,6 +437,9 @@ class SequentialManifoldPlanner:
     def _success(self, best: _Candidate, stages: list[StageResult], elapsed: float) -> PlanResult:
         problem = self.problem
         segments = list(best.segments)
+        for stage, constraint, points in zip(stages, self.constraints, segments):
+            if constraint is not None:
+                stage.max_model_violation = _largest_violation(constraint, points)
         # With project_endpoints, a learned first/last manifold may miss the task's start/goal: the
         # path starts (ends) with the step from (to) the given point.
         if np.linalg.norm(segments[0][0] - problem.start) > 0:
@@ -415,8 +448,10 @@ class SequentialManifoldPlanner:
             segments[-1] = np.vstack([segments[-1], problem.goal])
         for stage, manifold, points in zip(stages, problem.manifolds, segments):
             stage.path_length = polyline_length(points)
-            stage.max_violation = float(manifold.error(points).max())
+            if manifold is not None:
+                stage.max_violation = float(manifold.error(points).max())
             stage.n_points = len(points)
+        constrained = [stage for stage, c in zip(stages, self.constraints) if c is not None]
         # Consecutive stages share their transition point: keep it once.
         path = np.vstack([segments[0], *[s[1:] for s in segments[1:]]])
         stage_index = np.concatenate(
@@ -426,7 +461,9 @@ class SequentialManifoldPlanner:
             solved=True,
             time_s=elapsed,
             path_length=polyline_length(path),
-            max_violation=max(stage.max_violation for stage in stages),
+            # NaN (JSON null) unless every constrained stage has a ground truth.
+            max_violation=float(np.max([stage.max_violation for stage in constrained], initial=0.0)),
+            max_model_violation=float(np.max([stage.max_model_violation for stage in constrained], initial=0.0)),
             stages=stages,
             path=path,
             stage_index=stage_index,

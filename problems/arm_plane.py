@@ -37,7 +37,7 @@ def arm_plane() -> Problem:
         for yaw in (-SIDE_ANGLE, SIDE_ANGLE)
     ]
 
-    def validity() -> MujocoValidityChecker:
+    def validity(start: np.ndarray | None = None) -> MujocoValidityChecker:
         return MujocoValidityChecker(model, lower=lower, upper=upper)
 
     return Problem(

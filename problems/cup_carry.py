@@ -59,7 +59,7 @@ def cup_carry() -> Problem:
     goal = grasp * MIRROR
 
     def checker(model):
-        return lambda: MujocoValidityChecker(model, lower=lower, upper=upper)
+        return lambda start=None: MujocoValidityChecker(model, lower=lower, upper=upper)
 
     models = (cup_at_pick, cup_in_hand, cup_in_hand, cup_at_place)
     return Problem(

@@ -58,7 +58,7 @@ def handover() -> Problem:
     goal = np.concatenate([home[:6], EXIT])
 
     def checker(model):
-        return lambda: MujocoValidityChecker(model, lower=lower, upper=upper)
+        return lambda start=None: MujocoValidityChecker(model, lower=lower, upper=upper)
 
     models = (in_hand, in_hand, on_tray)
     return Problem(

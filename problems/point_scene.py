@@ -108,5 +108,5 @@ class PointSceneValidity:
         self.lower = np.asarray(lower, dtype=np.float64)
         self.upper = np.asarray(upper, dtype=np.float64)
 
-    def __call__(self) -> PointValidityChecker:
+    def __call__(self, start: np.ndarray | None = None) -> PointValidityChecker:
         return PointValidityChecker(self.obstacles, self.radius, self.lower, self.upper)

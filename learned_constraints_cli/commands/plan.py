@@ -1,4 +1,4 @@
-"""``learned-constraints plan PROBLEM``: sequential manifold planning on analytic or learned manifolds."""
+"""``learned-constraints plan PROBLEM|TASK.toml``: sequential manifold planning on analytic or learned manifolds."""
 
 from __future__ import annotations
 
@@ -13,11 +13,14 @@ def add_parser(subparsers) -> None:
         help="plan a problem with SMP (OMPL RRT* on each manifold)",
         description="Plan PROBLEM with sequential manifold planning. Exit 0: solved; 1: no plan found; 2: bad input.",
     )
-    parser.add_argument("problem", help="problem name, e.g. hourglass, hourglass-obstacles")
+    parser.add_argument(
+        "problem", help="problem name, e.g. hourglass, hourglass-obstacles, or a task file TASK.toml (your own robot)"
+    )
     parser.add_argument(
         "--constraint",
         default="analytic",
-        help="'analytic' (default) or a model file: it replaces the problem's learnable manifold",
+        help="'analytic' (default) or a model file: it replaces the problem's learnable manifold "
+        "(a task file names each stage's constraint itself)",
     )
     parser.add_argument("--planner", default="rrtstar", help="rrtstar (default), informedrrtstar, rrtconnect")
     parser.add_argument("--time", type=float, default=60.0, help="time cap for the whole plan [s] (default 60)")
@@ -36,16 +39,21 @@ def run(args: argparse.Namespace) -> int:
     import ompl.util as ou
 
     from learned_constraints.atomic_files import check_writable_destination
+    from learned_constraints.exceptions import InvalidOption
     from planners.learned_stages import constraints_with_model
     from planners.options import SMPOptions
     from planners.smp import plan
     from problems.registry import get_problem
+    from problems.task_file import load_task
 
     ou.setLogLevel(ou.LOG_ERROR)
     options = SMPOptions(
         planner=args.planner, time_limit=args.time, seed=args.seed, project_endpoints=args.project_endpoints
     )
-    problem = get_problem(args.problem)
+    is_task = args.problem.endswith(".toml")
+    if is_task and args.constraint != "analytic":
+        raise InvalidOption("A task file names each stage's constraint itself: drop --constraint.")
+    problem = load_task(args.problem) if is_task else get_problem(args.problem)
     if args.plot:
         check_writable_destination(args.plot)
     constraints = None if args.constraint == "analytic" else constraints_with_model(problem, args.constraint)
@@ -58,16 +66,26 @@ def run(args: argparse.Namespace) -> int:
     elif result.solved:
         sys.stdout.write(
             f"{problem.name}: solved in {result.time_s:.2f} s, path length {result.path_length:.3f}, "
-            f"max ground-truth violation {result.max_violation:.2e}\n"
+            f"{_violations(result)}\n"
         )
         for stage in result.stages:
             sys.stdout.write(
                 f"  {stage.name}: {stage.path_length:.3f} long, {stage.time_s:.2f} s, "
-                f"{stage.n_solves} solve(s), max violation {stage.max_violation:.2e}\n"
+                f"{stage.n_solves} solve(s), {_violations(stage)}\n"
             )
     else:
         sys.stdout.write(f"{problem.name}: no plan found; stage '{result.failed_stage}' found no path.\n")
     return 0 if result.solved else 1
+
+
+def _violations(result) -> str:
+    """The ground-truth violation where there is a ground truth, and the planning constraint's own."""
+    parts = []
+    if result.max_violation == result.max_violation:  # not NaN
+        parts.append(f"max ground-truth violation {result.max_violation:.2e}")
+    if result.max_model_violation == result.max_model_violation:
+        parts.append(f"max ||h|| of its constraint {result.max_model_violation:.2e}")
+    return ", ".join(parts) or "free motion"
 
 
 def _plot(problem, result, constraints, out: str) -> None:

@@ -28,6 +28,10 @@ class TrainCommandOptions:
         beta: ``--beta B``, the VAE's KL weight, or ``None``.
         seed: ``--seed S``.
         progress: Show progress bars (off with ``--quiet``).
+        robot: ``--robot MJCF`` or ``None``: the network sees poses of this robot's sites.
+        joints: ``--joints A,B,...``: the robot's joints that the data's columns hold, in order.
+        sites: ``--sites S,...``: the sites whose poses the network sees.
+        keyframe: ``--keyframe K`` (name or index): where the joints not planned stand.
     """
 
     codim: int | None = None
@@ -37,8 +41,19 @@ class TrainCommandOptions:
     beta: float | None = None
     seed: int = 0
     progress: bool = True
+    robot: str | None = None
+    joints: tuple[str, ...] | None = None
+    sites: tuple[str, ...] | None = None
+    keyframe: int | str | None = None
 
     def __post_init__(self) -> None:
+        robot_flags = {"--joints": self.joints, "--sites": self.sites, "--keyframe": self.keyframe}
+        if self.robot is None:
+            given = [flag for flag, value in robot_flags.items() if value is not None]
+            if given:
+                raise InvalidOption(f"{', '.join(given)} describe the robot of --robot MJCF; give --robot too.")
+        elif self.joints is None or self.sites is None:
+            raise InvalidOption("--robot needs --joints (the data's columns, in order) and --sites (what to watch).")
         for name in ("codim", "latent_dim", "epochs"):
             value = getattr(self, name)
             if value is not None and value < 1:
@@ -62,6 +77,12 @@ def build_ecomann(options: TrainCommandOptions):
     if options.beta is not None:
         raise InvalidOption("--beta is the VAE's KL weight; ECoMaNN has no such option.")
     kwargs = {"codim": options.codim, "seed": options.seed, "progress": options.progress}
+    if options.robot is not None:
+        from learned_constraints.kinematic_features import KinematicFeatures
+
+        kwargs["features"] = KinematicFeatures.from_mjcf(
+            options.robot, options.joints, options.sites, keyframe=options.keyframe
+        )
     if options.epochs is not None:
         kwargs["epochs"] = options.epochs
     if options.hidden_sizes is not None:
@@ -75,6 +96,8 @@ def build_vae(options: TrainCommandOptions):
 
     if options.codim is not None:
         raise InvalidOption("--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M.")
+    if options.robot is not None:
+        raise InvalidOption("--robot (kinematic features) is an ECoMaNN option; train ecomann to use it.")
     if options.latent_dim is None:
         raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
     kwargs = {"hidden_sizes": options.hidden_sizes}
@@ -110,6 +133,15 @@ def add_parser(subparsers) -> None:
         "--beta", type=float, default=None, metavar="B", help="KL weight of the VAE (default 0.1; the paper used 0.25)"
     )
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    parser.add_argument(
+        "--robot",
+        metavar="MJCF",
+        help="ECoMaNN: the robot's MuJoCo model (MJCF or URDF); the network then sees the poses of --sites, "
+        "not the joint angles (the model stores the kinematics: the file is not needed to plan)",
+    )
+    parser.add_argument("--joints", type=_names, metavar="A,B,...", help="the joints of the data's columns, in order")
+    parser.add_argument("--sites", type=_names, metavar="S,...", help="the sites whose poses the network sees")
+    parser.add_argument("--keyframe", type=_keyframe, metavar="K", help="keyframe (name or index) of the other joints")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
@@ -125,6 +157,19 @@ def _widths(text: str) -> tuple[int, ...]:
             f"hidden layer widths must be integers >= 1 separated by commas, e.g. 64,64,32; got '{text}'"
         )
     return widths
+
+
+def _names(text: str) -> tuple[str, ...]:
+    """``"a,b"`` -> ``("a", "b")``."""
+    names = tuple(part.strip() for part in text.split(","))
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected names separated by commas, e.g. shoulder,elbow; got '{text}'")
+    return names
+
+
+def _keyframe(text: str) -> int | str:
+    """A keyframe index (digits) or name."""
+    return int(text) if text.isdigit() else text
 
 
 def _save_interrupted(model, out: Path) -> int:
@@ -154,6 +199,10 @@ def run(args: argparse.Namespace) -> int:
         beta=args.beta,
         seed=args.seed,
         progress=not args.quiet,
+        robot=args.robot,
+        joints=args.joints,
+        sites=args.sites,
+        keyframe=args.keyframe,
     )
     model = MODEL_BUILDERS[args.kind](options)
     check_writable_destination(args.out)  # fail before training, not after it

@@ -3,6 +3,7 @@
 import json
 import zipfile
 from dataclasses import asdict
+from functools import partial
 
 import numpy as np
 import pytest
@@ -297,7 +298,9 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
     def shifted_by(offset):
         return lambda points: (points + torch.tensor(offset, dtype=torch.float64), normals)
 
-    terms = ecomann_loss(network, batch, slots, 2.0, 1e-3, weights, exactly_on_a_sample)[1]
+    terms = ecomann_loss(
+        partial(mlp_value_and_jacobian, network), batch, slots, 2.0, 1e-3, weights, exactly_on_a_sample
+    )[1]
     assert float(terms["far_landing"].detach()) == 0.0
     assert len(visited) == ecomann_losses.LANDING_STEPS
     values, jacobians = mlp_value_and_jacobian(network, far_points[0])
@@ -307,9 +310,15 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
 
     def far_landing(offset, start_distance):
         offsets = torch.full((1, 4, 3), start_distance / np.sqrt(3.0), dtype=torch.float64)  # ||o|| = D(p)
-        terms = ecomann_loss(network, {**batch, "far_offsets": offsets}, slots, 2.0, 1e-3, weights, shifted_by(offset))[
-            1
-        ]
+        terms = ecomann_loss(
+            partial(mlp_value_and_jacobian, network),
+            {**batch, "far_offsets": offsets},
+            slots,
+            2.0,
+            1e-3,
+            weights,
+            shifted_by(offset),
+        )[1]
         return float(terms["far_landing"].detach())
 
     # Landing 0.5 along the tangent from 0.25 away: log(1 + (0.5 / 0.25)^2) after every step.
@@ -317,7 +326,12 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
     assert far_landing([0, 0, 0.5], 1.0) == pytest.approx(np.log(1.25), rel=1e-9)
     # Landing two levels (epsilon = 1e-3) off along a normal: log(1 + 4 + (2e-3 / 0.25)^2).
     assert far_landing([2e-3, 0, 0], 0.25) == pytest.approx(np.log(5.0 + 6.4e-5), rel=1e-9)
-    assert float(ecomann_loss(network, batch, slots, 2.0, 1e-3, weights)[1]["far_landing"]) == 0.0
+    assert (
+        float(
+            ecomann_loss(partial(mlp_value_and_jacobian, network), batch, slots, 2.0, 1e-3, weights)[1]["far_landing"]
+        )
+        == 0.0
+    )
     on_manifold = float(terms["on_manifold"].detach())
     assert on_manifold == pytest.approx(float((2.0 * network(samples[0])).detach().pow(2).sum()), rel=1e-9)
     assert on_manifold > 0

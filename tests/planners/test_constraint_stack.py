@@ -33,7 +33,7 @@ def test_ompl_projection_reaches_the_intersection():
 def test_sampled_intersection_points_satisfy_both():
     rng = np.random.default_rng(0)
     sphere, plane = Sphere(), Plane((0.0, 0.0, 1.0), 0.5)
-    points = sample_intersection(sphere, plane, np.full(3, -2.0), np.full(3, 2.0), lambda x: True, 50, rng)
+    points = sample_intersection([sphere, plane], np.full(3, -2.0), np.full(3, 2.0), lambda x: True, 50, rng)
     assert points.shape == (50, 3)
     assert sphere.error(points).max() < 1e-8 and plane.error(points).max() < 1e-8
     # Spread around the circle, not clustered.
@@ -43,7 +43,7 @@ def test_sampled_intersection_points_satisfy_both():
 def test_validity_filters_intersection_samples():
     rng = np.random.default_rng(0)
     points = sample_intersection(
-        Sphere(), Plane((0.0, 0.0, 1.0), 0.0), np.full(3, -2.0), np.full(3, 2.0), lambda x: bool(x[0] > 0), 20, rng
+        [Sphere(), Plane((0.0, 0.0, 1.0), 0.0)], np.full(3, -2.0), np.full(3, 2.0), lambda x: bool(x[0] > 0), 20, rng
     )
     assert (points[:, 0] > 0).all()
 

@@ -83,9 +83,9 @@ def test_unreachable_next_manifold_reports_the_failed_stage():
 @pytest.mark.parametrize(
     "change, match",
     [
-        (dict(start=np.array([1.5, 1.5, 2.0])), "start is off the first manifold"),
+        (dict(start=np.array([1.5, 1.5, 2.0])), "start is off the manifold of stage"),
         (dict(start=np.array([2.5, 1.5, 2.75 + 3.125 - 1.125])), "outside the problem's bounds"),
-        (dict(goal=np.array([0.0, 0.0, 0.0])), "goal is off the last manifold"),
+        (dict(goal=np.array([0.0, 0.0, 0.0])), "goal is off the manifold of stage"),
     ],
 )
 def test_bad_problems_raise(change, match):
