@@ -319,16 +319,35 @@ class ECoMaNN(LearnedManifold):
             )
         self.feature_offset_, self.feature_scale_, _ = _normalise(self.features.value_and_jacobian(X)[0])
 
-    def _network_value_and_jacobian(self, network: TanhMLP, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """h and dh/dx of the network at normalised points x (M, d): through the features if any."""
-        if self.features_ is None:
-            return mlp_value_and_jacobian(network, points)
+    def _network_inputs(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The network's normalised features at normalised points x (M, d), and their x-Jacobians (M, n, d)."""
         dtype = points.dtype
         q = torch.as_tensor(self.input_offset_, dtype=dtype) + self.input_scale_ * points
         features, feature_jacobians = self.features_.torch_value_and_jacobian(q)
         inputs = (features - torch.as_tensor(self.feature_offset_, dtype=dtype)) / self.feature_scale_
-        outputs, jacobians = mlp_value_and_jacobian(network, inputs)
-        return outputs, (jacobians @ feature_jacobians) * (self.input_scale_ / self.feature_scale_)
+        return inputs, feature_jacobians * (self.input_scale_ / self.feature_scale_)
+
+    def _network_value_and_jacobian(
+        self, network: TanhMLP, points: torch.Tensor, inputs: tuple[torch.Tensor, torch.Tensor] | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """h and dh/dx of the network at normalised points x (M, d): through the features if any
+        (``inputs``: those of :meth:`_network_inputs` at the points, when computed already)."""
+        if self.features_ is None:
+            return mlp_value_and_jacobian(network, points)
+        features, feature_jacobians = self._network_inputs(points) if inputs is None else inputs
+        outputs, jacobians = mlp_value_and_jacobian(network, features)
+        return outputs, jacobians @ feature_jacobians
+
+    def _add_network_inputs(self, data: dict[str, torch.Tensor], prefix: str) -> None:
+        """With features: ``data[prefix + "_inputs"]`` and its Jacobians at ``data[prefix + "_points"]``
+        (or ``data["points"]``), computed once instead of at every step."""
+        if self.features_ is None:
+            return
+        points = data["points" if prefix == "point" else f"{prefix}_points"]
+        with torch.no_grad():
+            inputs, jacobians = self._network_inputs(points.reshape(-1, points.shape[-1]).to(torch.float64))
+        data[f"{prefix}_inputs"] = inputs.reshape(*points.shape[:-1], -1).to(points.dtype)
+        data[f"{prefix}_input_jacobians"] = jacobians.reshape(*points.shape[:-1], *jacobians.shape[1:]).to(points.dtype)
 
     def _training_set(self, normalised: np.ndarray, scale: float, rng: np.random.Generator) -> _TrainingSet:
         """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors."""
@@ -349,6 +368,8 @@ class ECoMaNN(LearnedManifold):
             "far_points": _training_tensor(far_points),
             "far_offsets": _training_tensor(far_offsets),
         }
+        self._add_network_inputs(data, "point")
+        self._add_network_inputs(data, "far")
         coefficients = np.concatenate([np.zeros((1, pca.codim_)), augmented.coefficients[augmented.directions[1:]]])
         slots = {
             "mirror_slots": torch.from_numpy(augmented.mirror_slots),
@@ -445,8 +466,15 @@ class ECoMaNN(LearnedManifold):
         count = min(len(spots), n_rows * n_far // 2)
         rows = rng.integers(0, n_rows, count)
         columns = rng.integers(0, n_far, count)
-        far_points[rows, columns] = torch.from_numpy(spots[:count]).to(far_points.dtype)
-        far_offsets[rows, columns] = torch.from_numpy(offsets[:count]).to(far_offsets.dtype)
+        # One spot per slot: with a slot drawn twice, which write wins would be up to torch.
+        _, first = np.unique(rows * n_far + columns, return_index=True)
+        spots, offsets, rows, columns = spots[first], offsets[first], rows[first], columns[first]
+        far_points[rows, columns] = torch.from_numpy(spots).to(far_points.dtype)
+        far_offsets[rows, columns] = torch.from_numpy(offsets).to(far_offsets.dtype)
+        if self.features_ is not None:
+            inputs, jacobians = self._network_inputs(torch.from_numpy(spots))
+            data["far_inputs"][rows, columns] = inputs.to(far_points.dtype)
+            data["far_input_jacobians"][rows, columns] = jacobians.to(far_points.dtype)
         return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------

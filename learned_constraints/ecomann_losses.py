@@ -116,8 +116,22 @@ def _weighted_mean(values: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
     return (values * weights).sum() / weights.sum().clamp_min(1.0)
 
 
-ValueAndJacobian = Callable[[torch.Tensor], tuple[torch.Tensor, torch.Tensor]]
-"""The network's h and input Jacobian at normalised points: (M, d) -> ((M, l), (M, l, d)), differentiable."""
+ValueAndJacobian = Callable[..., tuple[torch.Tensor, torch.Tensor]]
+"""The network's h and input Jacobian at normalised points: (M, d) -> ((M, l), (M, l, d)), differentiable.
+
+Called with a second argument where the batch holds the network's inputs at those points ready-made
+(``point_inputs``/``far_inputs`` (.., n) and their Jacobians ``point_input_jacobians``/
+``far_input_jacobians`` (.., n, d), e.g. a robot's site poses): ``(inputs (M, n), dinputs/dx (M, n, d))``."""
+
+
+def _evaluate(value_and_jacobian: ValueAndJacobian, batch: dict, prefix: str, points: torch.Tensor):
+    """``value_and_jacobian`` at points (M, d), with the batch's ready-made inputs of ``prefix`` if any."""
+    if f"{prefix}_inputs" not in batch:
+        return value_and_jacobian(points)
+    inputs, jacobians = batch[f"{prefix}_inputs"], batch[f"{prefix}_input_jacobians"]
+    return value_and_jacobian(
+        points, (inputs.reshape(len(points), -1), jacobians.reshape(len(points), -1, points.shape[1]))
+    )
 
 
 def ecomann_loss(
@@ -152,7 +166,7 @@ def ecomann_loss(
     """
     points, valid = batch["points"], batch["valid"]
     n_sources, n_slots, ambient_dim = points.shape
-    outputs, jacobians = value_and_jacobian(points.reshape(-1, ambient_dim))
+    outputs, jacobians = _evaluate(value_and_jacobian, batch, "point", points.reshape(-1, ambient_dim))
     codim = outputs.shape[1]
     outputs = outputs.reshape(n_sources, n_slots, codim) * output_levels  # in levels
     jacobians = jacobians.reshape(n_sources, n_slots, codim, ambient_dim)
@@ -200,7 +214,7 @@ def ecomann_loss(
 
     far_points, far_offsets = batch["far_points"], batch["far_offsets"]
     if far_points.shape[1]:
-        far_outputs, far_jacobians = value_and_jacobian(far_points.reshape(-1, ambient_dim))
+        far_outputs, far_jacobians = _evaluate(value_and_jacobian, batch, "far", far_points.reshape(-1, ambient_dim))
         far_offsets = far_offsets.reshape(-1, ambient_dim)
         far_distances = torch.linalg.vector_norm(far_offsets, dim=-1).clamp_min(level_size)
         far_norms = torch.linalg.vector_norm(far_outputs, dim=-1) * output_levels
