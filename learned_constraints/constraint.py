@@ -150,9 +150,9 @@ class LearnedConstraint(ob.Constraint):
 
     Evaluation paths:
 
-    * ``"compiled"`` (default): numba kernels. A model whose ``compiled_evaluator()`` gives a
-      jitted evaluator (VAE, ECoMaNN on kinematic features) is wrapped as it is; one with
-      ``mlp_layers()`` (ECoMaNN) is compiled from its layers;
+    * ``"compiled"`` (default): numba kernels. A model with ``mlp_layers()`` (ECoMaNN) is
+      compiled from its layers (and its kinematic features, if any); a model with
+      ``compiled_evaluator()`` (VAE) is wrapped as it is;
       any other model falls back to ``"autograd"`` with a warning. Compilation takes a few seconds,
       once per network and process.
     * ``"autograd"``: the model's torch ``value_and_jacobian`` (100x slower per call).
@@ -210,17 +210,16 @@ class LearnedConstraint(ob.Constraint):
 
     @staticmethod
     def _compiled_kernels(model, ambient_dim: int, codim: int):
-        evaluate = model.compiled_evaluator() if hasattr(model, "compiled_evaluator") else None
-        if evaluate is not None:
-            return compiled_mlp.evaluator_kernels(evaluate, ambient_dim, codim)[1]
         if hasattr(model, "mlp_layers"):
-            evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers())
+            evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers(), getattr(model, "features_", None))
             if (evaluator.ambient_dim, evaluator.codim) != (ambient_dim, codim):
                 raise DimensionMismatch(
                     f"{type(model).__name__}.mlp_layers() maps d={evaluator.ambient_dim} to l={evaluator.codim}, "
                     f"but the model reports d={ambient_dim}, l={codim}. The model is inconsistent; retrain it."
                 )
             return kernels
+        if hasattr(model, "compiled_evaluator"):
+            return compiled_mlp.evaluator_kernels(model.compiled_evaluator(), ambient_dim, codim)[1]
         warnings.warn(
             f"{type(model).__name__} has neither mlp_layers() nor compiled_evaluator(); LearnedConstraint "
             "falls back to evaluation='autograd' (about 100x slower per call).",

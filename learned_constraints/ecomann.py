@@ -28,7 +28,6 @@ import torch
 from scipy.spatial import cKDTree
 
 from .augmentation import AugmentedData, augment, far_field_points, nearest_sample_offsets
-from .compiled_mlp import feature_mlp_evaluator
 from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
 from .exceptions import DimensionMismatch, InvalidData, InvalidOption
@@ -555,17 +554,6 @@ class ECoMaNN(LearnedManifold):
         last_weight, last_bias = layers[-1]
         layers[-1] = (last_weight * self.output_scale_, last_bias * self.output_scale_)
         return layers
-
-    def compiled_evaluator(self):
-        """With ``features``: the jitted ``evaluate(q, h_out, J_out)`` of h = MLP(phi(q)); else ``None``."""
-        self._check_fitted()
-        if self.features_ is None:
-            return None
-        if getattr(self, "_compiled_evaluator", None) is None:
-            self._compiled_evaluator = feature_mlp_evaluator(
-                self.features_.compiled(), self.features_.n_features, self.mlp_layers()
-            )
-        return self._compiled_evaluator
 
     # -- checkpoints ---------------------------------------------------------------------------
     def _checkpoint_meta(self) -> dict:

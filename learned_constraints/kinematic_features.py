@@ -211,13 +211,17 @@ class KinematicFeatures:
 
             @numba.njit
             def evaluate(q, f_out, J_out):
-                _evaluate_point(q, f_out, J_out, *chain)
+                evaluate_point(q, f_out, J_out, *chain)
 
             evaluate(
                 np.zeros(self.ambient_dim), np.empty(self.n_features), np.empty((self.n_features, self.ambient_dim))
             )
             self._evaluate = evaluate
         return self._evaluate
+
+    def chain_arrays(self) -> dict[str, np.ndarray]:
+        """The chains, as :data:`ARRAY_SHAPES` lists them (in its order): the arguments of :func:`evaluate_point`."""
+        return {name: self._arrays[name].copy() for name in ARRAY_SHAPES}
 
     def to_checkpoint(self) -> tuple[dict, dict[str, np.ndarray]]:
         """JSON-able metadata and the arrays of :data:`ARRAY_SHAPES`, as :meth:`from_checkpoint` reads them."""
@@ -451,11 +455,12 @@ def _axis_rotation(out, axis, angle):
 
 
 @numba.njit(cache=True)
-def _evaluate_point(
+def evaluate_point(
     q, f_out, J_out, step_kind, step_rotation, step_translation, step_axis, step_joint, step_offset,
     site_step_start, base_rotation, base_position,
 ):  # fmt: skip
-    """phi(q) into f_out (n,) and dphi/dq into J_out (n, d), C-contiguous, for the arrays of :data:`ARRAY_SHAPES`."""
+    """phi(q) into f_out (n,) and dphi/dq into J_out (n, d), C-contiguous, for the arrays of :data:`ARRAY_SHAPES`
+    (in that order; :meth:`KinematicFeatures.chain_arrays`). Jitted and cached; compiled constraints call it."""
     n_sites = base_position.shape[0]
     if f_out.shape[0] != 12 * n_sites or J_out.shape[0] != 12 * n_sites or J_out.shape[1] != q.shape[0]:
         raise ValueError("evaluate(q, f_out, J_out): the buffers must have shapes (d,), (n,) and (n, d).")

@@ -415,7 +415,18 @@ class SequentialManifoldPlanner:
             ends = np.array([c.end for c in children])
             frontier = [children[i] for i in self._diverse(range(len(children)), ends, options.n_candidates)]
         best = frontier[0]
+        for index, (a, b) in ((0, (problem.start, best.segments[0][0])), (-1, (best.segments[-1][-1], problem.goal))):
+            if not problem.validity[index]().are_valid(self._straight(a, b)).all():
+                # The step between a given endpoint and its projection onto a learned constraint collides.
+                return self._failure(stage_reports, names[index], time.perf_counter() - t_start)
         return self._success(best, stage_reports, time.perf_counter() - t_start)
+
+    def _straight(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Points from a to b (both (d,)) on the straight line, at most ``delta`` apart, ends included."""
+        if not np.linalg.norm(b - a) > 0:
+            return a[None]
+        n_steps = int(np.ceil(np.linalg.norm(b - a) / self.options.delta))
+        return a + np.linspace(0.0, 1.0, n_steps + 1)[:, None] * (b - a)
 
     def _failure(self, stages: list[StageResult], failed: str, elapsed: float) -> PlanResult:
         names = self.problem.names_of_stages()
@@ -441,11 +452,9 @@ class SequentialManifoldPlanner:
             if constraint is not None:
                 stage.max_model_violation = _largest_violation(constraint, points)
         # With project_endpoints, a learned first/last manifold may miss the task's start/goal: the
-        # path starts (ends) with the step from (to) the given point.
-        if np.linalg.norm(segments[0][0] - problem.start) > 0:
-            segments[0] = np.vstack([problem.start, segments[0]])
-        if np.linalg.norm(segments[-1][-1] - problem.goal) > 0:
-            segments[-1] = np.vstack([segments[-1], problem.goal])
+        # path starts (ends) with the straight step from (to) the given point, at the resolution delta.
+        segments[0] = np.vstack([self._straight(problem.start, segments[0][0])[:-1], segments[0]])
+        segments[-1] = np.vstack([segments[-1], self._straight(segments[-1][-1], problem.goal)[1:]])
         for stage, manifold, points in zip(stages, problem.manifolds, segments):
             stage.path_length = polyline_length(points)
             if manifold is not None:

@@ -968,8 +968,10 @@ def test_plan_rejects_wrong_constraints_for_the_problem(model):
     options = SMPOptions(time_limit=1.0)
     with pytest.raises(InvalidOption, match=rf"one constraint per stage \({problem.n_stages}\), got 1"):
         plan(problem, options, [problem.manifolds[0]])
-    with pytest.raises(InvalidOption, match=r"is None, not an ompl\.base\.Constraint"):
-        plan(problem, options, [None] * problem.n_stages)
+    with pytest.raises(InvalidOption, match=r"is 'sphere', not an ompl\.base\.Constraint \(or None: free\)"):
+        plan(problem, options, ["sphere"] * problem.n_stages)
+    with pytest.raises(InvalidOption, match=r"followed by the free stage 'sphere'.*goal configuration of its own"):
+        plan(problem, options, [problem.manifolds[0], None, problem.manifolds[2]])
     cup = get_problem("cup-carry")
     with pytest.raises(DimensionMismatch, match=r"d|dimension"):
         plan(cup, options, [lc.LearnedConstraint(model)] * cup.n_stages)

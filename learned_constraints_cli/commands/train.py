@@ -24,6 +24,7 @@ class TrainCommandOptions:
         codim: ``--codim L`` or ``None``.
         latent_dim: ``--latent-dim M`` or ``None``.
         epochs: ``--epochs E`` or ``None`` (the estimator's default).
+        mining_rounds: ``--mining-rounds R`` or ``None`` (ECoMaNN's default).
         hidden_sizes: ``--hidden W,W,...`` (hidden layer widths) or ``None`` (the estimator's default).
         beta: ``--beta B``, the VAE's KL weight, or ``None``.
         seed: ``--seed S``.
@@ -37,6 +38,7 @@ class TrainCommandOptions:
     codim: int | None = None
     latent_dim: int | None = None
     epochs: int | None = None
+    mining_rounds: int | None = None
     hidden_sizes: tuple[int, ...] | None = None
     beta: float | None = None
     seed: int = 0
@@ -59,6 +61,8 @@ class TrainCommandOptions:
             if value is not None and value < 1:
                 flag = "--" + name.replace("_", "-")
                 raise InvalidOption(f"{flag} must be >= 1, got {value}.")
+        if self.mining_rounds is not None and self.mining_rounds < 0:
+            raise InvalidOption(f"--mining-rounds must be >= 0, got {self.mining_rounds}.")
         if self.beta is not None and not (self.beta >= 0 and self.beta != float("inf")):
             raise InvalidOption(f"--beta must be a finite number >= 0, got {self.beta}.")
         if self.seed < 0:
@@ -85,6 +89,8 @@ def build_ecomann(options: TrainCommandOptions):
         )
     if options.epochs is not None:
         kwargs["epochs"] = options.epochs
+    if options.mining_rounds is not None:
+        kwargs["mining_rounds"] = options.mining_rounds
     if options.hidden_sizes is not None:
         kwargs["hidden_sizes"] = options.hidden_sizes
     return ECoMaNN(**kwargs)
@@ -98,6 +104,8 @@ def build_vae(options: TrainCommandOptions):
         raise InvalidOption("--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M.")
     if options.robot is not None:
         raise InvalidOption("--robot (kinematic features) is an ECoMaNN option; train ecomann to use it.")
+    if options.mining_rounds is not None:
+        raise InvalidOption("--mining-rounds is an ECoMaNN option; a VAE does not mine spurious zeros.")
     if options.latent_dim is None:
         raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
     kwargs = {"hidden_sizes": options.hidden_sizes}
@@ -126,6 +134,13 @@ def add_parser(subparsers) -> None:
     )
     parser.add_argument("--latent-dim", type=int, default=None, metavar="M", help="latent dimension m (VAE)")
     parser.add_argument("--epochs", type=int, default=None, metavar="E", help="maximum training epochs")
+    parser.add_argument(
+        "--mining-rounds",
+        type=int,
+        default=None,
+        metavar="R",
+        help="ECoMaNN: rounds of finding and training away spurious zeros after training (default 8; 0: none)",
+    )
     parser.add_argument(
         "--hidden", type=_widths, default=None, metavar="W,W,...", help="hidden layer widths, e.g. 64,64,64"
     )
@@ -195,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
         codim=args.codim,
         latent_dim=args.latent_dim,
         epochs=args.epochs,
+        mining_rounds=args.mining_rounds,
         hidden_sizes=args.hidden,
         beta=args.beta,
         seed=args.seed,

@@ -16,7 +16,6 @@ from learned_constraints.compiled_mlp import (
     OK,
     WRONG_SHAPE,
     check_mlp_layers,
-    compile_tanh_mlp,
     mlp_kernels,
 )
 
@@ -157,7 +156,7 @@ def test_bad_layers_raise(layers, error, match):
     with pytest.raises(error, match=match):
         check_mlp_layers(layers)
     with pytest.raises(error, match=match):
-        compile_tanh_mlp(layers)
+        mlp_kernels(layers)
 
 
 _CACHE_PROBE = """

@@ -82,6 +82,7 @@ def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path):
     np.save(data, plane_data)
     command = [sys.executable, "-m", "learned_constraints", "train", "ecomann", "--data", str(data), "--out", str(out)]
     robot = ["--robot", str(scene_path("arm3")), "--joints", "j1,j2,j3", "--sites", "ee", "--epochs", "1", "--quiet"]
+    robot += ["--mining-rounds", "0"]
     completed = subprocess.run(command + robot, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     assert lc.load(out).features_.site_names == ("ee",)

@@ -1,0 +1,146 @@
+"""The "plan with your own robot" example end to end, measured against the ground truth it never sees.
+
+Runs what the README's "Plan with your own robot" runs, through the command line, in a scratch
+folder: write the Panda scene, record demonstrations, train ECoMaNN on the gripper site's pose,
+plan ``task.toml`` for several seeds. Then scores each plan with what only this script knows:
+the true constraint (gripper pointing down) at every point of the constrained stage, MuJoCo's
+own contacts at every point, and the largest step between consecutive points.
+
+    python -m benchmarks.own_robot [--n 5000] [--epochs E] [--seeds 5] [--write]
+
+``--write`` puts the table into docs/results.md and the picture of the first seed into
+docs/figures/own-robot.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from benchmarks.results_page import REPO, add_write_options, write_section
+
+EXAMPLE = REPO / "examples" / "own_robot"
+FIGURE = REPO / "docs" / "figures" / "own-robot.png"
+sys.path.insert(0, str(EXAMPLE))
+import record_demonstrations  # noqa: E402  (the example's own scripts, not a package)
+import scene  # noqa: E402
+
+
+def run(command: list[str], folder: Path) -> tuple[subprocess.CompletedProcess, float]:
+    """A command in ``folder``; fails loudly. Returns the process and its wall time [s]."""
+    started = time.perf_counter()
+    done = subprocess.run(command, cwd=folder, capture_output=True, text=True)
+    if done.returncode not in (0, 1):
+        raise SystemExit(f"{' '.join(command)} failed:\n{done.stderr[-3000:]}")
+    return done, time.perf_counter() - started
+
+
+def score(folder: Path, result: dict) -> dict:
+    """The plan against the ground truth and MuJoCo's contacts."""
+    model = mujoco.MjModel.from_xml_path(str(folder / "scene.xml"))
+    data = mujoco.MjData(model)
+    path, stage_index = np.array(result["path"]), np.array(result["stage_index"])
+    carry = path[stage_index == 1][1:-1]  # without the transition point and the projected goal's step
+    error = record_demonstrations.pointing_down_error(model, scene.GRIP_SITE, carry)
+    robot, arm = scene.robot_geoms(model), [model.joint(name).qposadr[0] for name in scene.ARM_JOINTS]
+    in_contact = 0
+    for q in path:
+        data.qpos[:] = scene.home_qpos()
+        data.qpos[arm] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_collision(model, data)
+        in_contact += scene.count_robot_contacts(data, robot) > 0
+    return {
+        "max_true_error": float(error.max()),
+        "median_true_error": float(np.median(error)),
+        "points_in_contact": int(in_contact),
+        "largest_step": float(np.linalg.norm(np.diff(path, axis=0), axis=1).max()),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n", type=int, default=5000, help="demonstrations (default 5000)")
+    parser.add_argument("--epochs", type=int, default=None, help="training epochs (default: ECoMaNN's)")
+    parser.add_argument("--seeds", type=int, default=5, help="planning seeds (default 5)")
+    add_write_options(parser)
+    args = parser.parse_args(argv)
+    cli = [sys.executable, "-m", "learned_constraints"]
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = Path(scratch)
+        shutil.copy(EXAMPLE / "task.toml", folder)
+        run([sys.executable, str(EXAMPLE / "scene.py"), "--out-dir", str(folder)], folder)
+        _, record_s = run(
+            [sys.executable, str(EXAMPLE / "record_demonstrations.py"), "-n", str(args.n), "--scene", "scene.xml"]
+            + ["--out", "demonstrations.npy"],
+            folder,
+        )
+        train = [*cli, "train", "ecomann", "--data", "demonstrations.npy", "--out", "pointing_down.npz", "--quiet"]
+        train += ["--codim", "2", "--robot", "scene.xml", "--joints", ",".join(scene.ARM_JOINTS)]
+        train += ["--sites", scene.GRIP_SITE, "--keyframe", "home"]
+        train += [] if args.epochs is None else ["--epochs", str(args.epochs)]
+        _, train_s = run(train, folder)
+        print(f"recorded {args.n} demonstrations in {record_s:.1f} s, trained in {train_s:.1f} s", flush=True)
+        rows = []
+        for seed in range(args.seeds):
+            plot = ["--plot", "plan.png"] if seed == 0 else []
+            done, wall_s = run(
+                [*cli, "plan", "task.toml", "--project-endpoints", "--json", "--seed", str(seed), *plot], folder
+            )
+            result = json.loads(done.stdout)
+            row = {"seed": seed, "solved": result["solved"], "time_s": result["time_s"], "wall_s": wall_s}
+            if result["solved"]:
+                row |= {"path_length": result["path_length"], **score(folder, result)}
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+        if args.write and (folder / "plan.png").is_file():
+            FIGURE.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(folder / "plan.png", FIGURE)
+    if args.write:
+        write_section("own_robot", " ".join(["python -m benchmarks.own_robot", *(argv or sys.argv[1:])]),
+                      _table(rows, args, record_s, train_s), args.page)  # fmt: skip
+    return 0
+
+
+def _table(rows: list[dict], args: argparse.Namespace, record_s: float, train_s: float) -> str:
+    solved = [row for row in rows if row["solved"]]
+    lines = [
+        "## Plan with your own robot (examples/own_robot)",
+        "",
+        f'The Franka Panda, {args.n} demonstrations of "gripper pointing down" recorded in {record_s:.1f} s, '
+        f"ECoMaNN on the gripper site's pose trained in {train_s:.1f} s "
+        f"({'default epochs' if args.epochs is None else f'{args.epochs} epochs'}), `plan task.toml "
+        "--project-endpoints` per seed. True error: ||z(q) - (0, 0, -1)|| of the gripper axis at every point of "
+        "the pointing-down stage; contacts: path points where MuJoCo reports a contact of the robot.",
+        "",
+        "| seed | solved | plan time | wall time | length | max true error | median true error | points in contact "
+        "| largest step |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        if not row["solved"]:
+            lines.append(f"| {row['seed']} | no | {row['time_s']:.1f} s | {row['wall_s']:.1f} s | | | | | |")
+            continue
+        lines.append(
+            f"| {row['seed']} | yes | {row['time_s']:.1f} s | {row['wall_s']:.1f} s | {row['path_length']:.2f} | "
+            f"{row['max_true_error']:.3f} | {row['median_true_error']:.3f} | {row['points_in_contact']} | "
+            f"{row['largest_step']:.3f} |"
+        )
+    if solved:
+        lines += ["", f"{len(solved)} of {len(rows)} solved; median plan time "
+                  f"{statistics.median(row['time_s'] for row in solved):.1f} s."]  # fmt: skip
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
