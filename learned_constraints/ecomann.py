@@ -33,7 +33,7 @@ from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jaco
 from .exceptions import DimensionMismatch, InvalidData, InvalidOption
 from .kinematic_features import KinematicFeatures
 from .learned_manifold import LearnedManifold
-from .local_pca import LocalPCA, check_codim, default_n_neighbors
+from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
 from .networks import TanhMLP
 from .normal_alignment import align_normal_bases
 from .training import TrainingOptions, train_module
@@ -62,6 +62,11 @@ nearer the data is kept (see :meth:`ECoMaNN.project`). Measured with the seed-0 
 probes each for probe seeds 0, 1, 2: Handover 94.1/94.0/94.9 % -> 96.1/96.0/96.9 %, Orient
 96.6/96.5/96.3 % -> 96.8/96.9/96.9 %, Sphere, Circle, Plane 100 % unchanged; a share of 0.25
 lowered both (92.3 %, 94.7 %), 0.75 gave 95.6 % and 96.9 %."""
+FEATURE_EPSILON_SHARE = 0.1
+"""With ``features`` the default epsilon is this share of the tangent spread. Their normals are exact
+(see :func:`~learned_constraints.local_pca.feature_normal_bases`), so the labelled copies can hug
+the manifold; local PCA's noisy normals need the wide spacing. Measured in docs/results.md
+(``python -m benchmarks.feature_inputs --write``)."""
 FEATURE_ARRAY_PREFIX = "features_"
 """Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
 MIN_STEPS, MIN_EPOCHS = 30_000, 30
@@ -79,7 +84,8 @@ class ECoMaNN(LearnedManifold):
         n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
             :func:`~learned_constraints.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
-            spread of the data (sqrt of the mean tangent eigenvalue).
+            spread of the data (sqrt of the mean tangent eigenvalue), a tenth of it with
+            ``features`` (:data:`FEATURE_EPSILON_SHARE`).
         n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
             clipped to [2, 9].
         epochs: Maximum training epochs; ``None``: enough for at least 30 000 mini-batch steps,
@@ -351,8 +357,16 @@ class ECoMaNN(LearnedManifold):
     def _training_set(self, normalised: np.ndarray, scale: float, rng: np.random.Generator) -> _TrainingSet:
         """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors."""
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
+        if self.features_ is not None:  # the normals from the features (see feature_normal_bases)
+            features, jacobians = self.features_.value_and_jacobian(self.input_offset_ + scale * normalised)
+            pca.normal_bases_, pca.tangent_bases_ = feature_normal_bases(
+                features, jacobians, pca.neighbor_indices_, pca.codim_
+            )
         aligned, _ = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised)
-        epsilon = pca.tangent_scale_ if self.epsilon is None else self.epsilon / scale
+        if self.epsilon is not None:
+            epsilon = self.epsilon / scale
+        else:
+            epsilon = pca.tangent_scale_ * (1.0 if self.features_ is None else FEATURE_EPSILON_SHARE)
         if self.n_levels is None:
             n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))
         else:

@@ -142,6 +142,43 @@ class LocalPCA:
         return float(np.sqrt(self.eigenvalues_[:, : self.tangent_dim_].mean()))
 
 
+FEATURE_VARIANCE_FLOOR = 1e-6
+"""In :func:`feature_normal_bases`, a direction of the features weighs 1 / (its local variance +
+this share of the largest): the directions the data leave (almost) constant dominate."""
+
+
+def feature_normal_bases(
+    features: np.ndarray, feature_jacobians: np.ndarray, neighbor_indices: np.ndarray, codim: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normal and tangent bases in x from the variation of features phi(x) over each neighbourhood.
+
+    Where the constraint is a function of phi (a gripper's pose), the directions of phi that the
+    samples near x_i leave constant are the constraint's; pulled back through dphi/dx they span
+    the normal space at x_i. Each direction u_k of the local feature covariance (eigenvalue s_k)
+    weighs 1 / (s_k + floor) (:data:`FEATURE_VARIANCE_FLOOR`), and the normals are the top ``codim``
+    right singular vectors of W^(1/2) dphi/dx. Directions of phi that no motion of x reaches
+    (orthogonal to the image of dphi/dx) drop out by themselves. Exact, to first order, for a
+    constraint linear in phi, where local PCA in x errs by the manifold's curvature.
+
+    Args:
+        features: phi at the samples, shape (N, n).
+        feature_jacobians: dphi/dx at the samples, shape (N, n, d).
+        neighbor_indices: The K neighbours of each sample, shape (N, K).
+        codim: l.
+
+    Returns:
+        ``(normal_bases (N, d, l), tangent_bases (N, d, d - l))``, orthonormal columns.
+    """
+    differences = features[neighbor_indices] - features[:, None, :]  # (N, K, n)
+    covariance = differences.transpose(0, 2, 1) @ differences / neighbor_indices.shape[1]
+    variances, directions = np.linalg.eigh(covariance)
+    floor = FEATURE_VARIANCE_FLOOR * variances[:, -1:]
+    weighted = (directions / np.sqrt(variances.clip(min=0.0) + floor)[:, None, :]).transpose(0, 2, 1)
+    _, _, right = np.linalg.svd(weighted @ feature_jacobians)  # rows of right: strongest first
+    bases = right.transpose(0, 2, 1)
+    return np.ascontiguousarray(bases[:, :, :codim]), np.ascontiguousarray(bases[:, :, codim:])
+
+
 def check_codim(codim: int | None, ambient_dim: int) -> None:
     """Raise unless ``codim`` is None or an integer in 1 .. d-1.
 

@@ -78,3 +78,29 @@ def test_default_neighbours_grow_linearly_with_d():
 def test_bad_input_is_refused(X, options, error, match):
     with pytest.raises(error, match=match):
         LocalPCA(**options).fit(X)
+
+
+def test_normals_from_features_are_exact_for_a_constraint_linear_in_them():
+    """arm6's hand axis upright (orient): the axis' x and y are two features; their normals come out exact."""
+    from learned_constraints.kinematic_features import KinematicFeatures
+    from learned_constraints.local_pca import feature_normal_bases
+    from problems.datasets import generate_dataset
+    from problems.robots import load_model
+
+    X, _ = generate_dataset("orient", 800, seed=0, progress=False)
+    model = load_model("arm6")
+    features = KinematicFeatures.from_model(model, [model.joint(i).name for i in range(6)], ["ee"])
+    phi, jacobians = features.value_and_jacobian(X)
+    pca = LocalPCA(codim=2).fit(X)
+    normals, tangents = feature_normal_bases(phi, jacobians, pca.neighbor_indices_, 2)
+    true = np.linalg.qr(jacobians[:, [5, 8], :].transpose(0, 2, 1))[0]  # d(axis x, axis y)/dq: (N, 6, 2)
+
+    def largest_angle(bases):
+        cosines = np.linalg.svd(true.transpose(0, 2, 1) @ bases, compute_uv=False)
+        return np.arccos(np.clip(cosines.min(axis=1), -1.0, 1.0))
+
+    assert np.median(largest_angle(normals)) < 1e-3 < 0.05 < np.median(largest_angle(pca.normal_bases_))
+    np.testing.assert_allclose(true.transpose(0, 2, 1) @ tangents, 0.0, atol=1e-2)
+    np.testing.assert_allclose(
+        tangents.transpose(0, 2, 1) @ tangents, np.broadcast_to(np.eye(4), (800, 4, 4)), atol=1e-12
+    )

@@ -1,0 +1,89 @@
+"""What ECoMaNN gains from seeing a robot's site poses instead of its joint angles, at equal budget.
+
+For each robot dataset (``plane``: arm3, ``orient``: arm6, and the Panda demonstrations of
+examples/own_robot), trains ECoMaNN twice with the same seed, points and epochs: on the joint
+angles, and with ``features`` (the sites' poses; normals from the features, a tenth of the level
+spacing). Scores both with the authors' protocol (box probes projected with the model, success
+when the true error is below 0.1) against the true constraint.
+
+    python -m benchmarks.feature_inputs [--n 2000] [--epochs 5] [--write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+import learned_constraints as lc
+from benchmarks.results_page import REPO, add_write_options, write_section
+from learned_constraints.evaluation import evaluate_projection
+from learned_constraints.kinematic_features import KinematicFeatures
+from problems.datasets import generate_dataset, ground_truth_for
+from problems.robots import load_model
+
+sys.path.insert(0, str(REPO / "examples" / "own_robot"))
+import record_demonstrations  # noqa: E402  (the example's own scripts, not a package)
+import scene  # noqa: E402
+
+
+class _PointingDown:
+    """The Panda example's true constraint, ||z(q) - (0, 0, -1)||, as a ground truth for evaluation."""
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+
+    def h(self, Q: np.ndarray) -> np.ndarray:
+        return record_demonstrations.pointing_down_error(self.model, scene.GRIP_SITE, Q)[:, None]
+
+
+def _cases(n: int, folder: Path):
+    """(name, X, codim, ground truth, features) per dataset."""
+    for name, robot, sites in (("plane", "arm3", ["ee"]), ("orient", "arm6", ["ee"])):
+        X, meta = generate_dataset(name, n, seed=0, progress=False)
+        model = load_model(robot)
+        joints = [model.joint(i).name for i in range(X.shape[1])]
+        yield name, X, int(meta["codim"]), ground_truth_for(meta), KinematicFeatures.from_model(model, joints, sites)
+    model = mujoco.MjModel.from_xml_path(str(scene.write_scene(folder)))
+    options = record_demonstrations.RecordingOptions(n_samples=n, seed=0)
+    X, _ = record_demonstrations.record_demonstrations(model, scene.GRIP_SITE, options)
+    features = KinematicFeatures.from_model(model, scene.ARM_JOINTS, [scene.GRIP_SITE], keyframe=scene.HOME_KEY)
+    yield "Panda pointing down (examples/own_robot)", X, 2, _PointingDown(model), features
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--n", type=int, default=2000, help="training points per dataset (default 2000)")
+    parser.add_argument("--epochs", type=int, default=5, help="epochs, the same for both inputs (default 5)")
+    add_write_options(parser)
+    args = parser.parse_args(argv)
+    rows = ["| dataset | input | success | median true error | training time |", "|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as folder:
+        for name, X, codim, truth, features in _cases(args.n, Path(folder)):
+            for label, chosen in (("joint angles", None), (f"site poses ({', '.join(features.site_names)})", features)):
+                started = time.perf_counter()
+                model = lc.ECoMaNN(codim=codim, epochs=args.epochs, progress=False, seed=0, features=chosen).fit(X)
+                seconds = time.perf_counter() - started
+                report = evaluate_projection(model, X, truth, n_probes=1000, seed=1)
+                median = "-" if report.median_true_error is None else f"{report.median_true_error:.4f}"
+                row = f"| {name} | {label} | {100 * report.success_fraction:.1f} % | {median} | {seconds:.0f} s |"
+                print(row, flush=True)
+                rows.append(row)
+    if args.write:
+        body = (
+            "## ECoMaNN on site poses against joint angles\n\n"
+            f"{args.n} points per dataset, {args.epochs} epochs and mining as default, seed 0, 1000 box probes.\n\n"
+            + "\n".join(rows)
+        )
+        command = f"python -m benchmarks.feature_inputs --n {args.n} --epochs {args.epochs} --write"
+        write_section("feature_inputs", command, body, args.page)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
