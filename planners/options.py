@@ -17,9 +17,10 @@ class SMPOptions:
     Attributes:
         planner: OMPL planner per stage: ``rrtstar`` (default, asymptotically optimal),
             ``informedrrtstar``, or ``rrtconnect`` (fast, not optimising).
-        time_limit: Safety cap on the planning time of the whole sequence [s], split over the
-            stage solves. Solves normally stop earlier, by iteration counts, which keeps plans
-            reproducible by seed; a solve cut by this cap may differ between runs.
+        time_limit: Safety cap on the planning time of the whole sequence [s], shared by the
+            stage solves (each may use what is left divided by the solves still to come).
+            Solves normally stop earlier, by iteration counts, which keeps plans reproducible
+            by seed; a solve cut by this cap may differ between runs.
         n_candidates: Transition points kept per stage; each is the start of one solve of the
             next stage, and the cheapest chain wins.
         candidate_separation: Kept transition points are at least this far apart [configuration units].

@@ -392,8 +392,6 @@ class SequentialManifoldPlanner:
         problem, options = self.problem, self.options
         names = problem.names_of_stages()
         t_start = time.perf_counter()
-        n_solves = 1 + options.n_candidates * (problem.n_stages - 1)
-        budget = options.time_limit / n_solves
         start = _onto(self.constraints[0], problem.start)
         frontier = [_Candidate(end=start, cost=0.0, segments=[])]
         stage_reports: list[StageResult] = []
@@ -403,7 +401,10 @@ class SequentialManifoldPlanner:
             pool = None if problem.stage_goal(index) is not None else self._pool(index)
             children: list[_Candidate] = []
             if pool is None or len(pool):
-                for candidate in frontier:
+                for number, candidate in enumerate(frontier):
+                    # What is left of the time cap, shared by the solves still to come (unused time carries over).
+                    solves_left = len(frontier) - number + options.n_candidates * (problem.n_stages - 1 - index)
+                    budget = (options.time_limit - (time.perf_counter() - t_start)) / solves_left
                     for points, length in self._solve_stage(index, candidate.end, pool, budget):
                         children.append(_Candidate(points[-1], candidate.cost + length, [*candidate.segments, points]))
             stage_reports.append(
