@@ -9,6 +9,7 @@ import pytest
 import learned_constraints as lc
 from learned_constraints import DimensionMismatch
 from learned_constraints.kinematic_features import KinematicFeatures
+from learned_constraints_cli.cli import main
 from problems.datasets import generate_dataset
 from problems.robots import load_model, scene_path
 
@@ -77,7 +78,7 @@ def test_features_of_other_joints_are_refused(features, plane_data):
         lc.ECoMaNN(epochs=1, progress=False, features=features).fit(np.hstack([plane_data, plane_data[:, :1]]))
 
 
-def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path):
+def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path, capsys):
     data, out = tmp_path / "q.npy", tmp_path / "m.npz"
     np.save(data, plane_data)
     command = [sys.executable, "-m", "learned_constraints", "train", "ecomann", "--data", str(data), "--out", str(out)]
@@ -86,7 +87,8 @@ def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path):
     completed = subprocess.run(command + robot, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr
     assert lc.load(out).features_.site_names == ("ee",)
-    wrong = subprocess.run(command + robot[:4] + ["--sites", "nose"], capture_output=True, text=True)
-    assert wrong.returncode == 2 and "Unknown site 'nose'. Available: ee" in wrong.stderr
-    alone = subprocess.run(command + ["--sites", "ee"], capture_output=True, text=True)
-    assert alone.returncode == 2 and "give --robot too" in alone.stderr
+    arguments = command[3:]  # the refusals in this process: the same main() as the console script
+    assert main(arguments + robot[:4] + ["--sites", "nose"]) == 2
+    assert "Unknown site 'nose'. Available: ee" in capsys.readouterr().err
+    assert main(arguments + ["--sites", "ee"]) == 2
+    assert "give --robot too" in capsys.readouterr().err
