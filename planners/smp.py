@@ -376,11 +376,14 @@ class SequentialManifoldPlanner:
     def _pool(self, index: int) -> np.ndarray:
         problem = self.problem
         here, there = problem.validity[index](), problem.validity[index + 1]()
+        constraints = [c for c in self.constraints[index : index + 2] if c is not None]
+        # A learned constraint's zeros far from its data may be spurious: no transition point there.
+        learned = [c for c in constraints if hasattr(c, "near_data")]
         pool = sample_intersection(
-            [c for c in self.constraints[index : index + 2] if c is not None],
+            constraints,
             problem.lower,
             problem.upper,
-            lambda x: here.is_valid(x) and there.is_valid(x),
+            lambda x: all(c.near_data(x) for c in learned) and here.is_valid(x) and there.is_valid(x),
             self.options.n_goal_samples,
             self.rng,
         )

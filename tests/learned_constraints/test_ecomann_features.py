@@ -92,3 +92,10 @@ def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path, capsys):
     assert "Unknown site 'nose'. Available: ee" in capsys.readouterr().err
     assert main(arguments + ["--sites", "ee"]) == 2
     assert "give --robot too" in capsys.readouterr().err
+
+
+def test_the_constraint_knows_where_its_data_are(model, plane_data):
+    constraint = lc.LearnedConstraint(model)
+    assert all(constraint.near_data(q) for q in plane_data[:50])
+    far = plane_data[0] + np.array([0.0, 3.0, -3.0])  # far outside the demonstrated joint box
+    assert not constraint.near_data(far)
