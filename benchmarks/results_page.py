@@ -28,9 +28,9 @@ TITLE = (
 def _commit() -> str:
     try:
         done = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True)
-        # Changes to the results page itself (earlier sections of this run) do not count.
+        # What the measuring scripts write (this page, its figures) does not count as a change.
         dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
-                                f":!{RESULTS_PAGE.relative_to(REPO).as_posix()}"],
+                                f":!{RESULTS_PAGE.parent.relative_to(REPO).as_posix()}"],
                                cwd=REPO, capture_output=True, text=True)  # fmt: skip
     except OSError:
         return "unknown"
