@@ -36,7 +36,6 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
-from scipy.spatial import cKDTree
 
 from . import compiled_mlp
 from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
@@ -48,12 +47,6 @@ EVALUATIONS = ("compiled", "autograd")
 
 SPACE_KINDS = ("projected", "atlas", "tangent_bundle")
 """The constrained state spaces :func:`constrained_state_space` builds."""
-
-NEAR_DATA_SPACINGS = 2.0
-""":meth:`LearnedConstraint.near_data`'s radius, in median nearest-neighbour spacings of the samples.
-Measured on the Panda example (1000 demonstrations): transition points of a free stage drawn anywhere
-on the learned constraint left seeds 1 and 2 unsolvable in 60 s (RRTConnect too); within 1 or 2
-spacings of the data every seed of 0-4 solved."""
 
 _TINY = np.finfo(np.float64).tiny
 
@@ -211,7 +204,6 @@ class LearnedConstraint(ob.Constraint):
                 self.evaluation = "autograd"
         if self.evaluation == "autograd":
             self._kernels = _AutogradKernels(model, ambient_dim, codim)
-        self._data_tree: cKDTree | None = None
         self._cache_x = np.full(ambient_dim, np.nan)
         self._cache_h = np.zeros(codim)
         self._cache_J = np.zeros((codim, ambient_dim))
@@ -308,21 +300,11 @@ class LearnedConstraint(ob.Constraint):
         return self.model.value_and_jacobian(X)
 
     def near_data(self, x: np.ndarray) -> bool:
-        """Whether x (d,) lies where the model was taught: no farther from its nearest training
-        sample than twice the samples' median spacing (:data:`NEAR_DATA_SPACINGS`). ``True`` for
-        a model without stored samples.
-
-        Far from the data a learned h is an extrapolation and may have spurious zeros, so a
-        planner should not pick goals there (SMP's transition points keep to this).
-        """
-        samples = getattr(self.model, "samples_", None)
-        if samples is None:
-            return True
-        if self._data_tree is None:
-            self._data_tree = cKDTree(samples)
-            spacing = float(np.median(self._data_tree.query(samples, k=2)[0][:, 1]))
-            self._data_radius = NEAR_DATA_SPACINGS * spacing
-        return bool(self._data_tree.query(np.asarray(x, dtype=np.float64))[0] <= self._data_radius)
+        """Whether x (d,) lies where the model was taught (the model's ``near_data``; ``True`` for
+        a model without it). A planner should not pick goals elsewhere: a learned h far from its
+        data may have spurious zeros."""
+        near = getattr(self.model, "near_data", None)
+        return True if near is None else bool(near(np.asarray(x, dtype=np.float64)[None])[0])
 
     def check_ambient_dim(self, ambient_dim: int) -> None:
         """Raise :class:`DimensionMismatch` unless a state space of dimension ``ambient_dim`` fits."""

@@ -69,6 +69,11 @@ the manifold; local PCA's noisy normals need the wide spacing. Measured in docs/
 (``python -m benchmarks.feature_inputs --write``)."""
 FEATURE_ARRAY_PREFIX = "features_"
 """Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
+NEAR_DATA_SPACINGS = 2.0
+""":meth:`ECoMaNN.near_data`'s radius, in median nearest-neighbour spacings of the samples.
+Measured on the Panda example (1000 demonstrations): transition points of a free stage drawn anywhere
+on the learned constraint left seeds 1 and 2 unsolvable in 60 s (RRTConnect too); within 1 or 2
+spacings of the data every seed of 0-4 solved."""
 MIN_STEPS, MIN_EPOCHS = 30_000, 30
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Orient
 with 10 000 steps stopped improving only because it ran out of epochs (best epoch = last)."""
@@ -272,9 +277,9 @@ class ECoMaNN(LearnedManifold):
         training_options = self._check_options(n_points, ambient_dim)
         offset, scale, normalised = _normalise(X)
         self.input_offset_, self.input_scale_ = offset, scale
-        self._set_features(X)
+        sample_features = self._set_features(X)
         rng = np.random.default_rng(self.seed)
-        training_set = self._training_set(normalised, scale, rng)
+        training_set = self._training_set(normalised, scale, rng, sample_features)
         training_options = self._epoch_options(training_options, n_points, training_set.augmented.n_slots)
         hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         generator = torch.Generator().manual_seed(int(self.seed))
@@ -309,12 +314,16 @@ class ECoMaNN(LearnedManifold):
         self.training_seconds_ = time.perf_counter() - started
         return self
 
-    def _set_features(self, X: np.ndarray) -> None:
-        """``features_`` and the normalisation of the features over the samples X (N, d)."""
+    def _set_features(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """``features_`` and the normalisation of the features over the samples X (N, d).
+
+        Returns:
+            The features at X (N, n) and their Jacobians (N, n, d), or ``None`` without features.
+        """
         self.features_ = self.features
         self.feature_offset_ = self.feature_scale_ = None
         if self.features is None:
-            return
+            return None
         if not isinstance(self.features, KinematicFeatures):
             raise InvalidOption(f"features must be KinematicFeatures or None, got {self.features!r}.")
         if self.features.ambient_dim != X.shape[1]:
@@ -322,7 +331,9 @@ class ECoMaNN(LearnedManifold):
                 f"The features take d={self.features.ambient_dim} joints ({', '.join(self.features.joint_names)}), "
                 f"but X has d={X.shape[1]} columns. Give one column per planned joint, in that order."
             )
-        self.feature_offset_, self.feature_scale_, _ = _normalise(self.features.value_and_jacobian(X)[0])
+        features, jacobians = self.features.value_and_jacobian(X)
+        self.feature_offset_, self.feature_scale_, _ = _normalise(features)
+        return features, jacobians
 
     def _network_inputs(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The network's normalised features at normalised points x (M, d), and their x-Jacobians (M, n, d)."""
@@ -354,11 +365,20 @@ class ECoMaNN(LearnedManifold):
         data[f"{prefix}_inputs"] = inputs.reshape(*points.shape[:-1], -1).to(points.dtype)
         data[f"{prefix}_input_jacobians"] = jacobians.reshape(*points.shape[:-1], *jacobians.shape[1:]).to(points.dtype)
 
-    def _training_set(self, normalised: np.ndarray, scale: float, rng: np.random.Generator) -> _TrainingSet:
-        """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors."""
+    def _training_set(
+        self,
+        normalised: np.ndarray,
+        scale: float,
+        rng: np.random.Generator,
+        sample_features: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> _TrainingSet:
+        """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors.
+
+        ``sample_features``: the features and their Jacobians at the samples (see :meth:`_set_features`).
+        """
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
-        if self.features_ is not None:  # the normals from the features (see feature_normal_bases)
-            features, jacobians = self.features_.value_and_jacobian(self.input_offset_ + scale * normalised)
+        if sample_features is not None:  # the normals from the features (see feature_normal_bases)
+            features, jacobians = sample_features
             pca.normal_bases_, pca.tangent_bases_ = feature_normal_bases(
                 features, jacobians, pca.neighbor_indices_, pca.codim_
             )
@@ -534,6 +554,23 @@ class ECoMaNN(LearnedManifold):
         projected[retry[nearer]] = again[nearer]
         converged[retry[nearer]] = True
         return projected, converged
+
+    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
+        """Whether each point of X (N, d) lies where the model was taught: no farther from its
+        nearest training sample than :data:`NEAR_DATA_SPACINGS` times the samples' median spacing.
+        All ``True`` for a model saved without its samples.
+
+        Far from the data h is an extrapolation and may have spurious zeros, so a planner should
+        not pick goals there (SMP's transition points keep to this).
+        """
+        points = self._points(X)
+        if self.samples_ is None:
+            return np.ones(len(points), dtype=bool)
+        tree = self._sample_tree()
+        if getattr(self, "_spacing_tree", None) is not tree:
+            self._near_radius = NEAR_DATA_SPACINGS * float(np.median(tree.query(self.samples_, k=2)[0][:, 1]))
+            self._spacing_tree = tree
+        return tree.query(points, k=1)[0] <= self._near_radius
 
     def _sample_tree(self) -> cKDTree:
         """KD-tree of ``samples_``, built once per model."""

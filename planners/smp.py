@@ -143,10 +143,11 @@ def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint | None],
                 f"Stage '{names[index]}' is followed by the free stage '{names[index + 1]}', so it has no manifold "
                 "to end on: give it a goal configuration of its own."
             )
+    last = problem.n_stages - 1
     endpoints = [("start", problem.start, 0)]
-    endpoints += [(f"goal of stage '{names[i]}'", problem.stage_goal(i), i) for i in range(problem.n_stages)]
+    endpoints += [(f"goal of stage '{names[i]}'", problem.stage_goal(i), i) for i in range(last)]
     endpoints = [(label, point, i) for label, point, i in endpoints if point is not None]
-    endpoints[-1] = ("goal", problem.goal, problem.n_stages - 1)
+    endpoints.append(("goal", problem.goal, last))
     for label, point, index in endpoints:
         if np.any(point < problem.lower) or np.any(point > problem.upper):
             raise InvalidOption(f"The {label} {np.round(point, 4).tolist()} lies outside the problem's bounds.")
