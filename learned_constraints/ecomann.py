@@ -6,7 +6,8 @@ data with labelled off-manifold points along the normals (plus far-field points 
 bounding box), and trains a tanh MLP h with the norm-level, Jacobian-alignment and siamese losses
 (see :mod:`.ecomann_losses`), selecting the epoch by validation loss. Then it mines spurious
 zeros: random box points are projected with the model, those that end far from the data become
-far-field points, and training goes on (a few rounds, until hardly any are found). The result
+far-field points, and training goes on (a few rounds, until hardly any are found). Last, float64
+Gauss-Newton iterations move the zero set onto the samples (:mod:`.zero_set_refinement`). The result
 behaves as a learned constraint: ``h``, ``jacobian``, ``project``, ``save`` (from
 :class:`LearnedManifold`) and ``mlp_layers`` for compiled evaluation.
 
@@ -38,6 +39,7 @@ from .networks import TanhMLP
 from .normal_alignment import align_normal_bases
 from .training import TrainingOptions, train_module
 from .validation import check_samples
+from .zero_set_refinement import RefinementReport, refine_zero_set
 
 AUGMENTATION_REACH = 1.0
 """Default reach of the off-manifold copies, n_levels * epsilon, in normalised units (the data's
@@ -108,6 +110,9 @@ class ECoMaNN(LearnedManifold):
             train on (a third of the epochs more). Stops as soon as fewer than 1 % of the probes
             end far from the data, so a model without spurious zeros costs one batch of
             projections. 0 turns mining off.
+        refinement_iterations: At most this many float64 Gauss-Newton iterations after training,
+            which move the zero set onto the samples while keeping the levels around it (see
+            :mod:`~learned_constraints.zero_set_refinement`); 0 leaves the trained network as it is.
         features: What the network sees of q: ``None``, q itself; or a robot's
             :class:`~learned_constraints.kinematic_features.KinematicFeatures`, the poses of named
             sites (forward kinematics, stored in the checkpoint). A constraint on a site's pose
@@ -132,6 +137,8 @@ class ECoMaNN(LearnedManifold):
         n_levels_: Levels used.
         hidden_sizes_: The hidden widths used (``hidden_sizes`` or the default for d).
         mined_points_: Spurious zeros found per mining round, list of ints.
+        refinement_: What the zero-set refinement did (a
+            :class:`~learned_constraints.zero_set_refinement.RefinementReport`), ``None`` without one.
         history_: Per-epoch losses, list of dicts (``train_loss``, ``validation_loss``, terms).
         best_epoch_: The epoch kept (0-based).
         training_seconds_: Wall time of ``fit`` [s].
@@ -158,6 +165,7 @@ class ECoMaNN(LearnedManifold):
         patience: int | None = 8,
         loss_weights: ECoMaNNLossWeights | None = None,
         mining_rounds: int = 8,
+        refinement_iterations: int = 50,
         features: KinematicFeatures | None = None,
         progress: bool = True,
         seed: int = 0,
@@ -175,6 +183,7 @@ class ECoMaNN(LearnedManifold):
         self.patience = patience
         self.loss_weights = loss_weights
         self.mining_rounds = mining_rounds
+        self.refinement_iterations = refinement_iterations
         self.features = features
         self.progress = progress
         self.seed = seed
@@ -233,6 +242,9 @@ class ECoMaNN(LearnedManifold):
             raise InvalidOption(f"loss_weights must be an ECoMaNNLossWeights or None, got {self.loss_weights!r}.")
         if not (isinstance(self.mining_rounds, (int, np.integer)) and self.mining_rounds >= 0):
             raise InvalidOption(f"mining_rounds must be an integer >= 0, got {self.mining_rounds!r}.")
+        iterations = self.refinement_iterations
+        if not (isinstance(iterations, (int, np.integer)) and iterations >= 0):
+            raise InvalidOption(f"refinement_iterations must be an integer >= 0, got {iterations!r}.")
         if not isinstance(self.seed, (int, np.integer)):
             raise InvalidOption(f"seed must be an integer, got {self.seed!r}.")
         n_neighbors = default_n_neighbors(ambient_dim) if self.n_neighbors is None else self.n_neighbors
@@ -297,6 +309,15 @@ class ECoMaNN(LearnedManifold):
         history, best_epoch, mined, interrupted = self._mine_and_train_on(
             network, loss, training_set, training_options, result, X, normalised, rng
         )
+        self.refinement_ = None
+        if self.refinement_iterations and not interrupted:
+            inputs = normalised
+            if sample_features is not None:
+                inputs = (sample_features[0] - self.feature_offset_) / self.feature_scale_
+            self.refinement_ = refine_zero_set(
+                network, inputs, int(self.refinement_iterations), rng, progress=bool(self.progress)
+            )
+            interrupted = self.refinement_.interrupted
         self.hidden_sizes_ = tuple(int(size) for size in hidden_sizes)
         self.mined_points_ = mined
         self.n_neighbors_ = training_set.pca.n_neighbors_
@@ -612,6 +633,7 @@ class ECoMaNN(LearnedManifold):
             "hyperparameters": self._json_params(),
             "network_hidden_sizes": list(self.hidden_sizes_),
             "mined_points": list(self.mined_points_),
+            "refinement": None if self.refinement_ is None else asdict(self.refinement_),
             "normalisation": {
                 "offset": self.input_offset_.tolist(),
                 "scale": self.input_scale_,
@@ -685,6 +707,8 @@ class ECoMaNN(LearnedManifold):
                 raise ValueError(f"feature_offset has shape {model.feature_offset_.shape}, expected ({n_inputs},)")
         model.hidden_sizes_ = hidden_sizes
         model.mined_points_ = list(meta.get("mined_points") or [])
+        refinement = meta.get("refinement")
+        model.refinement_ = None if refinement is None else RefinementReport(**refinement)
         model.input_offset_ = offset
         model.input_scale_ = float(meta["normalisation"]["scale"])
         model.output_scale_ = float(meta["normalisation"]["output_scale"])

@@ -119,7 +119,22 @@ def model_file(files):
     """A tiny trained ECoMaNN (d=3, l=1) on the sphere dataset."""
     out = files["root"] / "ecomann.npz"
     assert (
-        main(["train", "ecomann", "--data", str(files["dataset"]), "--out", str(out), "--epochs", "1", "--quiet"]) == 0
+        main(
+            [
+                "train",
+                "ecomann",
+                "--data",
+                str(files["dataset"]),
+                "--out",
+                str(out),
+                "--epochs",
+                "1",
+                "--refinement-iterations",
+                "0",
+                "--quiet",
+            ]
+        )
+        == 0
     )
     return out
 
@@ -499,7 +514,22 @@ OVERWRITE_CASES = [
     ("dataset", ["dataset", "sphere", "--out", "{out}", "--n", "0"]),
     ("dataset", ["dataset", "nav", "--out", "{out}", "--n", "-1"]),
     ("train", ["train", "ecomann", "--data", "@nan", "--out", "{out}", "--quiet"]),
-    ("train", ["train", "ecomann", "--data", "@identical", "--out", "{out}", "--epochs", "1", "--quiet"]),
+    (
+        "train",
+        [
+            "train",
+            "ecomann",
+            "--data",
+            "@identical",
+            "--out",
+            "{out}",
+            "--epochs",
+            "1",
+            "--refinement-iterations",
+            "0",
+            "--quiet",
+        ],
+    ),
     ("train", ["train", "ecomann", "--data", "@dataset", "--out", "{out}", "--codim", "3", "--quiet"]),
     ("train", ["train", "vae", "--data", "@dataset", "--out", "{out}", "--latent-dim", "4", "--quiet"]),
     ("plan", ["plan", "hourglass", "--time", "-1", "--plot", "{out}"]),
@@ -558,7 +588,7 @@ BAD_ARRAYS = {
 def test_ecomann_fit_rejects_bad_arrays(case):
     X, error, match = BAD_ARRAYS[case]
     with pytest.raises(error, match=match):
-        lc.ECoMaNN(epochs=1, progress=False).fit(X)
+        lc.ECoMaNN(refinement_iterations=0, epochs=1, progress=False).fit(X)
     CASES["lc.ECoMaNN.fit"] += 1
 
 
@@ -614,7 +644,7 @@ def test_ecomann_fit_rejects_bad_options_and_degenerate_data(kwargs, X, error, m
 def test_ecomann_on_every_point_duplicated_learns_or_says_so():
     """Each point twice: local PCA sees a zero-distance neighbour; the fit must still give a finite model."""
     X = np.repeat(_sphere_points(60, 13), 2, axis=0)
-    fitted = lc.ECoMaNN(epochs=1, progress=False, seed=0).fit(X)
+    fitted = lc.ECoMaNN(refinement_iterations=0, epochs=1, progress=False, seed=0).fit(X)
     assert fitted.codim == 1 and np.isfinite(fitted.h(X)).all()
     assert np.isfinite(fitted.jacobian(X[:5])).all()
     CASES["lc.ECoMaNN.fit"] += 1

@@ -61,7 +61,9 @@ def test_a_learned_first_stage_that_misses_the_start_is_refused_unless_projectio
 
     X, _ = generate_dataset("plane", n=300, seed=0, progress=False)
     model = tmp_path / "plane.npz"
-    lc.ECoMaNN(epochs=1, mining_rounds=0, progress=False).fit(X).save(model)  # arm-plane's first stage
+    lc.ECoMaNN(refinement_iterations=0, epochs=1, mining_rounds=0, progress=False).fit(X).save(
+        model
+    )  # arm-plane's first stage
     refused = run_cli("plan", "arm-plane", "--constraint", str(model), "--planner", "rrtconnect")
     assert refused.returncode == 2
     assert len(refused.stderr.strip().splitlines()) == 1 and "Traceback" not in refused.stderr

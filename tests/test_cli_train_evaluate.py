@@ -19,7 +19,21 @@ def sphere_dataset(tmp_path_factory):
 @pytest.fixture(scope="module")
 def trained_model(sphere_dataset, tmp_path_factory):
     out = tmp_path_factory.mktemp("models") / "sphere_model.npz"
-    status = main(["train", "ecomann", "--data", str(sphere_dataset), "--out", str(out), "--epochs", "3", "--quiet"])
+    status = main(
+        [
+            "train",
+            "ecomann",
+            "--data",
+            str(sphere_dataset),
+            "--out",
+            str(out),
+            "--epochs",
+            "3",
+            "--refinement-iterations",
+            "0",
+            "--quiet",
+        ]
+    )
     assert status == 0 and out.is_file()
     return out
 
@@ -70,7 +84,23 @@ def test_training_on_a_csv_with_a_given_codim(tmp_path, capsys):
     np.savetxt(csv, x / np.linalg.norm(x, axis=1, keepdims=True), delimiter=",")
     out = tmp_path / "model.npz"
     assert (
-        main(["train", "ecomann", "--data", str(csv), "--out", str(out), "--codim", "2", "--epochs", "1", "--quiet"])
+        main(
+            [
+                "train",
+                "ecomann",
+                "--data",
+                str(csv),
+                "--out",
+                str(out),
+                "--codim",
+                "2",
+                "--epochs",
+                "1",
+                "--refinement-iterations",
+                "0",
+                "--quiet",
+            ]
+        )
         == 0
     )
     assert "learned l=2" in capsys.readouterr().out
@@ -81,7 +111,10 @@ def test_hidden_widths_and_beta_reach_the_models(sphere_dataset, tmp_path):
 
     ecomann, vae = tmp_path / "ecomann.npz", tmp_path / "vae.npz"
     common = ["--data", str(sphere_dataset), "--epochs", "1", "--quiet"]
-    assert main(["train", "ecomann", "--out", str(ecomann), "--hidden", "12,7", *common]) == 0
+    assert (
+        main(["train", "ecomann", "--out", str(ecomann), "--hidden", "12,7", "--refinement-iterations", "0", *common])
+        == 0
+    )
     assert (
         main(["train", "vae", "--out", str(vae), "--latent-dim", "2", "--hidden", "9,5", "--beta", "0.01", *common])
         == 0
@@ -97,6 +130,7 @@ def test_hidden_widths_and_beta_reach_the_models(sphere_dataset, tmp_path):
         (["--latent-dim", "2"], "--latent-dim is a VAE option"),
         (["--codim", "3"], "1 <= l <= d-1 = 2"),
         (["--epochs", "0"], "--epochs must be >= 1"),
+        (["--refinement-iterations", "-1"], "--refinement-iterations must be >= 0"),
     ],
 )
 def test_bad_training_options_exit_2_and_leave_out_untouched(sphere_dataset, tmp_path, capsys, arguments, match):

@@ -134,7 +134,7 @@ def _sphere_points(n: int, seed: int) -> np.ndarray:
 def sphere_model_path(tmp_path_factory) -> Path:
     """A real ECoMaNN fitted on unit-sphere samples with a short schedule, saved to disk."""
     torch.set_num_threads(1)
-    model = lc.ECoMaNN(codim=1, epochs=20, mining_rounds=0, progress=False, seed=1)
+    model = lc.ECoMaNN(refinement_iterations=0, codim=1, epochs=20, mining_rounds=0, progress=False, seed=1)
     model.fit(_sphere_points(3000, seed=0))
     path = tmp_path_factory.mktemp("model") / "sphere.npz"
     model.save(path)

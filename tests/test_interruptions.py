@@ -42,7 +42,18 @@ def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path
     data, model = tmp_path / "sphere.npy", tmp_path / "model.npz"
     _sphere_points(data)
     subprocess.run(
-        _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "2"),
+        _cli(
+            "train",
+            "ecomann",
+            "--data",
+            str(data),
+            "--out",
+            str(model),
+            "--epochs",
+            "2",
+            "--refinement-iterations",
+            "0",
+        ),
         check=True,
         capture_output=True,
     )
@@ -51,7 +62,20 @@ def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path
     log = tmp_path / "stderr.txt"
     with open(log, "w") as stderr:
         process = subprocess.Popen(
-            _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500", "--seed", "1"),
+            _cli(
+                "train",
+                "ecomann",
+                "--data",
+                str(data),
+                "--out",
+                str(model),
+                "--epochs",
+                "500",
+                "--refinement-iterations",
+                "0",
+                "--seed",
+                "1",
+            ),
             stdout=subprocess.DEVNULL,
             stderr=stderr,
         )
@@ -69,7 +93,18 @@ def test_ctrl_c_during_training_keeps_the_best_model_so_far_beside_the_output(tm
     log = tmp_path / "stderr.txt"
     with open(log, "w") as stderr:
         process = subprocess.Popen(
-            _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--epochs", "500"),
+            _cli(
+                "train",
+                "ecomann",
+                "--data",
+                str(data),
+                "--out",
+                str(model),
+                "--epochs",
+                "500",
+                "--refinement-iterations",
+                "0",
+            ),
             stdout=subprocess.DEVNULL,
             stderr=stderr,
             preexec_fn=_default_sigint,

@@ -25,6 +25,7 @@ class TrainCommandOptions:
         latent_dim: ``--latent-dim M`` or ``None``.
         epochs: ``--epochs E`` or ``None`` (the estimator's default).
         mining_rounds: ``--mining-rounds R`` or ``None`` (ECoMaNN's default).
+        refinement_iterations: ``--refinement-iterations N`` or ``None`` (ECoMaNN's default).
         hidden_sizes: ``--hidden W,W,...`` (hidden layer widths) or ``None`` (the estimator's default).
         beta: ``--beta B``, the VAE's KL weight, or ``None``.
         seed: ``--seed S``.
@@ -39,6 +40,7 @@ class TrainCommandOptions:
     latent_dim: int | None = None
     epochs: int | None = None
     mining_rounds: int | None = None
+    refinement_iterations: int | None = None
     hidden_sizes: tuple[int, ...] | None = None
     beta: float | None = None
     seed: int = 0
@@ -63,6 +65,8 @@ class TrainCommandOptions:
                 raise InvalidOption(f"{flag} must be >= 1, got {value}.")
         if self.mining_rounds is not None and self.mining_rounds < 0:
             raise InvalidOption(f"--mining-rounds must be >= 0, got {self.mining_rounds}.")
+        if self.refinement_iterations is not None and self.refinement_iterations < 0:
+            raise InvalidOption(f"--refinement-iterations must be >= 0, got {self.refinement_iterations}.")
         if self.beta is not None and not (self.beta >= 0 and self.beta != float("inf")):
             raise InvalidOption(f"--beta must be a finite number >= 0, got {self.beta}.")
         if self.seed < 0:
@@ -91,6 +95,8 @@ def build_ecomann(options: TrainCommandOptions):
         kwargs["epochs"] = options.epochs
     if options.mining_rounds is not None:
         kwargs["mining_rounds"] = options.mining_rounds
+    if options.refinement_iterations is not None:
+        kwargs["refinement_iterations"] = options.refinement_iterations
     if options.hidden_sizes is not None:
         kwargs["hidden_sizes"] = options.hidden_sizes
     return ECoMaNN(**kwargs)
@@ -106,6 +112,8 @@ def build_vae(options: TrainCommandOptions):
         raise InvalidOption("--robot (kinematic features) is an ECoMaNN option; train ecomann to use it.")
     if options.mining_rounds is not None:
         raise InvalidOption("--mining-rounds is an ECoMaNN option; a VAE does not mine spurious zeros.")
+    if options.refinement_iterations is not None:
+        raise InvalidOption("--refinement-iterations is an ECoMaNN option; a VAE has no zero set to refine.")
     if options.latent_dim is None:
         raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
     kwargs = {"hidden_sizes": options.hidden_sizes}
@@ -140,6 +148,14 @@ def add_parser(subparsers) -> None:
         default=None,
         metavar="R",
         help="ECoMaNN: rounds of finding and training away spurious zeros after training (default 8; 0: none)",
+    )
+    parser.add_argument(
+        "--refinement-iterations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="ECoMaNN: float64 Gauss-Newton iterations that move the zero set onto the samples after training "
+        "(default 50; 0: none)",
     )
     parser.add_argument(
         "--hidden", type=_widths, default=None, metavar="W,W,...", help="hidden layer widths, e.g. 64,64,64"
@@ -211,6 +227,7 @@ def run(args: argparse.Namespace) -> int:
         latent_dim=args.latent_dim,
         epochs=args.epochs,
         mining_rounds=args.mining_rounds,
+        refinement_iterations=args.refinement_iterations,
         hidden_sizes=args.hidden,
         beta=args.beta,
         seed=args.seed,

@@ -309,7 +309,7 @@ def sphere_points(n, seed):
 
 @pytest.fixture(scope="module")
 def ecomann():
-    return lc.ECoMaNN(epochs=3, progress=False, seed=0).fit(sphere_points(2000, seed=0))
+    return lc.ECoMaNN(refinement_iterations=0, epochs=3, progress=False, seed=0).fit(sphere_points(2000, seed=0))
 
 
 def test_ecomann_compiled_equals_autograd_and_projects(ecomann):

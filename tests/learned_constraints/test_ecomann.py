@@ -25,7 +25,7 @@ def sphere_points(n, seed=0, radius=1.0, center=(0.0, 0.0, 0.0)):
 def sphere_model():
     # Off-centre and not of unit radius: the input normalisation must handle it.
     X = sphere_points(2000, radius=2.0, center=(1.0, -3.0, 0.5))
-    return lc.ECoMaNN(epochs=6, progress=False, seed=0).fit(X), X
+    return lc.ECoMaNN(refinement_iterations=0, epochs=6, progress=False, seed=0).fit(X), X
 
 
 def test_a_short_training_learns_the_sphere(sphere_model):
@@ -109,7 +109,7 @@ def test_data_flat_in_a_coordinate_get_a_box_of_some_width_there():
 
     angles = np.random.default_rng(4).uniform(0.0, 2.0 * np.pi, 1000)
     X = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(1000)])  # the circle in z = 0 (l = 2)
-    model = lc.ECoMaNN(epochs=8, progress=False, seed=0).fit(X)
+    model = lc.ECoMaNN(refinement_iterations=0, epochs=8, progress=False, seed=0).fit(X)
     lower, upper = model.domain_
     half_width = 0.01 * np.ptp(X, axis=0).max() / 2
     np.testing.assert_allclose([lower[2], upper[2]], [-half_width, half_width], rtol=1e-9)
@@ -173,7 +173,7 @@ def cap_model():
     # The cap z > 0.3 of the unit sphere: below it the learned zero set is an extrapolation.
     X = sphere_points(3000, seed=7)
     X = X[X[:, 2] > 0.3]
-    return lc.ECoMaNN(epochs=6, progress=False, seed=0).fit(X), X
+    return lc.ECoMaNN(refinement_iterations=0, epochs=6, progress=False, seed=0).fit(X), X
 
 
 def test_landings_far_from_the_data_are_projected_again_from_nearer_the_data(cap_model):
@@ -234,7 +234,7 @@ def test_same_seed_gives_identical_weights_and_another_seed_does_not():
     X = sphere_points(400, seed=3)
 
     def weights(seed):
-        model = lc.ECoMaNN(epochs=2, progress=False, seed=seed).fit(X)
+        model = lc.ECoMaNN(refinement_iterations=3, epochs=2, progress=False, seed=seed).fit(X)
         return np.concatenate([w.ravel() for layer in model.network_.numpy_weights() for w in layer])
 
     first = weights(4)
@@ -245,15 +245,15 @@ def test_same_seed_gives_identical_weights_and_another_seed_does_not():
 def test_circle_gets_two_constraints_and_codim_can_be_forced():
     t = np.random.default_rng(0).uniform(0, 2 * np.pi, 300)
     X = np.c_[np.cos(t), np.sin(t), np.zeros_like(t)]
-    model = lc.ECoMaNN(epochs=1, progress=False).fit(X)
+    model = lc.ECoMaNN(refinement_iterations=0, epochs=1, progress=False).fit(X)
     assert model.codim == 2 and model.h(X).shape == (300, 2) and model.jacobian(X[:4]).shape == (4, 2, 3)
-    forced = lc.ECoMaNN(codim=1, epochs=1, progress=False).fit(X)
+    forced = lc.ECoMaNN(refinement_iterations=0, codim=1, epochs=1, progress=False).fit(X)
     assert forced.codim == 1
 
 
 def test_mining_rounds_add_a_third_of_the_epochs_until_no_spurious_zeros_are_found():
     X = sphere_points(400, seed=2)
-    model = lc.ECoMaNN(epochs=6, mining_rounds=3, progress=False).fit(X)
+    model = lc.ECoMaNN(refinement_iterations=0, epochs=6, mining_rounds=3, progress=False).fit(X)
     mined = model.mined_points_
     assert 1 <= len(mined) <= 3
     # Every round but a last one below 1 % of the 2000 probes trains 6 // 3 = 2 epochs more.
@@ -261,7 +261,7 @@ def test_mining_rounds_add_a_third_of_the_epochs_until_no_spurious_zeros_are_fou
     assert all(count >= 20 for count in mined[:trained_rounds])
     assert len(model.history_) == 6 + 2 * trained_rounds
     assert 0 <= model.best_epoch_ < len(model.history_)
-    assert lc.ECoMaNN(epochs=2, mining_rounds=0, progress=False).fit(X).mined_points_ == []
+    assert lc.ECoMaNN(refinement_iterations=0, epochs=2, mining_rounds=0, progress=False).fit(X).mined_points_ == []
 
 
 def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_manifold_the_samples():

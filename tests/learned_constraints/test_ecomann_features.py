@@ -27,7 +27,9 @@ def features():
 
 @pytest.fixture(scope="module")
 def model(plane_data, features):
-    return lc.ECoMaNN(codim=1, epochs=3, mining_rounds=1, progress=False, seed=0, features=features).fit(plane_data)
+    return lc.ECoMaNN(
+        refinement_iterations=0, codim=1, epochs=3, mining_rounds=1, progress=False, seed=0, features=features
+    ).fit(plane_data)
 
 
 def test_the_network_reads_the_site_pose(model, features):
@@ -69,20 +71,36 @@ def test_a_checkpoint_keeps_the_features(model, plane_data, tmp_path):
 
 
 def test_the_same_seed_gives_the_same_model(model, plane_data, features):
-    again = lc.ECoMaNN(codim=1, epochs=3, mining_rounds=1, progress=False, seed=0, features=features).fit(plane_data)
+    again = lc.ECoMaNN(
+        refinement_iterations=0, codim=1, epochs=3, mining_rounds=1, progress=False, seed=0, features=features
+    ).fit(plane_data)
     np.testing.assert_array_equal(again.h(plane_data), model.h(plane_data))
 
 
 def test_features_of_other_joints_are_refused(features, plane_data):
     with pytest.raises(DimensionMismatch, match="The features take d=3 joints"):
-        lc.ECoMaNN(epochs=1, progress=False, features=features).fit(np.hstack([plane_data, plane_data[:, :1]]))
+        lc.ECoMaNN(refinement_iterations=0, epochs=1, progress=False, features=features).fit(
+            np.hstack([plane_data, plane_data[:, :1]])
+        )
 
 
 def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path, capsys):
     data, out = tmp_path / "q.npy", tmp_path / "m.npz"
     np.save(data, plane_data)
     command = [sys.executable, "-m", "learned_constraints", "train", "ecomann", "--data", str(data), "--out", str(out)]
-    robot = ["--robot", str(scene_path("arm3")), "--joints", "j1,j2,j3", "--sites", "ee", "--epochs", "1", "--quiet"]
+    robot = [
+        "--robot",
+        str(scene_path("arm3")),
+        "--joints",
+        "j1,j2,j3",
+        "--sites",
+        "ee",
+        "--epochs",
+        "1",
+        "--refinement-iterations",
+        "0",
+        "--quiet",
+    ]
     robot += ["--mining-rounds", "0"]
     completed = subprocess.run(command + robot, capture_output=True, text=True)
     assert completed.returncode == 0, completed.stderr

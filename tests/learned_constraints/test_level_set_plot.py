@@ -11,7 +11,7 @@ from learned_constraints.level_set_plot import plot_level_sets
 def tiny_sphere_model():
     X = np.random.default_rng(0).normal(size=(400, 3))
     X /= np.linalg.norm(X, axis=1, keepdims=True)
-    return lc.ECoMaNN(epochs=2, seed=0, progress=False).fit(X), X
+    return lc.ECoMaNN(refinement_iterations=0, epochs=2, seed=0, progress=False).fit(X), X
 
 
 def test_writes_a_png(tmp_path, tiny_sphere_model):
@@ -24,7 +24,7 @@ def test_writes_a_png(tmp_path, tiny_sphere_model):
 def test_rejects_models_that_are_not_3d(tmp_path):
     X = np.random.default_rng(0).normal(size=(300, 4))
     X /= np.linalg.norm(X, axis=1, keepdims=True)
-    model = lc.ECoMaNN(epochs=1, seed=0, progress=False).fit(X)
+    model = lc.ECoMaNN(refinement_iterations=0, epochs=1, seed=0, progress=False).fit(X)
     with pytest.raises(lc.InvalidOption, match="need a model with d=3; this one has d=4"):
         plot_level_sets(model, tmp_path / "levels.png")
     assert not (tmp_path / "levels.png").exists()

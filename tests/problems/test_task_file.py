@@ -54,9 +54,13 @@ def folder(tmp_path_factory):
     (folder / "scene.xml").write_text(SCENE)
     rng = np.random.default_rng(0)
     demonstrations = np.column_stack([rng.uniform(-2.5, 2.5, 800), rng.uniform(-1.2, 1.2, 800), np.full(800, ELBOW)])
-    model = lc.ECoMaNN(codim=1, epochs=4, mining_rounds=0, progress=False, seed=0).fit(demonstrations)
+    model = lc.ECoMaNN(refinement_iterations=0, codim=1, epochs=4, mining_rounds=0, progress=False, seed=0).fit(
+        demonstrations
+    )
     model.save(folder / "elbow.npz")
-    lc.ECoMaNN(codim=1, epochs=1, mining_rounds=0, progress=False).fit(demonstrations[:, :2]).save(folder / "d2.npz")
+    lc.ECoMaNN(refinement_iterations=0, codim=1, epochs=1, mining_rounds=0, progress=False).fit(
+        demonstrations[:, :2]
+    ).save(folder / "d2.npz")
     return folder
 
 

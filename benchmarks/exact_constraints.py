@@ -1,0 +1,219 @@
+"""How exact a learned constraint is, and whether OMPL's sphere demo solves with one swapped in.
+
+Trains ECoMaNN with the defaults (seed 0) on the sphere (10000 points), the circle, the plane
+arm and a torus in R^3 (R = 1, r = 0.4, 3000 points; no default of the project was chosen on it).
+Each model is scored on fresh points of its true manifold, drawn as its data was: ||h|| there is
+what OMPL compares with its tolerance (1e-4 by default). Two trainings run at a time.
+
+Then the conditions of OMPL's ``demos/ConstrainedPlanningSphere.py``: start (0, 0, -1), goal
+(0, 0, 1) as given (not projected), the constraint's default tolerance, three walls each with a
+slot, RRTConnect with 5 s, on the projected, atlas and tangent-bundle spaces; the analytic
+sphere (the demo's constraint, ||x|| - 1) beside the learned one.
+
+    python -m benchmarks.exact_constraints [--runs 10] [--epochs E] [--write]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import ompl.base as ob
+import ompl.geometric as og
+import ompl.util as ou
+
+import learned_constraints as lc
+from benchmarks.results_page import add_write_options, write_section
+from learned_constraints.evaluation import evaluate_projection
+from problems.datasets import generate_dataset, ground_truth_for
+
+TORUS_RADII = (1.0, 0.4)
+SPACES = {
+    "PJ": (ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation),
+    "AT": (ob.AtlasStateSpace, ob.ConstrainedSpaceInformation),
+    "TB": (ob.TangentBundleStateSpace, ob.TangentBundleSpaceInformation),
+}
+DEMO_TIME = 5.0
+"""The demo's default planning time [s]."""
+
+
+class Torus:
+    """The torus about the z axis, ||(sqrt(x^2 + y^2) - R, z)|| - r, with a sampler."""
+
+    def h(self, X: np.ndarray) -> np.ndarray:
+        major, minor = TORUS_RADII
+        return (np.hypot(np.hypot(X[:, 0], X[:, 1]) - major, X[:, 2]) - minor)[:, None]
+
+    @staticmethod
+    def sample(n: int, seed: int) -> np.ndarray:
+        major, minor = TORUS_RADII
+        u, v = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi, (2, n))
+        ring = major + minor * np.cos(v)
+        return np.stack([ring * np.cos(u), ring * np.sin(u), minor * np.sin(v)], axis=1)
+
+
+def _dataset(name: str, seed: int) -> tuple[np.ndarray, object]:
+    """Points of the named manifold (N as the project generates them) and its true constraint."""
+    if name == "torus":
+        return Torus.sample(3000, seed), Torus()
+    X, meta = generate_dataset(name, seed=seed, progress=False)
+    return X, ground_truth_for(meta)
+
+
+def _train(name: str, epochs: int | None, folder: str) -> tuple[str, str, float]:
+    """Train on the seed-0 data; returns (name, model path, wall time [s])."""
+    X, _ = _dataset(name, seed=0)
+    started = time.perf_counter()
+    options = {} if epochs is None else {"epochs": epochs}
+    model = lc.ECoMaNN(seed=0, progress=False, **options).fit(X)
+    seconds = time.perf_counter() - started
+    path = str(Path(folder) / f"{name}.npz")
+    model.save(path)
+    return name, path, seconds
+
+
+class SphereConstraint(ob.Constraint):
+    """The demo's constraint: ||x|| - 1 on R^3."""
+
+    def __init__(self) -> None:
+        super().__init__(3, 1)
+
+    def function(self, x, out) -> None:
+        out[0] = np.linalg.norm(x) - 1.0
+
+    def jacobian(self, x, out) -> None:
+        out[0, :] = x / np.linalg.norm(x)
+
+
+def _walls(state) -> bool:
+    """The demo's three walls, each passable through a slot 0.1 wide."""
+    x, y, z = state[0], state[1], state[2]
+    if -0.8 < z < -0.6:
+        return bool(abs(y) < 0.05 and x > 0)
+    if -0.1 < z < 0.1:
+        return bool(abs(x) < 0.05 and y < 0)
+    if 0.6 < z < 0.8:
+        return bool(abs(y) < 0.05 and x < 0)
+    return True
+
+
+def solve_demo(constraint: ob.Constraint, space_name: str, seed: int) -> tuple[bool, float]:
+    """One run of the demo's problem: (exact solution found, solve time [s])."""
+    ou.RNG.setSeed(seed)
+    ambient = ob.RealVectorStateSpace(3)
+    bounds = ob.RealVectorBounds(3)
+    bounds.setLow(-2.0)
+    bounds.setHigh(2.0)
+    ambient.setBounds(bounds)
+    space_type, information_type = SPACES[space_name]
+    space = space_type(ambient, constraint)
+    si = information_type(space)
+    space.setup()
+    start, goal = space.allocState(), space.allocState()
+    start.copy([0.0, 0.0, -1.0])
+    goal.copy([0.0, 0.0, 1.0])
+    if space_name != "PJ":
+        space.anchorChart(start)
+        space.anchorChart(goal)
+    setup = og.SimpleSetup(si)
+    setup.setStartAndGoalStates(start, goal)
+    setup.setStateValidityChecker(_walls)
+    planner = og.RRTConnect(si)
+    if space_name != "PJ":
+        planner.setRange(space.getRho_s())
+    setup.setPlanner(planner)
+    started = time.perf_counter()
+    status = setup.solve(DEMO_TIME)
+    seconds = time.perf_counter() - started
+    exact = status == ob.PlannerStatus.EXACT_SOLUTION and setup.getSolutionPath().check()
+    return bool(exact), seconds
+
+
+def _accuracy_rows(paths: dict[str, str], seconds: dict[str, float]) -> list[str]:
+    rows = [
+        "| manifold | N | trained in | refinement | learned ||h|| on the true manifold: median | 99th percentile "
+        "| largest | projection success | median true error |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, path in paths.items():
+        model = lc.load(path)
+        truth_points, truth = _dataset(name, seed=1)
+        values = np.linalg.norm(model.h(truth_points), axis=1)
+        training_points, _ = _dataset(name, seed=0)
+        report = evaluate_projection(model, training_points, truth, n_probes=1000, seed=1)
+        refinement = model.refinement_
+        refined = "-" if refinement is None else f"{refinement.iterations} it., {refinement.seconds:.0f} s"
+        rows.append(
+            f"| {name} | {model.n_samples_} | {seconds[name]:.0f} s | {refined} | {np.median(values):.1e} "
+            f"| {np.percentile(values, 99):.1e} | {values.max():.1e} | {100 * report.success_fraction:.1f} % "
+            f"| {report.median_true_error:.1e} |"
+        )
+        print(rows[-1], flush=True)
+    return rows
+
+
+def _demo_rows(sphere_model: str, runs: int) -> list[str]:
+    ou.setLogLevel(ou.LOG_NONE)
+    rows = [
+        "| space | analytic: exact | median time | learned: exact | median time |",
+        "|---|---|---|---|---|",
+    ]
+    learned = lc.LearnedConstraint(lc.load(sphere_model))
+    solve_demo(learned, "PJ", 0)  # compiles the learned network once, outside the timings
+    for space_name in SPACES:
+        cells = []
+        for constraint in (SphereConstraint(), learned):
+            results = [solve_demo(constraint, space_name, seed) for seed in range(runs)]
+            exact = sum(solved for solved, _ in results)
+            cells += [f"{exact}/{runs}", f"{np.median([seconds for _, seconds in results]):.2f} s"]
+        rows.append(f"| {space_name} | " + " | ".join(cells) + " |")
+        print(rows[-1], flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", type=int, default=10, help="demo runs per space and constraint (default 10)")
+    parser.add_argument("--epochs", type=int, default=None, help="training epochs (default: ECoMaNN's)")
+    add_write_options(parser)
+    args = parser.parse_args(argv)
+    names = ["sphere", "torus", "circle", "plane"]
+    with tempfile.TemporaryDirectory() as folder:
+        with ProcessPoolExecutor(max_workers=2) as pool:
+            trained = list(pool.map(_train, names, [args.epochs] * len(names), [folder] * len(names)))
+        paths = {name: path for name, path, _ in trained}
+        seconds = {name: wall for name, _, wall in trained}
+        accuracy = _accuracy_rows(paths, seconds)
+        demo = _demo_rows(paths["sphere"], args.runs)
+    if args.write:
+        budget = "the default training" if args.epochs is None else f"{args.epochs} epochs"
+        body = (
+            "## Learned constraints exact to OMPL's tolerance\n\n"
+            f"ECoMaNN, seed 0, {budget} (two trainings at a time on the machine's cores). ||h|| of the "
+            "learned model at 10000 fresh points of the true manifold (the torus: 3000), drawn as the training "
+            "data was; OMPL's default tolerance is 1e-4. Projection success and median true error: 1000 box "
+            "probes (the authors' protocol).\n\n"
+            + "\n".join(accuracy)
+            + "\n\nOMPL's sphere demo (`demos/ConstrainedPlanningSphere.py`), its conditions re-posed: start "
+            "(0, 0, -1) and goal (0, 0, 1) as given, the default tolerance, its three slotted walls, "
+            f"RRTConnect, {DEMO_TIME:.0f} s; {args.runs} runs (OMPL seeds 0-{args.runs - 1}) per space. Exact: an "
+            "exact solution whose path passes `check()`. The learned constraint is the sphere model above.\n\n"
+            + "\n".join(demo)
+        )
+        command = (
+            "python -m benchmarks.exact_constraints"
+            + (f" --runs {args.runs}" if args.runs != 10 else "")
+            + (f" --epochs {args.epochs}" if args.epochs is not None else "")
+            + " --write"
+        )
+        write_section("exact_constraints", command, body, args.page)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
