@@ -39,7 +39,7 @@ ANCHORS = 500
 """Anchors in the refinement, at a seeded subset of the refined samples."""
 ANCHOR_WEIGHT = 0.03
 """Weight of the anchor residuals against the zero residuals."""
-MAX_REFINED_PARAMETERS = 2000
+MAX_REFINED_PARAMETERS = 4500
 """The trailing layers whose parameters add up to at most this many are refined (all of them for
 the small networks of d <= 3); each iteration solves a system of this size."""
 _INITIAL_DAMPING, _MAX_DAMPING = 1e-3, 1e8
@@ -100,14 +100,15 @@ def _refine(
         kept_levels = network(anchors) - network(zeros[anchored])
     names = _refined_names(network)
     parameters = {name: value.detach().clone() for name, value in network.named_parameters() if name in names}
+    fixed = {name: value.detach() for name, value in network.named_parameters() if name not in names}
 
     def output(values: dict[str, torch.Tensor], point: torch.Tensor) -> torch.Tensor:
-        return functional_call(network, values, (point[None],))[0]
+        return functional_call(network, {**fixed, **values}, (point[None],))[0]
 
     def residuals(values: dict[str, torch.Tensor]) -> torch.Tensor:
         with torch.no_grad():
-            at_zeros = functional_call(network, values, (zeros,))
-            levels = functional_call(network, values, (anchors,)) - at_zeros[anchored]
+            at_zeros = functional_call(network, {**fixed, **values}, (zeros,))
+            levels = functional_call(network, {**fixed, **values}, (anchors,)) - at_zeros[anchored]
         return torch.cat([at_zeros.reshape(-1), ANCHOR_WEIGHT * (levels - kept_levels).reshape(-1)])
 
     def residual_jacobian(values: dict[str, torch.Tensor]) -> torch.Tensor:
