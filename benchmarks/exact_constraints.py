@@ -23,21 +23,15 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-import ompl.base as ob
-import ompl.geometric as og
 import ompl.util as ou
 
 import learned_constraints as lc
 from benchmarks.results_page import add_write_options, write_section
 from learned_constraints.evaluation import evaluate_projection
 from problems.datasets import generate_dataset, ground_truth_for
+from problems.ompl_sphere_demo import SPACES, SphereConstraint, solve_sphere_demo
 
 TORUS_RADII = (1.0, 0.4)
-SPACES = {
-    "PJ": (ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation),
-    "AT": (ob.AtlasStateSpace, ob.ConstrainedSpaceInformation),
-    "TB": (ob.TangentBundleStateSpace, ob.TangentBundleSpaceInformation),
-}
 DEMO_TIME = 5.0
 """The demo's default planning time [s]."""
 
@@ -77,63 +71,6 @@ def _train(name: str, epochs: int | None, folder: str) -> tuple[str, str, float]
     return name, path, seconds
 
 
-class SphereConstraint(ob.Constraint):
-    """The demo's constraint: ||x|| - 1 on R^3."""
-
-    def __init__(self) -> None:
-        super().__init__(3, 1)
-
-    def function(self, x, out) -> None:
-        out[0] = np.linalg.norm(x) - 1.0
-
-    def jacobian(self, x, out) -> None:
-        out[0, :] = x / np.linalg.norm(x)
-
-
-def _walls(state) -> bool:
-    """The demo's three walls, each passable through a slot 0.1 wide."""
-    x, y, z = state[0], state[1], state[2]
-    if -0.8 < z < -0.6:
-        return bool(abs(y) < 0.05 and x > 0)
-    if -0.1 < z < 0.1:
-        return bool(abs(x) < 0.05 and y < 0)
-    if 0.6 < z < 0.8:
-        return bool(abs(y) < 0.05 and x < 0)
-    return True
-
-
-def solve_demo(constraint: ob.Constraint, space_name: str, seed: int) -> tuple[bool, float]:
-    """One run of the demo's problem: (exact solution found, solve time [s])."""
-    ou.RNG.setSeed(seed)
-    ambient = ob.RealVectorStateSpace(3)
-    bounds = ob.RealVectorBounds(3)
-    bounds.setLow(-2.0)
-    bounds.setHigh(2.0)
-    ambient.setBounds(bounds)
-    space_type, information_type = SPACES[space_name]
-    space = space_type(ambient, constraint)
-    si = information_type(space)
-    space.setup()
-    start, goal = space.allocState(), space.allocState()
-    start.copy([0.0, 0.0, -1.0])
-    goal.copy([0.0, 0.0, 1.0])
-    if space_name != "PJ":
-        space.anchorChart(start)
-        space.anchorChart(goal)
-    setup = og.SimpleSetup(si)
-    setup.setStartAndGoalStates(start, goal)
-    setup.setStateValidityChecker(_walls)
-    planner = og.RRTConnect(si)
-    if space_name != "PJ":
-        planner.setRange(space.getRho_s())
-    setup.setPlanner(planner)
-    started = time.perf_counter()
-    status = setup.solve(DEMO_TIME)
-    seconds = time.perf_counter() - started
-    exact = status == ob.PlannerStatus.EXACT_SOLUTION and setup.getSolutionPath().check()
-    return bool(exact), seconds
-
-
 def _accuracy_rows(paths: dict[str, str], seconds: dict[str, float]) -> list[str]:
     rows = [
         "| manifold | N | trained in | refinement | learned ||h|| on the true manifold: median | 99th percentile "
@@ -164,13 +101,13 @@ def _demo_rows(sphere_model: str, runs: int) -> list[str]:
         "|---|---|---|---|---|",
     ]
     learned = lc.LearnedConstraint(lc.load(sphere_model))
-    solve_demo(learned, "PJ", 0)  # compiles the learned network once, outside the timings
+    solve_sphere_demo(learned, "PJ", DEMO_TIME)  # compiles the learned network once, outside the timings
     for space_name in SPACES:
         cells = []
         for constraint in (SphereConstraint(), learned):
-            results = [solve_demo(constraint, space_name, seed) for seed in range(runs)]
-            exact = sum(solved for solved, _ in results)
-            cells += [f"{exact}/{runs}", f"{np.median([seconds for _, seconds in results]):.2f} s"]
+            results = [solve_sphere_demo(constraint, space_name, DEMO_TIME, seed) for seed in range(runs)]
+            exact = sum(run.exact for run in results)
+            cells += [f"{exact}/{runs}", f"{np.median([run.seconds for run in results]):.2f} s"]
         rows.append(f"| {space_name} | " + " | ".join(cells) + " |")
         print(rows[-1], flush=True)
     return rows

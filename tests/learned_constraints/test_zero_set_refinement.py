@@ -1,8 +1,8 @@
 """The zero-set refinement: a learned sphere exact to OMPL's tolerance, and OMPL's own conditions met.
 
-The second part poses the conditions of OMPL's ``demos/ConstrainedPlanningSphere.py`` (written
-here, not copied): the constraint's default tolerance, the true poles as start and goal (never
-projected onto the learned sphere), three walls with one gap each, RRTConnect, and each of the
+The second part poses the conditions of OMPL's ``demos/ConstrainedPlanningSphere.py``
+(:mod:`problems.ompl_sphere_demo`): the constraint's default tolerance, the true poles as start and
+goal (never projected onto the learned sphere), three slotted walls, RRTConnect, and each of the
 projected, atlas and tangent-bundle spaces.
 """
 
@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 import ompl.base as ob
-import ompl.geometric as og
 import pytest
 
 import learned_constraints as lc
 from learned_constraints.zero_set_refinement import refine_zero_set
+from problems.ompl_sphere_demo import solve_sphere_demo
 
 
 def sphere_points(n, seed):
@@ -77,57 +77,15 @@ def test_a_negative_iteration_count_is_refused():
         lc.ECoMaNN(refinement_iterations=-1).fit(sphere_points(50, seed=0))
 
 
-def walls(state) -> bool:
-    """Three bands around the sphere, each passable only through a slot 0.1 wide, on alternating sides."""
-    x, y, z = state[0], state[1], state[2]
-    if -0.8 < z < -0.6:
-        return bool(abs(y) < 0.05 and x > 0)
-    if -0.1 < z < 0.1:
-        return bool(abs(x) < 0.05 and y < 0)
-    if 0.6 < z < 0.8:
-        return bool(abs(y) < 0.05 and x < 0)
-    return True
-
-
-@pytest.mark.parametrize("kind", ["projected", "atlas", "tangent_bundle"])
-def test_ompl_sphere_demo_conditions_solve_exactly_with_the_learned_sphere(models, kind):
+@pytest.mark.parametrize("space", ["PJ", "AT", "TB"])
+def test_ompl_sphere_demo_conditions_solve_exactly_with_the_learned_sphere(models, space):
     _, refined = models
     constraint = lc.LearnedConstraint(refined)
     assert constraint.getTolerance() == ob.CONSTRAINT_PROJECTION_TOLERANCE  # OMPL's default, untouched
-    ambient = ob.RealVectorStateSpace(3)
-    bounds = ob.RealVectorBounds(3)
-    bounds.setLow(-2.0)
-    bounds.setHigh(2.0)
-    ambient.setBounds(bounds)
-    space_kinds = {
-        "projected": (ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation),
-        "atlas": (ob.AtlasStateSpace, ob.ConstrainedSpaceInformation),
-        "tangent_bundle": (ob.TangentBundleStateSpace, ob.TangentBundleSpaceInformation),
-    }
-    space_type, information_type = space_kinds[kind]
-    space = space_type(ambient, constraint)
-    si = information_type(space)
-    space.setup()
-    start, goal = space.allocState(), space.allocState()
-    start.copy([0.0, 0.0, -1.0])
-    goal.copy([0.0, 0.0, 1.0])
-    if kind != "projected":
-        space.anchorChart(start)  # an atlas chart anchored off the manifold would fail here
-        space.anchorChart(goal)
-    setup = og.SimpleSetup(si)
-    setup.setStartAndGoalStates(start, goal)
-    setup.setStateValidityChecker(walls)
-    planner = og.RRTConnect(si)
-    if kind != "projected":
-        planner.setRange(space.getRho_s())
-    setup.setPlanner(planner)
-    ob_status = setup.solve(10.0)
-    assert ob_status == ob.PlannerStatus.EXACT_SOLUTION
-    path = setup.getSolutionPath()
-    assert path.check()
-    points = np.array([[path.getState(i)[j] for j in range(3)] for i in range(path.getStateCount())])
+    run = solve_sphere_demo(constraint, space, time_limit=10.0)  # AT/TB anchor charts at the true poles
+    assert run.exact
     # On the true sphere too; tangent-bundle states are lazy (on their charts, not projected).
-    assert np.abs(np.linalg.norm(points, axis=1) - 1.0).max() < (1e-3 if kind != "tangent_bundle" else 0.06)
+    assert np.abs(np.linalg.norm(run.path, axis=1) - 1.0).max() < (1e-3 if space != "TB" else 0.06)
 
 
 def test_a_wide_network_refines_its_trailing_layers_only():
