@@ -33,8 +33,10 @@ from tqdm.auto import tqdm
 from .networks import TanhMLP
 from .training import single_thread
 
-REFINED_SAMPLES = 2000
-"""Samples in the refinement, a seeded subset of larger datasets."""
+REFINED_SAMPLES = 4000
+"""Samples in the refinement, a seeded subset of larger datasets. Between refined samples the zero set
+is only as exact as the training left it: a random two thirds of the torus's 3000 points left its
+99th percentile 2.5 times higher than all of them (measured with a one-epoch model)."""
 ANCHORS = 500
 """Anchors in the refinement, at a seeded subset of the refined samples."""
 ANCHOR_WEIGHT = 0.03
