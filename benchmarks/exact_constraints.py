@@ -10,7 +10,10 @@ Then the conditions of OMPL's ``demos/ConstrainedPlanningSphere.py``: start (0, 
 slot, RRTConnect with 5 s, on the projected, atlas and tangent-bundle spaces; the analytic
 sphere (the demo's constraint, ||x|| - 1) beside the learned one.
 
-    python -m benchmarks.exact_constraints [--runs 10] [--epochs E] [--write]
+    python -m benchmarks.exact_constraints [--runs 10] [--epochs E] [--models DIR] [--write]
+
+``--models DIR`` keeps the trained models there, and a later run with the same folder plans with
+them instead of training again.
 """
 
 from __future__ import annotations
@@ -60,13 +63,15 @@ def _dataset(name: str, seed: int) -> tuple[np.ndarray, object]:
 
 
 def _train(name: str, epochs: int | None, folder: str) -> tuple[str, str, float]:
-    """Train on the seed-0 data; returns (name, model path, wall time [s])."""
+    """Train on the seed-0 data, or load the model a run before kept; returns (name, model path, wall time [s])."""
+    path = str(Path(folder) / f"{name}.npz")
+    if Path(path).exists():
+        return name, path, lc.load(path).training_seconds_
     X, _ = _dataset(name, seed=0)
     started = time.perf_counter()
     options = {} if epochs is None else {"epochs": epochs}
     model = lc.ECoMaNN(seed=0, progress=False, **options).fit(X)
     seconds = time.perf_counter() - started
-    path = str(Path(folder) / f"{name}.npz")
     model.save(path)
     return name, path, seconds
 
@@ -117,10 +122,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", type=int, default=10, help="demo runs per space and constraint (default 10)")
     parser.add_argument("--epochs", type=int, default=None, help="training epochs (default: ECoMaNN's)")
+    parser.add_argument("--models", type=Path, default=None, metavar="DIR", help="keep (and reuse) the models here")
     add_write_options(parser)
     args = parser.parse_args(argv)
     names = ["sphere", "torus", "circle", "plane"]
-    with tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = str(args.models or scratch)
+        Path(folder).mkdir(parents=True, exist_ok=True)
         with ProcessPoolExecutor(max_workers=2) as pool:
             trained = list(pool.map(_train, names, [args.epochs] * len(names), [folder] * len(names)))
         paths = {name: path for name, path, _ in trained}

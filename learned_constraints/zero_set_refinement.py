@@ -33,17 +33,20 @@ from tqdm.auto import tqdm
 from .networks import TanhMLP
 from .training import single_thread
 
-REFINED_SAMPLES = 4000
-"""Samples in the refinement, a seeded subset of larger datasets. Between refined samples the zero set
-is only as exact as the training left it: a random two thirds of the torus's 3000 points left its
-99th percentile 2.5 times higher than all of them (measured with a one-epoch model)."""
 ANCHORS = 500
 """Anchors in the refinement, at a seeded subset of the refined samples."""
 ANCHOR_WEIGHT = 0.03
 """Weight of the anchor residuals against the zero residuals."""
-MAX_REFINED_PARAMETERS = 4500
-"""The trailing layers whose parameters add up to at most this many are refined (all of them for
-the small networks of d <= 3); each iteration solves a system of this size."""
+MAX_REFINED_PARAMETERS = 2000
+"""The trailing layers whose parameters add up to at most this many are refined: all of them for
+the networks of d <= 3, the last layer of a 64-wide one. Each iteration solves a system of this
+size. Refining the last two layers of the Panda example's network (4290 parameters) brought its
+zero set onto held-out demonstrations, but one of its plans then left the true constraint far
+from the data; until that is understood, wide networks keep their trained hidden layers."""
+REFINED_SAMPLES = 4000
+"""Samples in the refinement, a seeded subset of larger datasets. Between refined samples the zero
+set is only as exact as training left it: refining a random two thirds of the torus's points left
+its 99th percentile of ||h|| on the true torus above OMPL's tolerance."""
 _INITIAL_DAMPING, _MAX_DAMPING = 1e-3, 1e8
 
 

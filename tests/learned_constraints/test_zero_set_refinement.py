@@ -88,7 +88,7 @@ def test_ompl_sphere_demo_conditions_solve_exactly_with_the_learned_sphere(model
     assert np.abs(np.linalg.norm(run.path, axis=1) - 1.0).max() < (1e-3 if space != "TB" else 0.06)
 
 
-def test_a_wide_network_refines_its_trailing_layers_only():
+def test_a_wide_network_refines_its_last_layer_only():
     X = sphere_points(300, seed=4)
     model = lc.ECoMaNN(hidden_sizes=(64, 64, 64), epochs=1, mining_rounds=0, refinement_iterations=0, progress=False)
     model.fit(X)
@@ -96,7 +96,7 @@ def test_a_wide_network_refines_its_trailing_layers_only():
     inputs = (X - model.input_offset_) / model.input_scale_
     report = refine_zero_set(model.network_, inputs, 3, np.random.default_rng(0))
     after = [w for layer in model.network_.numpy_weights() for w in layer]
-    assert report.refined_parameters == 64 * 64 + 64 + 64 + 1  # the last two layers: 4225 <= 4500
-    assert all(np.array_equal(a, b) for a, b in zip(before[:4], after[:4]))  # the first two layers as trained
+    assert report.refined_parameters == 64 + 1  # the last layer: with the one before, 4225 > 2000
+    assert all(np.array_equal(a, b) for a, b in zip(before[:6], after[:6]))  # the hidden layers as trained
     assert not np.array_equal(before[-2], after[-2])
     assert report.iterations == 3 and report.max_after < report.max_before
