@@ -102,8 +102,8 @@ def _accuracy_rows(paths: dict[str, str], seconds: dict[str, float]) -> list[str
 def _demo_rows(sphere_model: str, runs: int) -> list[str]:
     ou.setLogLevel(ou.LOG_NONE)
     rows = [
-        "| space | analytic: exact | median time | learned: exact | median time |",
-        "|---|---|---|---|---|",
+        "| space | analytic: exact | passes check() | median time | learned: exact | passes check() | median time |",
+        "|---|---|---|---|---|---|---|",
     ]
     learned = lc.LearnedConstraint(lc.load(sphere_model))
     solve_sphere_demo(learned, "PJ", DEMO_TIME)  # compiles the learned network once, outside the timings
@@ -111,8 +111,8 @@ def _demo_rows(sphere_model: str, runs: int) -> list[str]:
         cells = []
         for constraint in (SphereConstraint(), learned):
             results = [solve_sphere_demo(constraint, space_name, DEMO_TIME, seed) for seed in range(runs)]
-            exact = sum(run.exact for run in results)
-            cells += [f"{exact}/{runs}", f"{np.median([run.seconds for run in results]):.2f} s"]
+            exact, checked = sum(run.exact for run in results), sum(run.checked for run in results)
+            cells += [f"{exact}/{runs}", f"{checked}/{runs}", f"{np.median([run.seconds for run in results]):.2f} s"]
         rows.append(f"| {space_name} | " + " | ".join(cells) + " |")
         print(rows[-1], flush=True)
     return rows
@@ -147,7 +147,9 @@ def main(argv: list[str] | None = None) -> int:
             + "\n\nOMPL's sphere demo (`demos/ConstrainedPlanningSphere.py`), its conditions re-posed: start "
             "(0, 0, -1) and goal (0, 0, 1) as given, the default tolerance, its three slotted walls, "
             f"RRTConnect, {DEMO_TIME:.0f} s; {args.runs} runs (OMPL seeds 0-{args.runs - 1}) per space. Exact: an "
-            "exact solution whose path passes `check()`. The learned constraint is the sphere model above.\n\n"
+            "exact solution, what the demo reports as solved; passes check(): its path also passes `check()`, "
+            "which re-checks every motion (the demo only warns when it does not; an atlas motion re-traced from "
+            "one end can differ from the one the planner built). The learned constraint is the sphere model above.\n\n"
             + "\n".join(demo)
         )
         command = (

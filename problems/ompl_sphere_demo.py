@@ -56,12 +56,14 @@ class DemoRun:
     """One solve of the demo's problem.
 
     Attributes:
-        exact: OMPL found an exact solution, and its path passes ``check()``.
+        exact: OMPL found an exact solution (what the demo reports as solved).
+        checked: Its path also passes ``check()`` (the demo only warns when it does not).
         seconds: Time of ``solve`` [s].
         path: The solution's states, shape (M, 3) (empty without a solution).
     """
 
     exact: bool
+    checked: bool
     seconds: float
     path: np.ndarray
 
@@ -105,8 +107,8 @@ def solve_sphere_demo(constraint: ob.Constraint, space: str, time_limit: float =
     status = setup.solve(time_limit)
     seconds = time.perf_counter() - started
     if not setup.haveSolutionPath():
-        return DemoRun(exact=False, seconds=seconds, path=np.zeros((0, 3)))
+        return DemoRun(exact=False, checked=False, seconds=seconds, path=np.zeros((0, 3)))
     path = setup.getSolutionPath()
     states = np.array([[path.getState(i)[j] for j in range(3)] for i in range(path.getStateCount())])
-    exact = bool(status == ob.PlannerStatus.EXACT_SOLUTION and path.check())
-    return DemoRun(exact=exact, seconds=seconds, path=states)
+    exact = bool(status == ob.PlannerStatus.EXACT_SOLUTION)
+    return DemoRun(exact=exact, checked=exact and bool(path.check()), seconds=seconds, path=states)
