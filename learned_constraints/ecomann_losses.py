@@ -102,7 +102,7 @@ LANDING_STEPS = 2
 """Gauss-Newton steps rolled out from each far point by the ``far_landing`` term."""
 
 
-def _gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.Tensor:
+def gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.Tensor:
     """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d) (a tiny ridge)."""
     codim = outputs.shape[1]
     gram = jacobians @ jacobians.transpose(-1, -2)
@@ -221,11 +221,11 @@ def ecomann_loss(
         far_levels = far_distances / level_size
         terms["far_field"] = (((far_norms - far_levels) / far_levels.clamp_min(1.0)) ** 2).mean()
         if nearest_sample is not None:
-            landed = far_points.reshape(-1, ambient_dim) - _gauss_newton_steps(far_outputs, far_jacobians)
+            landed = far_points.reshape(-1, ambient_dim) - gauss_newton_steps(far_outputs, far_jacobians)
             landings = []
             for step_index in range(LANDING_STEPS):
                 if step_index:
-                    landed = landed - _gauss_newton_steps(*value_and_jacobian(landed))
+                    landed = landed - gauss_newton_steps(*value_and_jacobian(landed))
                 target, target_normals = nearest_sample(landed.detach())
                 miss = landed - target
                 off_manifold = (torch.einsum("md,mdk->mk", miss, target_normals) ** 2).sum(-1) / level_size**2

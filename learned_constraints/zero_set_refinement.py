@@ -30,6 +30,7 @@ import torch
 from torch.func import functional_call, jacrev, vmap
 from tqdm.auto import tqdm
 
+from .ecomann_losses import gauss_newton_steps, mlp_value_and_jacobian
 from .networks import TanhMLP
 from .training import single_thread
 
@@ -184,19 +185,9 @@ def _refine(
 
 def _unit_steps(network: TanhMLP, points: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
     """Minimum-norm input steps J^+ c from points (M, n) to outputs changed by c ~ U[-1, 1]^l: (M, n)."""
-    points = points.clone().requires_grad_(True)
-    with torch.enable_grad():
-        outputs = network(points)
-        jacobian = torch.stack(
-            [
-                torch.autograd.grad(outputs[:, k].sum(), points, retain_graph=k + 1 < outputs.shape[1])[0]
-                for k in range(outputs.shape[1])
-            ],
-            dim=1,
-        )
+    outputs, jacobians = mlp_value_and_jacobian(network, points)
     targets = torch.from_numpy(rng.uniform(-1.0, 1.0, size=outputs.shape))
-    gram = jacobian @ jacobian.transpose(1, 2)
-    return (jacobian.transpose(1, 2) @ torch.linalg.solve(gram, targets[..., None]))[..., 0].detach()
+    return gauss_newton_steps(targets, jacobians)
 
 
 def _refined_names(network: TanhMLP) -> list[str]:
