@@ -19,6 +19,11 @@ def _cli(*args):
     return [sys.executable, "-m", "learned_constraints", *args]
 
 
+def _train(data, model, *options):
+    """``train ecomann`` from ``data`` to ``model``, without the zero-set refinement these tests do not need."""
+    return _cli("train", "ecomann", "--data", str(data), "--out", str(model), "--refinement-iterations", "0", *options)
+
+
 def _default_sigint():
     """In the child before exec: a job started in the background (``cmd &``) inherits SIGINT
     ignored, and Python then never raises KeyboardInterrupt; Ctrl-C tests need it delivered."""
@@ -42,18 +47,7 @@ def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path
     data, model = tmp_path / "sphere.npy", tmp_path / "model.npz"
     _sphere_points(data)
     subprocess.run(
-        _cli(
-            "train",
-            "ecomann",
-            "--data",
-            str(data),
-            "--out",
-            str(model),
-            "--epochs",
-            "2",
-            "--refinement-iterations",
-            "0",
-        ),
+        _train(data, model, "--epochs", "2"),
         check=True,
         capture_output=True,
     )
@@ -62,20 +56,7 @@ def test_killing_a_training_run_mid_epoch_keeps_the_previous_checkpoint(tmp_path
     log = tmp_path / "stderr.txt"
     with open(log, "w") as stderr:
         process = subprocess.Popen(
-            _cli(
-                "train",
-                "ecomann",
-                "--data",
-                str(data),
-                "--out",
-                str(model),
-                "--epochs",
-                "500",
-                "--refinement-iterations",
-                "0",
-                "--seed",
-                "1",
-            ),
+            _train(data, model, "--epochs", "500", "--seed", "1"),
             stdout=subprocess.DEVNULL,
             stderr=stderr,
         )
@@ -93,18 +74,7 @@ def test_ctrl_c_during_training_keeps_the_best_model_so_far_beside_the_output(tm
     log = tmp_path / "stderr.txt"
     with open(log, "w") as stderr:
         process = subprocess.Popen(
-            _cli(
-                "train",
-                "ecomann",
-                "--data",
-                str(data),
-                "--out",
-                str(model),
-                "--epochs",
-                "500",
-                "--refinement-iterations",
-                "0",
-            ),
+            _train(data, model, "--epochs", "500"),
             stdout=subprocess.DEVNULL,
             stderr=stderr,
             preexec_fn=_default_sigint,
