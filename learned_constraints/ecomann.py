@@ -36,7 +36,7 @@ from .kinematic_features import KinematicFeatures
 from .learned_manifold import LearnedManifold
 from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
 from .networks import TanhMLP
-from .normal_alignment import align_normal_bases
+from .normal_alignment import align_normal_bases, align_to_feature_directions
 from .training import TrainingOptions, train_module
 from .validation import check_samples
 from .zero_set_refinement import RefinementReport, refine_zero_set
@@ -398,12 +398,16 @@ class ECoMaNN(LearnedManifold):
         ``sample_features``: the features and their Jacobians at the samples (see :meth:`_set_features`).
         """
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
-        if sample_features is not None:  # the normals from the features (see feature_normal_bases)
+        if sample_features is None:
+            aligned, _ = align_normal_bases(
+                pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised
+            )
+        else:  # the normals and their frames from the features (see feature_normal_bases)
             features, jacobians = sample_features
             pca.normal_bases_, pca.tangent_bases_ = feature_normal_bases(
                 features, jacobians, pca.neighbor_indices_, pca.codim_
             )
-        aligned, _ = align_normal_bases(pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised)
+            aligned = align_to_feature_directions(pca.normal_bases_, jacobians)
         if self.epsilon is not None:
             epsilon = self.epsilon / scale
         else:
@@ -503,17 +507,21 @@ class ECoMaNN(LearnedManifold):
         """Project box probes with the current model; zeros far from the data become far-field points.
 
         Far-field points drawn at random rarely fall near a spurious zero set when l > 1 (it is
-        thin), but projections find it. Each converged probe farther than the augmentation reach
-        from every sample replaces a random far-field point, labelled with its offset from the
-        nearest sample. Returns the number of such points.
+        thin), but projections find it. Each converged probe farther from every sample than the
+        augmentation reach, and than :data:`NEAR_DATA_SPACINGS` median sample spacings (sparse
+        samples, e.g. a robot's demonstrations in 7 joints, lie farther apart than the reach: a zero
+        between two of them is the manifold, not a spurious one), replaces a random far-field point,
+        labelled with its offset from the nearest sample. Returns the number of such points.
         """
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
         # The plain Gauss-Newton projection, no box and no retry: the spurious zeros it finds anywhere.
         projected, converged = LearnedManifold.project(self, probes, max_iter=50, bounds=None)
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
-        offsets = nearest_sample_offsets(cKDTree(normalised), normalised, spots)
-        far = np.linalg.norm(offsets, axis=1) > reach
+        tree = cKDTree(normalised)
+        offsets = nearest_sample_offsets(tree, normalised, spots)
+        spacing = float(np.median(tree.query(normalised, k=2)[0][:, 1]))
+        far = np.linalg.norm(offsets, axis=1) > max(reach, NEAR_DATA_SPACINGS * spacing)
         spots, offsets = spots[far], offsets[far]
         far_points, far_offsets = data["far_points"], data["far_offsets"]
         n_rows, n_far = far_points.shape[:2]

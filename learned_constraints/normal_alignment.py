@@ -22,6 +22,11 @@ change sign a second time between them, a spurious zero sheet where projections 
 bridge w = b - a is mostly along both normals, the sign is chosen to make the normals of the two
 facing sides point both towards or both away from each other (n_a . w and n_b . w of opposite
 sign), which lets h keep one sign between the pieces.
+
+With features phi(x) (a robot's site poses, which the network sees instead of x), the frames come
+from phi instead (:func:`align_to_feature_directions`): a frame that the tree carries parallel in x
+twists against the constraint's own directions in phi, and the network, a function of phi, cannot
+follow the twist.
 """
 
 from __future__ import annotations
@@ -182,3 +187,44 @@ def alignment_agreement(aligned: np.ndarray, parents: np.ndarray) -> np.ndarray:
     products = np.einsum("ndl,ndl->n", aligned[children], aligned[parents[children]])
     agreement[children] = products / aligned.shape[2]
     return agreement
+
+
+def align_to_feature_directions(normal_bases: npt.ArrayLike, feature_jacobians: np.ndarray) -> np.ndarray:
+    """Orient every normal basis by the l feature directions that the normal motions move most.
+
+    Each normal basis N_i (d, l) moves the features phi along the image dphi/dx N_i (n, l). The l
+    directions D (n, l) nearest to all those images (the top eigenvectors of the sum of their
+    orthogonal projectors) are the constraint's directions in phi: for a constraint linear in phi,
+    its own rows. Every frame is N_i times the orthogonal polar factor of N_i^T (dphi/dx)^T D, so
+    that h(x + N_i R_i c) = c asks h to move along D c in phi wherever x is, one frame for the whole
+    manifold (no tree, no pieces).
+
+    Args:
+        normal_bases: Normal bases in x, shape (N, d, l), orthonormal columns.
+        feature_jacobians: dphi/dx at the samples, shape (N, n, d), in the same units of x.
+
+    Returns:
+        The aligned bases, shape (N, d, l): each the input times an orthogonal l x l matrix.
+
+    Raises:
+        InvalidData: Shapes that do not match.
+    """
+    bases = np.asarray(normal_bases, dtype=np.float64)
+    jacobians = np.asarray(feature_jacobians, dtype=np.float64)
+    if (
+        bases.ndim != 3
+        or jacobians.ndim != 3
+        or jacobians.shape[0] != bases.shape[0]
+        or jacobians.shape[2] != bases.shape[1]
+    ):
+        raise InvalidData(
+            f"normal_bases (N, d, l) and feature_jacobians (N, n, d) must share N and d; got {bases.shape} and "
+            f"{jacobians.shape}."
+        )
+    codim = bases.shape[2]
+    images, _ = np.linalg.qr(jacobians @ bases)  # (N, n, l), orthonormal
+    _, vectors = np.linalg.eigh(np.einsum("iak,ibk->ab", images, images))
+    directions = vectors[:, ::-1][:, :codim]
+    overlap = np.einsum("idk,ifd,fm->ikm", bases, jacobians, directions)
+    left, _, right = np.linalg.svd(overlap)
+    return np.ascontiguousarray(bases @ (left @ right))

@@ -5,6 +5,7 @@ import numpy as np
 from learned_constraints.local_pca import LocalPCA
 from learned_constraints.normal_alignment import (
     align_normal_bases,
+    align_to_feature_directions,
     alignment_agreement,
     procrustes_rotations,
     spanning_tree_parents,
@@ -92,3 +93,22 @@ def test_parallel_sheets_get_facing_normals_so_h_need_not_cross_zero_between_the
         lower, upper = np.sign(aligned[:400, 2, 0]), np.sign(aligned[400:, 2, 0])
         assert len(set(lower)) == 1 and len(set(upper)) == 1
         assert lower[0] == -upper[0]  # both towards each other, or both away
+
+
+def test_feature_frames_follow_the_constraint_in_the_features():
+    # The circle x0^2 + x1^2 = 1, x2 = 0 is linear in phi(x) = (x0^2 + x1^2, x2, x0, x1): whatever
+    # frame each sample is given, the aligned frame, written in the constraint's own normals
+    # (radial, e2), must be one and the same orthogonal matrix at every sample.
+    rng = np.random.default_rng(3)
+    t = rng.uniform(0, 2 * np.pi, 400)
+    X = np.c_[np.cos(t), np.sin(t), np.zeros_like(t)]
+    own = np.stack([X, np.broadcast_to([0.0, 0.0, 1.0], X.shape)], axis=2)  # (N, 3, 2): radial, e2
+    given = own @ random_orthogonal(rng, len(X), 2)
+    jacobians = np.zeros((len(X), 4, 3))
+    jacobians[:, 0, :2] = 2 * X[:, :2]
+    jacobians[:, 1, 2] = 1.0
+    jacobians[:, 2, 0] = jacobians[:, 3, 1] = 1.0
+    aligned = align_to_feature_directions(given, jacobians)
+    in_own = np.einsum("ndk,ndm->nkm", own, aligned)
+    np.testing.assert_allclose(in_own @ in_own.transpose(0, 2, 1), np.broadcast_to(np.eye(2), in_own.shape), atol=1e-9)
+    np.testing.assert_allclose(in_own, np.broadcast_to(in_own[0], in_own.shape), atol=1e-9)
