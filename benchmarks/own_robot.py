@@ -133,7 +133,7 @@ def _table(rows: list[dict], args: argparse.Namespace, record_s: float, train_s:
             continue
         lines.append(
             f"| {row['seed']} | yes | {row['time_s']:.1f} s | {row['wall_s']:.1f} s | {row['path_length']:.2f} | "
-            f"{row['max_true_error']:.3f} | {row['median_true_error']:.3f} | {row['points_in_contact']} | "
+            f"{row['max_true_error']:.4f} | {row['median_true_error']:.4f} | {row['points_in_contact']} | "
             f"{row['largest_step']:.3f} |"
         )
     if solved:

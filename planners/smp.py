@@ -305,7 +305,10 @@ class SequentialManifoldPlanner:
             simplifier.simplify(path, options.simplify_time)
             path.interpolate()
             points = path_to_array(path, d)
-            results.append((points, polyline_length(points)))
+            # The interpolated states lie between those the motion checks visited: keep a path only
+            # if every one of its points is valid.
+            if checker.are_valid(points).all():
+                results.append((points, polyline_length(points)))
         return results
 
     def _already_there(self, index: int, start: np.ndarray) -> bool:
