@@ -32,13 +32,13 @@ def planned(tmp_path_factory):
     folder = tmp_path_factory.mktemp("own_robot")
     shutil.copy(EXAMPLE / "task.toml", folder)
     run(str(EXAMPLE / "scene.py"), "--out-dir", str(folder), cwd=folder)
-    record = [str(EXAMPLE / "record_demonstrations.py"), "-n", "1000", "--scene", "scene.xml", "--out", "demos.npy"]
+    record = [str(EXAMPLE / "record_demonstrations.py"), "-n", "2000", "--scene", "scene.xml", "--out", "demos.npy"]
     run(*record, cwd=folder)
     joints = ",".join(scene.ARM_JOINTS)
     cli = ["-m", "learned_constraints"]
     run(*cli, "train", "ecomann", "--data", "demos.npy", "--out", "pointing_down.npz", "--codim", "2", "--quiet",
         "--robot", "scene.xml", "--joints", joints, "--sites", scene.GRIP_SITE, "--keyframe", "home",
-        "--epochs", "2", "--mining-rounds", "1", "--refinement-iterations", "3", cwd=folder)  # fmt: skip
+        "--epochs", "3", "--mining-rounds", "2", "--refinement-iterations", "3", cwd=folder)  # fmt: skip
     # RRTConnect keeps the test short; the README's default RRT* is measured by benchmarks/own_robot.py.
     plan = run(*cli, "plan", "task.toml", "--project-endpoints", "--planner", "rrtconnect", "--json", "--plot",
                "plan.png", cwd=folder)  # fmt: skip
@@ -57,6 +57,9 @@ def test_the_task_is_planned_reach_then_pointing_down(planned):
     error = record_demonstrations.pointing_down_error(model, scene.GRIP_SITE, path)
     assert error[0] > 0.5 and error[-1] < 1e-6  # it starts tilted and ends pointing down
     assert np.median(error[stage_index == 1]) < np.median(error[stage_index == 0])
+    # This small model (2000 demonstrations, 3 epochs) keeps within 2e-2 of the true constraint; the
+    # README's setting, 1e-2 over five seeds, is measured by benchmarks/own_robot.py.
+    assert error[stage_index == 1][1:-1].max() < 2e-2
     assert (folder / "plan.png").stat().st_size > 20_000
 
 

@@ -11,6 +11,7 @@ import pytest
 from learned_constraints import DimensionMismatch, InvalidOption
 from planners import SMPOptions, plan
 from problems import Plane, Sphere, get_problem
+from problems.point_scene import PointValidityChecker
 
 
 @pytest.fixture(scope="module")
@@ -148,3 +149,23 @@ def test_a_start_off_the_first_stages_constraint_is_refused_or_projected_when_as
 def test_project_endpoints_must_be_a_bool():
     with pytest.raises(InvalidOption, match="project_endpoints must be True or False"):
         SMPOptions(project_endpoints="yes")
+
+
+class _BlindToObstacles(PointValidityChecker):
+    """OMPL's callback sees no boxes; ``are_valid`` (what SMP checks its final points with) does."""
+
+    def __call__(self, state) -> bool:
+        return True
+
+
+def test_no_returned_point_is_one_its_stage_checker_rejects():
+    problem = get_problem("hourglass-obstacles")
+    blind = problem.validity[1]
+    checker = _BlindToObstacles(blind.obstacles, blind.radius, blind.lower, blind.upper)
+    validity = (problem.validity[0], lambda start=None: checker, problem.validity[2])
+    result = plan(replace(problem, validity=validity), SMPOptions(seed=1))
+    # The sphere stage's paths were planned through the band of boxes; SMP must drop every one
+    # whose points the stage's checker rejects, and fail rather than return them.
+    sphere_points = result.path[result.stage_index == 1]
+    assert not result.solved or checker.are_valid(sphere_points).all()
+    assert result.solved or result.failed_stage == problem.names_of_stages()[1]
