@@ -6,7 +6,11 @@ angles, and with ``features`` (the sites' poses; normals from the features, a te
 spacing). Scores both with the authors' protocol (box probes projected with the model, success
 when the true error is below 0.1) against the true constraint.
 
-    python -m benchmarks.feature_inputs [--n 2000] [--epochs 5] [--write]
+    python -m benchmarks.feature_inputs [--n 2000] [--epochs 5] [--mining-rounds R]
+        [--refinement-iterations N] [--probes 1000] [--write]
+
+``--mining-rounds``, ``--refinement-iterations`` (both ECoMaNN's defaults unless given) and
+``--probes`` make a small, quick run (the test of ``--write``).
 """
 
 from __future__ import annotations
@@ -60,27 +64,42 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--n", type=int, default=2000, help="training points per dataset (default 2000)")
     parser.add_argument("--epochs", type=int, default=5, help="epochs, the same for both inputs (default 5)")
+    parser.add_argument("--mining-rounds", type=int, default=None, help="mining rounds (default: ECoMaNN's)")
+    parser.add_argument(
+        "--refinement-iterations", type=int, default=None, help="zero-set refinement iterations (default: ECoMaNN's)"
+    )
+    parser.add_argument("--probes", type=int, default=1000, help="box probes per model (default 1000)")
     add_write_options(parser)
     args = parser.parse_args(argv)
     rows = ["| dataset | input | success | median true error | training time |", "|---|---|---|---|---|"]
+    training = {"mining_rounds": args.mining_rounds, "refinement_iterations": args.refinement_iterations}
+    training = {name: value for name, value in training.items() if value is not None}
     with tempfile.TemporaryDirectory() as folder:
         for name, X, codim, truth, features in _cases(args.n, Path(folder)):
             for label, chosen in (("joint angles", None), (f"site poses ({', '.join(features.site_names)})", features)):
                 started = time.perf_counter()
-                model = lc.ECoMaNN(codim=codim, epochs=args.epochs, progress=False, seed=0, features=chosen).fit(X)
+                model = lc.ECoMaNN(codim=codim, epochs=args.epochs, progress=False, seed=0, features=chosen, **training)
+                model.fit(X)
                 seconds = time.perf_counter() - started
-                report = evaluate_projection(model, X, truth, n_probes=1000, seed=1)
+                report = evaluate_projection(model, X, truth, n_probes=args.probes, seed=1)
                 median = "-" if report.median_true_error is None else f"{report.median_true_error:.4f}"
                 row = f"| {name} | {label} | {100 * report.success_fraction:.1f} % | {median} | {seconds:.0f} s |"
                 print(row, flush=True)
                 rows.append(row)
     if args.write:
+        parts = [f"{args.epochs} epochs"]
+        parts.append("mining as default" if args.mining_rounds is None else f"{args.mining_rounds} mining rounds")
+        parts += [] if args.refinement_iterations is None else [f"{args.refinement_iterations} refinement iterations"]
+        budget = ", ".join(parts[:-1]) + " and " + parts[-1]
         body = (
             "## ECoMaNN on site poses against joint angles\n\n"
-            f"{args.n} points per dataset, {args.epochs} epochs and mining as default, seed 0, 1000 box probes.\n\n"
-            + "\n".join(rows)
+            f"{args.n} points per dataset, {budget}, seed 0, {args.probes} box probes.\n\n" + "\n".join(rows)
         )
-        command = f"python -m benchmarks.feature_inputs --n {args.n} --epochs {args.epochs} --write"
+        options = [f"--{name.replace('_', '-')} {value}" for name, value in training.items()]
+        options += [] if args.probes == 1000 else [f"--probes {args.probes}"]
+        command = " ".join(
+            ["python -m benchmarks.feature_inputs", f"--n {args.n} --epochs {args.epochs}", *options, "--write"]
+        )
         write_section("feature_inputs", command, body, args.page)
     return 0
 

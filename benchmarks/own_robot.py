@@ -7,9 +7,12 @@ the true constraint (gripper pointing down) at every point of the constrained st
 own contacts at every point, and the largest step between consecutive points.
 
     python -m benchmarks.own_robot [--n 5000] [--epochs E] [--seeds 5] [--write]
+        [--mining-rounds R] [--refinement-iterations I] [--hidden W,W,...] [--plan-time SECONDS]
 
 ``--write`` puts the table into docs/results.md and the picture of the first seed into
-docs/figures/own-robot.png.
+docs/figures/own-robot.png (``figures/own-robot.png`` beside the page). The options of the second
+line make a small, quick run (the test of ``--write``): they are passed to ``learned-constraints
+train`` (default: ECoMaNN's) and, as ``--time``, to ``learned-constraints plan`` (default: its 60 s).
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ import numpy as np
 from benchmarks.results_page import REPO, add_write_options, write_section
 
 EXAMPLE = REPO / "examples" / "own_robot"
-FIGURE = REPO / "docs" / "figures" / "own-robot.png"
+FIGURE = Path("figures") / "own-robot.png"
+"""The picture of the first seed's plan, relative to the results page's folder (docs/)."""
 sys.path.insert(0, str(EXAMPLE))
 import record_demonstrations  # noqa: E402  (the example's own scripts, not a package)
 import scene  # noqa: E402
@@ -73,6 +77,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n", type=int, default=5000, help="demonstrations (default 5000)")
     parser.add_argument("--epochs", type=int, default=None, help="training epochs (default: ECoMaNN's)")
     parser.add_argument("--seeds", type=int, default=5, help="planning seeds (default 5)")
+    parser.add_argument("--mining-rounds", type=int, default=None, help="mining rounds (default: ECoMaNN's)")
+    parser.add_argument(
+        "--refinement-iterations", type=int, default=None, help="zero-set refinement iterations (default: ECoMaNN's)"
+    )
+    parser.add_argument("--hidden", default=None, metavar="W,W,...", help="hidden widths (default: ECoMaNN's)")
+    parser.add_argument(
+        "--plan-time", type=float, default=None, metavar="SECONDS", help="time cap per plan [s] (default: plan's 60)"
+    )
     add_write_options(parser)
     args = parser.parse_args(argv)
     cli = [sys.executable, "-m", "learned_constraints"]
@@ -88,14 +100,17 @@ def main(argv: list[str] | None = None) -> int:
         train = [*cli, "train", "ecomann", "--data", "demonstrations.npy", "--out", "pointing_down.npz", "--quiet"]
         train += ["--codim", "2", "--robot", "scene.xml", "--joints", ",".join(scene.ARM_JOINTS)]
         train += ["--sites", scene.GRIP_SITE, "--keyframe", "home"]
-        train += [] if args.epochs is None else ["--epochs", str(args.epochs)]
+        for option, value in _training_options(args).items():
+            train += [option, str(value)]
         _, train_s = run(train, folder)
         print(f"recorded {args.n} demonstrations in {record_s:.1f} s, trained in {train_s:.1f} s", flush=True)
         rows = []
         for seed in range(args.seeds):
             plot = ["--plot", "plan.png"] if seed == 0 else []
+            time_cap = [] if args.plan_time is None else ["--time", repr(args.plan_time)]
             done, wall_s = run(
-                [*cli, "plan", "task.toml", "--project-endpoints", "--json", "--seed", str(seed), *plot], folder
+                [*cli, "plan", "task.toml", "--project-endpoints", "--json", "--seed", str(seed), *plot, *time_cap],
+                folder,
             )
             result = json.loads(done.stdout)
             row = {"seed": seed, "solved": result["solved"], "time_s": result["time_s"], "wall_s": wall_s}
@@ -104,24 +119,49 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
             print(json.dumps(row), flush=True)
         if args.write and (folder / "plan.png").is_file():
-            FIGURE.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy(folder / "plan.png", FIGURE)
+            figure = args.page.parent / FIGURE
+            figure.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(folder / "plan.png", figure)
     if args.write:
-        write_section("own_robot", " ".join(["python -m benchmarks.own_robot", *(argv or sys.argv[1:])]),
-                      _table(rows, args, record_s, train_s), args.page)  # fmt: skip
+        write_section("own_robot", _command(args), _table(rows, args, record_s, train_s), args.page)
     return 0
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line of this run, as a user would type it (without the tests' ``--page``)."""
+    training = _training_options(args)
+    words = ["python -m benchmarks.own_robot", f"--n {args.n}"]
+    words += [f"--epochs {args.epochs}"] if "--epochs" in training else []
+    words.append(f"--seeds {args.seeds}")
+    words += [f"{option} {value}" for option, value in training.items() if option != "--epochs"]
+    words += [] if args.plan_time is None else [f"--plan-time {args.plan_time:g}"]
+    return " ".join([*words, "--write"])
+
+
+def _training_options(args: argparse.Namespace) -> dict[str, object]:
+    """The options of ``learned-constraints train`` that this run sets (the others keep ECoMaNN's defaults)."""
+    chosen = {"--epochs": args.epochs, "--mining-rounds": args.mining_rounds}
+    chosen |= {"--refinement-iterations": args.refinement_iterations, "--hidden": args.hidden}
+    return {option: value for option, value in chosen.items() if value is not None}
+
+
+_COUNTED = (("--mining-rounds", "mining rounds"), ("--refinement-iterations", "refinement iterations"))
 
 
 def _table(rows: list[dict], args: argparse.Namespace, record_s: float, train_s: float) -> str:
     solved = [row for row in rows if row["solved"]]
+    chosen = _training_options(args)
+    training = ["default epochs" if args.epochs is None else f"{args.epochs} epochs"]
+    training += [f"{chosen[option]} {label}" for option, label in _COUNTED if option in chosen]
+    training += [f"hidden widths {args.hidden}"] if "--hidden" in chosen else []
+    time_cap = "" if args.plan_time is None else f" --time {args.plan_time:g}"
     lines = [
         "## Plan with your own robot (examples/own_robot)",
         "",
         f'The Franka Panda, {args.n} demonstrations of "gripper pointing down" recorded in {record_s:.1f} s, '
-        f"ECoMaNN on the gripper site's pose trained in {train_s:.1f} s "
-        f"({'default epochs' if args.epochs is None else f'{args.epochs} epochs'}), `plan task.toml "
-        "--project-endpoints` per seed. True error: ||z(q) - (0, 0, -1)|| of the gripper axis at every point of "
-        "the pointing-down stage; contacts: path points where MuJoCo reports a contact of the robot.",
+        f"ECoMaNN on the gripper site's pose trained in {train_s:.1f} s ({', '.join(training)}), `plan task.toml "
+        f"--project-endpoints{time_cap}` per seed. True error: ||z(q) - (0, 0, -1)|| of the gripper axis at every "
+        "point of the pointing-down stage; contacts: path points where MuJoCo reports a contact of the robot.",
         "",
         "| seed | solved | plan time | wall time | length | max true error | median true error | points in contact "
         "| largest step |",

@@ -9,25 +9,18 @@ such evaluator into the three kernels a :class:`~learned_constraints.LearnedCons
 the preceding ``function`` call), and ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
 call.
 
-How the weights are baked in (measured on the 3-36-24-18-10-1 network, one call from Python,
-including numba's dispatch):
-
-============================================  ==========  ==============
-variant                                        per call    compile time
-============================================  ==========  ==============
-one generic kernel, weights passed as arrays  3.6 us      1.2 s (cacheable)
-generic kernel, weights frozen in a closure   3.1 us      0.5 s
-per-layer loops with literal sizes (chosen)   1.6 us      0.7 s
-recursive per-layer closures                  1.9 us      2.0 s
-fully unrolled, weights as float literals     2.2 us      7.3 s
-============================================  ==========  ==============
-
-So each network gets its own generated source: one loop nest per layer with the layer sizes as
-literals and the weights as frozen constant arrays; tanh is written as ``1 - 2 / (exp(2 z) + 1)``
-(0.3 us cheaper than ``np.tanh``, same value to 1e-16). Kernels are compiled once per network and
-reused (keyed by a hash of the weights). Across processes, the network's source (weights included, as
-exact bytes) is written as a module to :func:`kernel_cache_folder` and compiled there with numba's
-``cache=True``, so the next process loads the machine code instead of compiling again (see
+How the weights are baked in was chosen by timing one call from Python (numba's dispatch
+included) and the compile time of several variants: one generic kernel with the weights passed as
+arrays, a generic kernel with the weights frozen in a closure, per-layer loops with literal sizes,
+recursive per-layer closures, and a fully unrolled kernel with the weights as float literals (see
+the commit history). Per-layer loops with literal sizes cost the least per call, at a moderate
+compile time, so each network gets its own generated source: one loop nest per layer with the
+layer sizes as literals and the weights as frozen constant arrays; tanh is written as
+``1 - 2 / (exp(2 z) + 1)`` (cheaper than ``np.tanh`` in numba, the same value to float64 rounding).
+Kernels are compiled once per network and reused (keyed by a hash of the weights). Across
+processes, the network's source (weights included, as exact bytes) is written as a module to
+:func:`kernel_cache_folder` and compiled there with numba's ``cache=True``, so the next process
+loads the machine code instead of compiling again (see
 ``tests/learned_constraints/test_compiled_mlp.py``). The numba cache is this machine's own; a
 checkpoint never carries code.
 """
@@ -49,6 +42,7 @@ from numba import types
 
 from .atomic_files import atomic_write
 from .exceptions import DimensionMismatch, InvalidData
+from .min_norm_step import min_norm_step, source_digest
 
 OK = 0
 """Kernel status: success (``project``: converged)."""
@@ -61,7 +55,6 @@ NONFINITE_OUTPUT = 3
 WRONG_SHAPE = 4
 """Kernel status: the state or output buffer does not have the constraint's shape."""
 
-_DAMPING = 1e-12  # Tikhonov term of the l x l solve, relative to the largest entry of J J^T.
 MAX_HALVINGS = 10
 """How often ``project`` halves a Newton step that does not reduce ||h|| before it stops."""
 _MAX_CACHED_KERNELS = 16
@@ -186,7 +179,6 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
 
 
 _KERNELS_SOURCE = """
-tiny = np.finfo(np.float64).tiny
 state_in = types.Array(types.float64, 1, "A", readonly=True)
 state_inout = types.Array(types.float64, 1, "A")
 out_1d = types.Array(types.float64, 1, "A")
@@ -216,52 +208,6 @@ def load(x, cache_x, cache_h, cache_J):
             cache_x[0] = np.nan
             return NONFINITE_OUTPUT
     return OK
-
-
-@numba.njit(cache=CACHE)
-def min_norm_step(cache_h, cache_J, step, gram, weights):
-    largest = 0.0
-    for r in range(L):
-        for c in range(r + 1):
-            s = 0.0
-            for j in range(D):
-                s += cache_J[r, j] * cache_J[c, j]
-            gram[r, c] = s
-            if abs(s) > largest:
-                largest = abs(s)
-    if not largest > tiny:
-        return False
-    for r in range(L):
-        gram[r, r] += DAMPING * largest
-    for c in range(L):  # Cholesky, lower triangle in place
-        s = gram[c, c]
-        for k in range(c):
-            s -= gram[c, k] * gram[c, k]
-        if not s > 0.0:
-            return False
-        pivot = np.sqrt(s)
-        gram[c, c] = pivot
-        for r in range(c + 1, L):
-            t = gram[r, c]
-            for k in range(c):
-                t -= gram[r, k] * gram[c, k]
-            gram[r, c] = t / pivot
-    for r in range(L):  # forward substitution L y = h
-        s = cache_h[r]
-        for k in range(r):
-            s -= gram[r, k] * weights[k]
-        weights[r] = s / gram[r, r]
-    for r in range(L - 1, -1, -1):  # back substitution L^T w = y
-        s = weights[r]
-        for k in range(r + 1, L):
-            s -= gram[k, r] * weights[k]
-        weights[r] = s / gram[r, r]
-    for j in range(D):
-        s = 0.0
-        for r in range(L):
-            s += cache_J[r, j] * weights[r]
-        step[j] = s
-    return True
 
 
 @numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
@@ -341,17 +287,18 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
     return OK if norm < squared_tolerance else NOT_CONVERGED
 """
 """The three callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
-evaluates unless x is the cached point, and ``min_norm_step``, J^T (J J^T + damping I)^-1 h by
-Cholesky). Written once as source and compiled in a namespace that supplies ``evaluate``, ``D``,
-``L`` and ``CACHE``, either in memory or from a generated module on disk (see
-:func:`mlp_kernels`)."""
+evaluates unless x is the cached point; the Newton step is
+:func:`~learned_constraints.min_norm_step.min_norm_step`). Written once as source and compiled in a
+namespace that supplies ``evaluate``, ``min_norm_step``, ``D``, ``L`` and ``CACHE``, either in
+memory or from a generated module on disk (see :func:`mlp_kernels`)."""
 
 
 def _kernel_globals(ambient_dim: int, codim: int, cache: bool) -> dict:
     """What :data:`_KERNELS_SOURCE` needs besides ``evaluate``."""
     return {
-        "np": np, "numba": numba, "types": types, "D": int(ambient_dim), "L": int(codim), "CACHE": cache,
-        "DAMPING": _DAMPING, "MAX_HALVINGS": MAX_HALVINGS, "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
+        "np": np, "numba": numba, "types": types, "min_norm_step": min_norm_step,
+        "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS,
+        "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
         "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
     }  # fmt: skip
 
@@ -420,6 +367,10 @@ def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=Non
         "import numba",
         "import numpy as np",
         "from numba import types",
+        "",
+        "from learned_constraints.min_norm_step import min_norm_step",
+        # numba's cache of this module does not notice a change of min_norm_step: its digest does.
+        f"# learned_constraints/min_norm_step.py: {source_digest()}",
         "",
     ]
     ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim

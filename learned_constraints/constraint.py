@@ -40,15 +40,13 @@ import ompl.base as ob
 from . import compiled_mlp
 from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
 from .exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
-from .projection import gauss_newton_step
+from .min_norm_step import min_norm_step
 
 EVALUATIONS = ("compiled", "autograd")
 """How ``function``/``jacobian``/``project`` evaluate the model."""
 
 SPACE_KINDS = ("projected", "atlas", "tangent_bundle")
 """The constrained state spaces :func:`constrained_state_space` builds."""
-
-_TINY = np.finfo(np.float64).tiny
 
 
 class _AutogradKernels:
@@ -101,13 +99,12 @@ class _AutogradKernels:
             return status
         squared_tolerance = tolerance * tolerance
         norm = float(cache_h @ cache_h)
+        step, gram, weights = np.empty(self.ambient_dim), np.empty((self.codim, self.codim)), np.empty(self.codim)
         for _ in range(max_iterations):
             if not norm > squared_tolerance:
                 break
-            if not np.abs(cache_J @ cache_J.T).max() > _TINY:  # J = 0: no step reduces h
+            if not min_norm_step(cache_h, cache_J, step, gram, weights):  # J = 0: no step reduces h (see min_norm_step)
                 break
-            with np.errstate(over="ignore", invalid="ignore"):  # non-finite trials are rejected below
-                step = gauss_newton_step(cache_h[None, :], cache_J[None])[0]
             previous = (cache_x.copy(), cache_h.copy(), cache_J.copy())
             accepted = False
             for halving in range(MAX_HALVINGS + 1):
@@ -155,7 +152,8 @@ class LearnedConstraint(ob.Constraint):
       ``compiled_evaluator()`` (VAE) is wrapped as it is;
       any other model falls back to ``"autograd"`` with a warning. Compilation takes a few seconds,
       once per network and process.
-    * ``"autograd"``: the model's torch ``value_and_jacobian`` (100x slower per call).
+    * ``"autograd"``: the model's torch ``value_and_jacobian`` (far slower per call;
+      ``python -m benchmarks.constraint_speed`` measures both paths).
 
     Args:
         model: A fitted model with ``ambient_dim``, ``codim`` and ``value_and_jacobian(X)``.

@@ -48,11 +48,13 @@ MIN_LEVELS, MAX_LEVELS = 2, 9
 AUTHORS_HIDDEN_SIZES = (36, 24, 18, 10)
 """The authors' widths, the default for d <= 3."""
 WIDE_HIDDEN_SIZES = (64, 64, 64)
-"""The default for d > 3 (robot joint spaces): measured on Handover (d = 8, l = 5), 50 epochs,
-projection success 1.9 % with the authors' widths against 18.8 % with these."""
+"""The default for d > 3 (robot joint spaces): the authors' widths learn a joint-space manifold of
+that many dimensions far less well. Chosen by measurement on Handover (d = 8, l = 5); see the commit
+history. ``python -m benchmarks.ecomann_accuracy`` measures the defaults' projection success."""
 TRAINING_DTYPE = torch.float32
-"""Training runs in float32 (the fitted network is float64): measured 2.5x faster per step than
-float64 on this project's CPU, and the losses need no more than float32's 1e-7 resolution."""
+"""Training runs in float32 (the fitted network is float64): it is faster per step than float64 on
+a CPU, and the losses need no more than float32's resolution (about 1e-7, relative). Chosen by
+measurement; see the commit history."""
 MINING_PROBES = 2000
 """Box probes projected per mining round."""
 MINING_STOP_SHARE = 0.01
@@ -60,25 +62,26 @@ MINING_STOP_SHARE = 0.01
 RETRY_REACH_SHARE = 0.5
 """A projection that lands farther than this share of the augmentation reach from every sample is
 projected again from its start pulled to that distance of its nearest sample, and the landing
-nearer the data is kept (see :meth:`ECoMaNN.project`). Measured with the seed-0 models, 1000 box
-probes each for probe seeds 0, 1, 2: Handover 94.1/94.0/94.9 % -> 96.1/96.0/96.9 %, Orient
-96.6/96.5/96.3 % -> 96.8/96.9/96.9 %, Sphere, Circle, Plane 100 % unchanged; a share of 0.25
-lowered both (92.3 %, 94.7 %), 0.75 gave 95.6 % and 96.9 %."""
+nearer the data is kept (see :meth:`ECoMaNN.project`). The share was chosen by comparing the
+projection success of box probes at several shares (``python -m benchmarks.ecomann_accuracy``
+measures that success); see the commit history."""
 FEATURE_EPSILON_SHARE = 0.1
 """With ``features`` the default epsilon is this share of the tangent spread. Their normals are exact
 (see :func:`~learned_constraints.local_pca.feature_normal_bases`), so the labelled copies can hug
-the manifold; local PCA's noisy normals need the wide spacing. Measured in docs/results.md
-(``python -m benchmarks.feature_inputs --write``)."""
+the manifold; local PCA's noisy normals need the wide spacing. ``python -m benchmarks.feature_inputs``
+trains with it and measures what the features gain (docs/results.md)."""
 FEATURE_ARRAY_PREFIX = "features_"
 """Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
 NEAR_DATA_SPACINGS = 2.0
 """:meth:`ECoMaNN.near_data`'s radius, in median nearest-neighbour spacings of the samples.
-Measured on the Panda example (1000 demonstrations): transition points of a free stage drawn anywhere
-on the learned constraint left seeds 1 and 2 unsolvable in 60 s (RRTConnect too); within 1 or 2
-spacings of the data every seed of 0-4 solved."""
+Transition points of a free stage drawn anywhere on the learned constraint may lie where h is an
+extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
+Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
+commit history."""
 MIN_STEPS, MIN_EPOCHS = 30_000, 30
-"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Orient
-with 10 000 steps stopped improving only because it ran out of epochs (best epoch = last)."""
+"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs, so that
+a run is not cut short while its validation loss still improves. Chosen by measurement; see the
+commit history."""
 
 
 class ECoMaNN(LearnedManifold):
@@ -554,7 +557,7 @@ class ECoMaNN(LearnedManifold):
         (``output_scale_``) from every training sample, or a projection that did not converge,
         lies where h is an extrapolation: that point is projected again from its start pulled
         along the line to its nearest sample until it is at that distance, and the landing
-        nearer the data is kept (measured: see :data:`RETRY_REACH_SHARE`). A model saved
+        nearer the data is kept (see :data:`RETRY_REACH_SHARE`). A model saved
         without its samples projects without the retry.
 
         Args:
@@ -794,8 +797,8 @@ def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:
 
     With the authors' zero biases a tanh MLP is an odd function, h(-q) = -h(q), at initialisation;
     about the data centre ||h|| must be even, and gradient descent lingers on that plateau for
-    many epochs (measured: norm-level loss 7.4 after 5 epochs from zero biases, 0.2 from random
-    ones). Unit-norm weight rows and normalised inputs put these hyperplanes across the data.
+    many epochs (chosen by measurement; see the commit history). Unit-norm weight rows and
+    normalised inputs put these hyperplanes across the data.
     """
     with torch.no_grad():
         for layer in network.layers[:-1]:

@@ -103,7 +103,11 @@ LANDING_STEPS = 2
 
 
 def gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.Tensor:
-    """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d) (a tiny ridge)."""
+    """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d) (a tiny ridge).
+
+    torch and differentiable (training, zero-set refinement), with a ridge that suits float32; the
+    numpy version for batches of points is :func:`~learned_constraints.projection.gauss_newton_step`.
+    """
     codim = outputs.shape[1]
     gram = jacobians @ jacobians.transpose(-1, -2)
     relative_ridge = 1e-9 if gram.dtype == torch.float64 else 1e-5

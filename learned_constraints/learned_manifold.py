@@ -111,9 +111,8 @@ class LearnedManifold(BaseEstimator):
 
         By default the projection stays inside the training data's bounding box (``domain_``):
         beyond the data h is an extrapolation, and a projection that leaves the box lands on it
-        (measured on Handover, before :meth:`ECoMaNN.project` added its retry: 94 % of box probes
-        reach the true manifold within the box, 76 % without it). See
-        :func:`.projection.project_points` for how the box is kept.
+        (``python -m benchmarks.ecomann_accuracy`` measures the success with and without the
+        box). See :func:`.projection.project_points` for how the box is kept.
 
         Args:
             X: Start points, shape (N, d); with bounds, points outside are first clipped into them.

@@ -10,8 +10,9 @@ dimension m the score is the median over points of log(lambda_m / lambda_{m+1}) 
 the m-th and (m+1)-th largest eigenvalue, on a log scale so that it does not depend on the data's
 units or on anisotropy inside the tangent space; variances below 1e-4 of the largest are raised to
 that floor, so exact zeros do not dominate); the best-scoring m gives l = d - m. The authors
-took the mode of per-point argmax gaps of the raw eigenvalues, which only 59 % of the points agree
-on for their 6-D data; the median log-gap uses every point's whole spectrum.
+took the mode of per-point argmax gaps of the raw eigenvalues, a vote on which the points of
+higher-dimensional data split (``codim_votes_`` shows it); the median log-gap uses every point's
+whole spectrum.
 """
 
 from __future__ import annotations
@@ -35,11 +36,10 @@ def default_n_neighbors(ambient_dim: int) -> int:
     A neighbourhood must hold clearly more points than the tangent dimension (< d) for its
     covariance to show which directions are flat, but every extra neighbour widens it, and
     curvature then leaks into the normal eigenvalues (their share grows like r^4 against the
-    tangent spread's r^2). Measured on this project's datasets, the margin of the codim estimate
-    shrinks as K grows (Orient, d = 6: median log-gap 3.40 for the right l against 2.98 for the
-    next best at K = 12, but the wrong l wins from K = 32 on; Handover, d = 8: 3.38 against 1.55
-    at K = 16, 1.98 against 1.96 at K = 48). K = 2 d grows linearly with d; the authors' K = 2 * 2^d
-    (128 for d = 6, 4096 for d = 11) makes the neighbourhood span most of the data.
+    tangent spread's r^2). On this project's datasets the margin of the codim estimate
+    (``gap_scores_``) shrinks as K grows, until the wrong l wins; chosen by measurement, see the
+    commit history. K = 2 d grows linearly with d; the authors' K = 2 * 2^d (128 for d = 6, 4096
+    for d = 11) makes the neighbourhood span most of the data.
 
     Args:
         ambient_dim: d.

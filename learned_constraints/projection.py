@@ -17,6 +17,10 @@ ValueAndJacobian = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 def gauss_newton_step(values: np.ndarray, jacobians: np.ndarray, damping: float = 1e-12) -> np.ndarray:
     """Minimum-norm step ``J^T (J J^T + damping I)^-1 h`` for each point.
 
+    numpy, batched over points; one point in numba (OMPL callbacks) is
+    :func:`~learned_constraints.min_norm_step.min_norm_step`, torch (differentiable, for training)
+    :func:`~learned_constraints.ecomann_losses.gauss_newton_steps`.
+
     Args:
         values: h at the points, shape (N, l).
         jacobians: J at the points, shape (N, l, d).

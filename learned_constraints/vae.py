@@ -79,8 +79,9 @@ planning fit ``VAE(latent_dim=d - l)``."""
 
 DEFAULT_HIDDEN_SIZES = (128, 128, 128)
 DEFAULT_BETA = 0.1
-"""With the learned decoder variance; measured on Orient and Handover (``benchmarks/paper_tables.py``):
-beta 1 leaves the reconstructions ~10x less accurate, beta >= 2 collapses the posterior to the prior."""
+"""With the learned decoder variance. Larger betas leave the reconstructions less accurate and, larger
+still, collapse the posterior to the prior. Chosen by measurement on Orient and Handover
+(``python -m benchmarks.paper_tables`` measures the VAE there); see the commit history."""
 DECODER_VARIANCES = ("learned", "fixed")
 LATENT_PRIORS = ("mixture", "standard")
 GRAM_DAMPING = 1e-10
@@ -110,17 +111,15 @@ def latent_radius(latent_dim: int) -> float:
 MAX_LATENT_STEP = 1.0
 """Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
 DEFAULT_AVERAGE_DECAY = 0.999
-"""Per-step decay of the parameter average that is validated and kept (a horizon of about 1000
-steps, 7 epochs of Orient): Orient's reconstructions 0.0085 -> 0.0083, generated 0.0113 -> 0.0110."""
+"""Per-step decay of the parameter average that is validated and kept (a horizon of about
+1 / (1 - decay) = 1000 steps). Chosen by measurement; see the commit history."""
 MAX_SAMPLE_ROUNDS = 20
 """With ``sample_in_box``: most rounds of redrawing the draws that fell outside the data's box."""
 DEFAULT_EPOCHS = 400
 MIN_STEPS = 20_000
-"""With ``epochs=None``: train for at least this many mini-batch steps and DEFAULT_EPOCHS epochs.
-Handover (N = 2002) improved up to its last epoch with 200 epochs (3 000 steps): generated error
-0.118 against 0.093 with 500. Nav, Sphere and Orient (N = 15 000, 10 000, 21 153) kept their best
-epoch within the last 8 % of 200 epochs; Orient with 400: reconstructions 0.012 -> 0.008, with
-800 no better (0.0084)."""
+"""With ``epochs=None``: train for at least this many mini-batch steps and DEFAULT_EPOCHS epochs, so
+that small datasets (few steps per epoch) are not stopped while they still improve. Chosen by
+measurement; see the commit history."""
 
 
 def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_full_latent: bool = False) -> int:
@@ -200,10 +199,8 @@ class VAE(LearnedManifold):
     training data's bounding box (``domain_``: for a robot, beyond the joint ranges it was shown)
     is replaced by a new draw, as :meth:`project` keeps to that box. The parameters kept are an
     exponential moving average of the iterates (``average_decay``), validated each epoch.
-    Measured on Orient (seed 0, the model of ``benchmarks/paper_tables.py``): generated ||h_true||
-    0.0150 decoded as drawn, 0.0110 after one round trip and 0.0105 after two; 5.9 % and 4.5 %
-    of those fall outside the box with a mean of 0.029 and 0.033, and the samples inside average
-    0.0099 and 0.0095.
+    ``python -m benchmarks.paper_tables`` measures the generated samples' ground-truth error with
+    these defaults.
 
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the

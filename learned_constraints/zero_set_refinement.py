@@ -41,13 +41,14 @@ ANCHOR_WEIGHT = 0.03
 MAX_REFINED_PARAMETERS = 2000
 """The trailing layers whose parameters add up to at most this many are refined: all of them for
 the networks of d <= 3, the last layer of a 64-wide one. Each iteration solves a system of this
-size. Refining the last two layers of the Panda example's network (4290 parameters) brought its
-zero set onto held-out demonstrations, but one of its plans then left the true constraint far
-from the data; until that is understood, wide networks keep their trained hidden layers."""
+size. Refining more layers of a wide network (the Panda example's) brought its zero set onto
+held-out demonstrations, but one of its plans then left the true constraint far from the data;
+until that is understood, wide networks keep their trained hidden layers (see the commit history)."""
 REFINED_SAMPLES = 4000
 """Samples in the refinement, a seeded subset of larger datasets. Between refined samples the zero
-set is only as exact as training left it: refining a random two thirds of the torus's points left
-its 99th percentile of ||h|| on the true torus above OMPL's tolerance."""
+set is only as exact as training left it, so a subset much smaller than the data leaves ||h|| on
+the true manifold above OMPL's tolerance in places. Chosen by measurement; see the commit history
+(``python -m benchmarks.exact_constraints`` measures ||h|| on the true manifolds)."""
 _INITIAL_DAMPING, _MAX_DAMPING = 1e-3, 1e8
 
 

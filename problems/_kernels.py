@@ -1,5 +1,8 @@
 """numba kernels for the per-state arithmetic of the robot constraints (OMPL calls them ~1e5 times
-per solve, where numpy's per-call overhead on 2x6 arrays would dominate MuJoCo's own cost)."""
+per solve, where numpy's per-call overhead on 2x6 arrays would dominate MuJoCo's own cost).
+
+The Newton step of their projection is :func:`learned_constraints.min_norm_step.gauss_newton_update`,
+shared with the learned constraints' compiled kernels."""
 
 from __future__ import annotations
 
@@ -40,47 +43,3 @@ def squared_norm(values: np.ndarray) -> float:
     for v in values:
         total += v * v
     return total
-
-
-@numba.njit(cache=True)
-def gauss_newton_update(x: np.ndarray, values: np.ndarray, jacobian: np.ndarray) -> None:
-    """x -= J^T (J J^T + eps I)^-1 h in place (minimum-norm step; Cholesky of the l x l Gram matrix)."""
-    l, d = jacobian.shape
-    gram = np.empty((l, l))
-    largest = 1e-300
-    for i in range(l):
-        for j in range(i + 1):
-            total = 0.0
-            for k in range(d):
-                total += jacobian[i, k] * jacobian[j, k]
-            gram[i, j] = total
-            gram[j, i] = total
-            largest = max(largest, abs(total))
-    for i in range(l):
-        gram[i, i] += 1e-12 * largest
-    # Cholesky factor in the lower triangle, then two triangular solves.
-    for j in range(l):
-        total = gram[j, j]
-        for k in range(j):
-            total -= gram[j, k] * gram[j, k]
-        pivot = np.sqrt(max(total, 1e-300))
-        gram[j, j] = pivot
-        for i in range(j + 1, l):
-            total = gram[i, j]
-            for k in range(j):
-                total -= gram[i, k] * gram[j, k]
-            gram[i, j] = total / pivot
-    weights = values.copy()
-    for i in range(l):
-        for k in range(i):
-            weights[i] -= gram[i, k] * weights[k]
-        weights[i] /= gram[i, i]
-    for i in range(l - 1, -1, -1):
-        for k in range(i + 1, l):
-            weights[i] -= gram[k, i] * weights[k]
-        weights[i] /= gram[i, i]
-    for k in range(d):
-        step = 0.0
-        for i in range(l):
-            step += jacobian[i, k] * weights[i]
-        x[k] -= step

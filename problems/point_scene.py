@@ -41,9 +41,9 @@ class PointValidityChecker:
     :class:`~problems.validity.MujocoValidityChecker`: ``is_valid``, ``are_valid``, a callable
     for OMPL states, ``n_checks``).
 
-    One state is checked in plain Python on floats: about half the time of a MuJoCo
-    ``mj_kinematics`` + ``mj_collision`` call on the same scene, and close to a numba kernel, whose
-    import alone (tenths of a second) would outweigh the difference in a plan.
+    One state is checked in plain Python on floats: faster than a MuJoCo ``mj_kinematics`` +
+    ``mj_collision`` call on the same scene, and close to a numba kernel, whose import alone
+    would outweigh the difference in a plan (chosen by measurement; see the commit history).
 
     Args:
         obstacles: The boxes.

@@ -3,7 +3,7 @@
 Rendering needs an OpenGL context without a display. MuJoCo picks its backend once, when it is
 first imported, from ``MUJOCO_GL``; where that is unset and there is no display, rendering here
 switches to EGL itself (:func:`_ensure_headless_context`), so no module sets the variable on import.
-With Mesa's software EGL a 640x480 frame takes about a second.
+Mesa's software EGL renders on the CPU, so every frame is slow there.
 """
 
 from __future__ import annotations

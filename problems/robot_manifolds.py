@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from learned_constraints.exceptions import InvalidOption
+from learned_constraints.min_norm_step import gauss_newton_update
 
 from . import _kernels
 from .analytic.base import AnalyticManifold
@@ -111,7 +112,8 @@ class RobotManifold(AnalyticManifold):
         """OMPL's projection, whole in one callback: Newton steps ``x -= J^+ h`` until ||h|| <= tolerance.
 
         Same iteration as OMPL's own (minimum-norm steps, its tolerance and iteration limit), but
-        one C++ -> Python call per projection instead of two per Newton step.
+        one C++ -> Python call per projection instead of two per Newton step. Gives up (``False``)
+        at once where no step exists (J = 0, see :func:`~learned_constraints.min_norm_step.min_norm_step`).
         """
         tolerance, max_iterations = self.getTolerance(), self.getMaxIterations()
         squared_tolerance = tolerance * tolerance
@@ -119,7 +121,7 @@ class RobotManifold(AnalyticManifold):
         model, data = self.kinematics.model, self.kinematics._data
         qpos = data.qpos[: self.ambient_dim]
         evaluate, kinematics, com_pos = self._evaluate_one, mujoco.mj_kinematics, mujoco.mj_comPos
-        squared_norm, update = _kernels.squared_norm, _kernels.gauss_newton_update
+        squared_norm, update = _kernels.squared_norm, gauss_newton_update
         for iteration in range(max_iterations + 1):
             qpos[:] = x
             kinematics(model, data)
@@ -130,7 +132,8 @@ class RobotManifold(AnalyticManifold):
                 return False
             com_pos(model, data)
             evaluate(data, None, jacobian)
-            update(x, values, jacobian)
+            if not update(x, values, jacobian):
+                return False
         return False
 
     def h(self, X: npt.ArrayLike) -> np.ndarray:

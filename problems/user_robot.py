@@ -481,8 +481,8 @@ class UserValidityChecker(MujocoValidityChecker):
     def _first_collision(self) -> int:
         """Index of the first contact of the posed scene that is a collision, or -1.
 
-        Plain Python over ``contact.geom.tolist()``: for the few contacts of a check this is several
-        times faster than numpy indexing of such small arrays.
+        Plain Python over ``contact.geom.tolist()``: for the few contacts of a check this is faster
+        than numpy indexing of such small arrays (chosen by measurement; see the commit history).
         """
         data = self.data
         if data.ncon == 0:

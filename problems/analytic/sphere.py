@@ -32,7 +32,7 @@ class Sphere(AnalyticManifold):
         self._center = center.tolist()
 
     # OMPL's callbacks, once per state (about 10^5 times a solve): Python floats, not numpy calls,
-    # whose per-call overhead on d = 3 would cost several times the arithmetic.
+    # whose per-call overhead on d = 3 would outweigh the arithmetic.
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
         out[0] = math.dist(x.tolist(), self._center) - self.radius
 

@@ -1,10 +1,15 @@
 """docs/results.md is written by the measuring scripts: sections replaced in place, with provenance."""
 
+import importlib.util
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from benchmarks.results_page import write_section
+from learned_constraints.compiled_mlp import KERNEL_CACHE_VARIABLE
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -53,3 +58,104 @@ def test_the_hourglass_benchmark_writes_its_table(tmp_path):
     text = _write_in_small_form("benchmarks.smp_hourglass", *arguments, page=tmp_path / "results.md")
     assert "## Sequential manifold planning: the hourglass, analytic constraints" in text
     assert "| hourglass | 1/1 |" in text
+
+
+needs_the_panda = pytest.mark.skipif(
+    importlib.util.find_spec("gymnasium_robotics") is None,
+    reason="the Panda of examples/own_robot needs gymnasium-robotics (pip install '.[example]')",
+)
+
+
+def _rows(text: str, pattern: str) -> list[str]:
+    """The lines of ``text`` that match ``pattern`` whole."""
+    return re.findall(rf"^{pattern}$", text, flags=re.MULTILINE)
+
+
+@needs_the_panda
+def test_the_feature_inputs_benchmark_writes_its_table(tmp_path):
+    arguments = (
+        "--n",
+        "100",
+        "--epochs",
+        "1",
+        "--mining-rounds",
+        "0",
+        "--refinement-iterations",
+        "0",
+        "--probes",
+        "50",
+    )
+    text = _write_in_small_form("benchmarks.feature_inputs", *arguments, page=tmp_path / "results.md")
+    assert "## ECoMaNN on site poses against joint angles" in text
+    assert (
+        "100 points per dataset, 1 epochs, 0 mining rounds and 0 refinement iterations, seed 0, 50 box probes." in text
+    )
+    assert "| dataset | input | success | median true error | training time |" in text
+    cells = r" \| \d+\.\d % \| (?:\d\.\d{4}|-) \| \d+ s \|"
+    for dataset, site in (
+        ("plane", "ee"),
+        ("orient", "ee"),
+        (r"Panda pointing down \(examples/own_robot\)", "end_effector"),
+    ):
+        assert len(_rows(text, rf"\| {dataset} \| joint angles{cells}")) == 1, dataset
+        assert len(_rows(text, rf"\| {dataset} \| site poses \({site}\){cells}")) == 1, dataset
+    assert (
+        "Measured by `python -m benchmarks.feature_inputs --n 100 --epochs 1 --mining-rounds 0 "
+        "--refinement-iterations 0 --probes 50 --write` on " in text
+    )
+
+
+def test_the_exact_constraints_benchmark_writes_its_tables(tmp_path, monkeypatch):
+    monkeypatch.setenv(KERNEL_CACHE_VARIABLE, str(tmp_path / "kernels"))
+    arguments = ("--n", "100", "--epochs", "1", "--mining-rounds", "0", "--refinement-iterations", "0")
+    arguments += ("--probes", "50", "--runs", "1", "--demo-time", "0.5", "--workers", "1")
+    text = _write_in_small_form("benchmarks.exact_constraints", *arguments, page=tmp_path / "results.md")
+    assert "## Learned constraints exact to OMPL's tolerance" in text
+    assert "1 epochs, 0 mining rounds, 0 refinement iterations (one training at a time" in text
+    assert "at 100 fresh points, drawn as the training data was" in text and "50 box probes" in text
+    number = r"\d\.\de[+-]\d\d"
+    for manifold in ("sphere", "torus", "circle", "plane"):  # no refinement: "-"
+        pattern = (
+            rf"\| {manifold} \| 100 \| \d+ s \| - \| {number} \| {number} \| {number} \| \d+\.\d % \| (?:{number}|-) \|"
+        )
+        assert len(_rows(text, pattern)) == 1, manifold
+    assert "RRTConnect, 0.5 s; 1 runs (OMPL seeds 0-0) per space." in text
+    # The analytic sphere, then the learned one: exact, passes check(), median time. A model this small
+    # may make OMPL hand the learned constraint a NaN state: the run counts as raised, not as solved.
+    analytic = r"\d/1 \| \d/1 \| \d+\.\d\d s"
+    learned = r"\d/1(?: \(1 raised\))? \| \d/1 \| (?:\d+\.\d\d s|-)"
+    for space in ("PJ", "AT", "TB"):
+        assert len(_rows(text, rf"\| {space} \| {analytic} \| {learned} \|")) == 1, space
+    assert (
+        "Measured by `python -m benchmarks.exact_constraints --epochs 1 --mining-rounds 0 --refinement-iterations 0 "
+        "--runs 1 --n 100 --probes 50 --demo-time 0.5 --workers 1 --write` on " in text
+    )
+
+
+@needs_the_panda
+def test_the_own_robot_benchmark_writes_its_table_and_picture(tmp_path, monkeypatch):
+    monkeypatch.setenv(KERNEL_CACHE_VARIABLE, str(tmp_path / "kernels"))
+    repository_figure = REPO / "docs" / "figures" / "own-robot.png"
+    before = repository_figure.stat().st_mtime_ns if repository_figure.exists() else None
+    arguments = ("--n", "100", "--epochs", "1", "--mining-rounds", "0", "--refinement-iterations", "0")
+    arguments += ("--hidden", "8", "--seeds", "1", "--plan-time", "1")
+    text = _write_in_small_form("benchmarks.own_robot", *arguments, page=tmp_path / "results.md")
+    assert "## Plan with your own robot (examples/own_robot)" in text
+    assert 'The Franka Panda, 100 demonstrations of "gripper pointing down" recorded in ' in text
+    assert "(1 epochs, 0 mining rounds, 0 refinement iterations, hidden widths 8), `plan task.toml " in text
+    assert "--project-endpoints --time 1` per seed." in text
+    assert "| seed | solved | plan time | wall time | length | max true error | median true error |" in text
+    # A model this small may not solve: seed 0 has a row either way, with the scores only if solved.
+    unsolved = _rows(text, r"\| 0 \| no \| \d+\.\d s \| \d+\.\d s \| \| \| \| \| \|")
+    solved = _rows(
+        text, r"\| 0 \| yes \| \d+\.\d s \| \d+\.\d s \| \d+\.\d\d \| \d\.\d{4} \| \d\.\d{4} \| \d+ \| \d\.\d{3} \|"
+    )
+    assert len(unsolved) + len(solved) == 1
+    assert ("1 of 1 solved; median plan time " in text) == bool(solved)
+    assert (
+        "Measured by `python -m benchmarks.own_robot --n 100 --epochs 1 --seeds 1 --mining-rounds 0 "
+        "--refinement-iterations 0 --hidden 8 --plan-time 1 --write` on " in text
+    )
+    # The picture of seed 0 goes beside the page, not into the repository's docs/figures.
+    assert (tmp_path / "figures" / "own-robot.png").stat().st_size > 10_000
+    assert (repository_figure.stat().st_mtime_ns if repository_figure.exists() else None) == before

@@ -1,0 +1,110 @@
+"""The minimum-norm Gauss-Newton step at one point, in numba, for the per-state OMPL callbacks.
+
+``step = J^T (J J^T + damping I)^-1 h`` moves x onto h = 0 to first order by the shortest step.
+The compiled constraint kernels (:mod:`learned_constraints.compiled_mlp`) and the robot
+constraints' one-callback projection (:mod:`problems.robot_manifolds`) both call it. The batched
+numpy version is :func:`learned_constraints.projection.gauss_newton_step`, the differentiable
+torch one :func:`learned_constraints.ecomann_losses.gauss_newton_steps`.
+
+Both functions are compiled with ``cache=True``. numba does not invalidate a caller's cache when a
+function it calls from another file changes, so callers in other files that are cached keep a
+digest of this file's source in their own (see :func:`source_digest`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numba
+import numpy as np
+
+DAMPING = 1e-12
+"""Tikhonov term of the l x l solve, relative to the largest entry of J J^T."""
+_TINY = np.finfo(np.float64).tiny
+
+
+@numba.njit(cache=True, inline="always")
+def min_norm_step(values, jacobian, step, gram, weights):
+    """Write ``J^T (J J^T + DAMPING * max|J J^T| I)^-1 h`` into ``step``, by Cholesky.
+
+    Args:
+        values: h at the point, shape (l,).
+        jacobian: J at the point, shape (l, d).
+        step: Output, shape (d,): the step to subtract from x.
+        gram: Scratch, shape (l, l).
+        weights: Scratch, shape (l,).
+
+    Returns:
+        ``False`` (``step`` not written) where J = 0 or the damped Gram matrix is not positive
+        definite in floating point, ``True`` otherwise.
+    """
+    l, d = jacobian.shape
+    largest = 0.0
+    for r in range(l):
+        for c in range(r + 1):
+            s = 0.0
+            for j in range(d):
+                s += jacobian[r, j] * jacobian[c, j]
+            gram[r, c] = s
+            if abs(s) > largest:
+                largest = abs(s)
+    if not largest > _TINY:
+        return False
+    for r in range(l):
+        gram[r, r] += DAMPING * largest
+    for c in range(l):  # Cholesky, lower triangle in place
+        s = gram[c, c]
+        for k in range(c):
+            s -= gram[c, k] * gram[c, k]
+        if not s > 0.0:
+            return False
+        pivot = np.sqrt(s)
+        gram[c, c] = pivot
+        for r in range(c + 1, l):
+            t = gram[r, c]
+            for k in range(c):
+                t -= gram[r, k] * gram[c, k]
+            gram[r, c] = t / pivot
+    for r in range(l):  # forward substitution L y = h
+        s = values[r]
+        for k in range(r):
+            s -= gram[r, k] * weights[k]
+        weights[r] = s / gram[r, r]
+    for r in range(l - 1, -1, -1):  # back substitution L^T w = y
+        s = weights[r]
+        for k in range(r + 1, l):
+            s -= gram[k, r] * weights[k]
+        weights[r] = s / gram[r, r]
+    for j in range(d):
+        s = 0.0
+        for r in range(l):
+            s += jacobian[r, j] * weights[r]
+        step[j] = s
+    return True
+
+
+@numba.njit(cache=True)
+def gauss_newton_update(x, values, jacobian):
+    """``x -= J^T (J J^T + damping I)^-1 h`` in place (:func:`min_norm_step`).
+
+    Args:
+        x: The point, shape (d,), modified in place.
+        values: h at x, shape (l,).
+        jacobian: J at x, shape (l, d).
+
+    Returns:
+        Whether x moved (``False``, x unchanged, where :func:`min_norm_step` has no step).
+    """
+    l, d = jacobian.shape
+    step = np.empty(d)
+    if not min_norm_step(values, jacobian, step, np.empty((l, l)), np.empty(l)):
+        return False
+    for j in range(d):
+        x[j] -= step[j]
+    return True
+
+
+def source_digest() -> str:
+    """SHA-256 of this module's source: changes whenever the compiled functions above may have."""
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
