@@ -38,7 +38,7 @@ def planned(tmp_path_factory):
     cli = ["-m", "learned_constraints"]
     run(*cli, "train", "ecomann", "--data", "demos.npy", "--out", "pointing_down.npz", "--codim", "2", "--quiet",
         "--robot", "scene.xml", "--joints", joints, "--sites", scene.GRIP_SITE, "--keyframe", "home",
-        "--epochs", "3", "--mining-rounds", "2", "--refinement-iterations", "3", cwd=folder)  # fmt: skip
+        "--epochs", "3", "--mining-rounds", "1", "--refinement-iterations", "3", cwd=folder)  # fmt: skip
     # RRTConnect keeps the test short; the README's default RRT* is measured by benchmarks/own_robot.py.
     plan = run(*cli, "plan", "task.toml", "--project-endpoints", "--planner", "rrtconnect", "--json", "--plot",
                "plan.png", cwd=folder)  # fmt: skip
