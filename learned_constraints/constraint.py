@@ -220,7 +220,7 @@ class LearnedConstraint(ob.Constraint):
             return compiled_mlp.evaluator_kernels(model.compiled_evaluator(), ambient_dim, codim)[1]
         warnings.warn(
             f"{type(model).__name__} has neither mlp_layers() nor compiled_evaluator(); LearnedConstraint "
-            "falls back to evaluation='autograd' (about 100x slower per call).",
+            "falls back to evaluation='autograd' (torch per call, much slower than the compiled kernels).",
             RuntimeWarning,
             stacklevel=3,
         )
