@@ -266,7 +266,6 @@ class SequentialManifoldPlanner:
     ) -> list[tuple[np.ndarray, float]]:
         """Plan stage ``index`` from ``start``; returns (interpolated path (M, d), length) per kept end."""
         problem, options = self.problem, self.options
-        d = problem.ambient_dim
         own_goal = problem.stage_goal(index)
         if self._already_there(index, start):
             return [(start[None, :], 0.0)]
@@ -292,13 +291,19 @@ class SequentialManifoldPlanner:
         stop = _StopWhenConverged(planner, options.max_iterations, options.patience, options.improvement, budget)
         status = setup.solve(ob.PlannerTerminationCondition(stop))
         self.hit_time_cap |= stop.hit_time_cap
+        solved = status == ob.PlannerStatus.EXACT_SOLUTION
+        results = self._kept_paths(si, setup, planner, checker, index) if solved else []
+        # Counted after the paths are kept: simplifying and the final check of every point check too.
         self.n_collision_checks += checker.n_checks
-        if status != ob.PlannerStatus.EXACT_SOLUTION:
-            return []
-        if options.planner == "rrtconnect" or own_goal is not None:
+        return results
+
+    def _kept_paths(self, si, setup, planner, checker, index: int) -> list[tuple[np.ndarray, float]]:
+        """The solved stage's paths to keep, simplified and interpolated: (points (M, d), length) each."""
+        options, d = self.options, self.problem.ambient_dim
+        if options.planner == "rrtconnect" or self.problem.stage_goal(index) is not None:
             ends = [setup.getSolutionPath()]
         else:
-            ends = self._tree_paths(si, planner, following, d)
+            ends = self._tree_paths(si, planner, self.constraints[index + 1], d)
         results = []
         simplifier = og.PathSimplifier(si)
         for path in ends:
