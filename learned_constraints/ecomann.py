@@ -486,10 +486,15 @@ class ECoMaNN(LearnedManifold):
         """
         history, best_epoch = list(result.history), result.best_epoch
         mined = []
+        tree = cKDTree(normalised)
+        # Sparse samples (a robot's demonstrations in 7 joints) may lie farther apart than the reach:
+        # a zero between two of them is the manifold, not a spurious one.
+        spacing = float(np.median(tree.query(normalised, k=2)[0][:, 1]))
+        far_radius = max(training_set.reach, NEAR_DATA_SPACINGS * spacing)
         for _ in range(int(self.mining_rounds)):
             if result.interrupted:
                 break
-            n_mined = self._mine_spurious_zeros(X, normalised, training_set.data, training_set.reach, rng)
+            n_mined = self._mine_spurious_zeros(X, normalised, tree, training_set.data, far_radius, rng)
             mined.append(n_mined)
             if n_mined < MINING_STOP_SHARE * MINING_PROBES:
                 break
@@ -505,26 +510,22 @@ class ECoMaNN(LearnedManifold):
         return history, best_epoch, mined, result.interrupted
 
     def _mine_spurious_zeros(
-        self, X: np.ndarray, normalised: np.ndarray, data: dict, reach: float, rng: np.random.Generator
+        self, X: np.ndarray, normalised: np.ndarray, tree: cKDTree, data: dict, far_radius: float, rng
     ) -> int:
         """Project box probes with the current model; zeros far from the data become far-field points.
 
         Far-field points drawn at random rarely fall near a spurious zero set when l > 1 (it is
-        thin), but projections find it. Each converged probe farther from every sample than the
-        augmentation reach, and than :data:`NEAR_DATA_SPACINGS` median sample spacings (sparse
-        samples, e.g. a robot's demonstrations in 7 joints, lie farther apart than the reach: a zero
-        between two of them is the manifold, not a spurious one), replaces a random far-field point,
-        labelled with its offset from the nearest sample. Returns the number of such points.
+        thin), but projections find it. Each converged probe farther than ``far_radius`` from
+        every sample (``tree``: a KD-tree of the normalised samples) replaces a random far-field
+        point, labelled with its offset from the nearest sample. Returns the number of such points.
         """
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
         # The plain Gauss-Newton projection, no box and no retry: the spurious zeros it finds anywhere.
         projected, converged = LearnedManifold.project(self, probes, max_iter=50, bounds=None)
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
-        tree = cKDTree(normalised)
         offsets = nearest_sample_offsets(tree, normalised, spots)
-        spacing = float(np.median(tree.query(normalised, k=2)[0][:, 1]))
-        far = np.linalg.norm(offsets, axis=1) > max(reach, NEAR_DATA_SPACINGS * spacing)
+        far = np.linalg.norm(offsets, axis=1) > far_radius
         spots, offsets = spots[far], offsets[far]
         far_points, far_offsets = data["far_points"], data["far_offsets"]
         n_rows, n_far = far_points.shape[:2]
