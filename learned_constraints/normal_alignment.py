@@ -222,9 +222,10 @@ def align_to_feature_directions(normal_bases: npt.ArrayLike, feature_jacobians: 
             f"{jacobians.shape}."
         )
     codim = bases.shape[2]
-    images, _ = np.linalg.qr(jacobians @ bases)  # (N, n, l), orthonormal
+    moved = jacobians @ bases  # (N, n, l): dphi/dx N_i
+    images, _ = np.linalg.qr(moved)  # orthonormal bases of their spans
     _, vectors = np.linalg.eigh(np.einsum("iak,ibk->ab", images, images))
     directions = vectors[:, ::-1][:, :codim]
-    overlap = np.einsum("idk,ifd,fm->ikm", bases, jacobians, directions)
+    overlap = moved.transpose(0, 2, 1) @ directions  # (N, l, l): N_i^T (dphi/dx)^T D
     left, _, right = np.linalg.svd(overlap)
     return np.ascontiguousarray(bases @ (left @ right))
