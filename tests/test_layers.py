@@ -1,8 +1,8 @@
 """Imports run one way: learned_constraints (models, their OMPL constraint) at the bottom, then
 problems (manifolds, robots, scenes and their validity checking, datasets, problem definitions),
 then planners (SMP), then learned_constraints_cli (the command line and the benchmark runner),
-then the benchmark scripts. The one exception is ``python -m learned_constraints``, the command
-line's second entry point (learned_constraints/__main__.py)."""
+then the benchmark scripts, with no exception: ``python -m learned_constraints`` finds the command
+line through the installed console script, not by an import."""
 
 import ast
 from pathlib import Path
@@ -12,8 +12,6 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 LAYERS = ("learned_constraints", "problems", "planners", "learned_constraints_cli", "benchmarks")
 """Packages from the bottom up: each may import those before it, never those after it."""
-ENTRY_POINTS = {"learned_constraints/__main__.py": {"learned_constraints_cli"}}
-"""Modules allowed to import upwards, and what."""
 
 
 def _imported_packages(path: Path) -> set[str]:
@@ -36,5 +34,5 @@ def _modules():
 @pytest.mark.parametrize("layer, package, path", list(_modules()), ids=lambda v: str(v)[-60:])
 def test_no_module_imports_a_package_above_its_own(layer, package, path):
     relative = path.relative_to(REPO).as_posix()
-    above = set(LAYERS[layer + 1 :]) - ENTRY_POINTS.get(relative, set())
+    above = set(LAYERS[layer + 1 :])
     assert not (_imported_packages(path) & above), f"{relative} imports {sorted(_imported_packages(path) & above)}"
