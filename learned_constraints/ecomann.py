@@ -375,8 +375,7 @@ class ECoMaNN(LearnedManifold):
         if self.features_ is None:
             return mlp_value_and_jacobian(network, points)
         features, feature_jacobians = self._network_inputs(points) if inputs is None else inputs
-        outputs, jacobians = mlp_value_and_jacobian(network, features)
-        return outputs, jacobians @ feature_jacobians
+        return mlp_value_and_jacobian(network, features, feature_jacobians)
 
     def _add_network_inputs(self, data: dict[str, torch.Tensor], prefix: str) -> None:
         """With features: ``data[prefix + "_inputs"]`` and its Jacobians at ``data[prefix + "_points"]``

@@ -76,12 +76,17 @@ class ECoMaNNLossWeights:
                 raise InvalidOption(f"Loss weight '{name}' must be a number >= 0, got {value!r}.")
 
 
-def mlp_value_and_jacobian(network: TanhMLP, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Output and input Jacobian of a tanh MLP, forward mode, differentiable.
+def mlp_value_and_jacobian(
+    network: TanhMLP, inputs: torch.Tensor, input_jacobians: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Output and Jacobian of a tanh MLP, forward mode, differentiable.
 
     Args:
         network: The MLP.
-        inputs: Shape (M, d).
+        inputs: Shape (M, n).
+        input_jacobians: d inputs / d x (M, n, d) when the inputs are functions of points x, or None:
+            the Jacobian is then with respect to the inputs (d = n). The d tangents are carried
+            through the layers rather than the n of the inputs, which costs d/n as much.
 
     Returns:
         ``(outputs (M, l), jacobians (M, l, d))``.
@@ -89,8 +94,11 @@ def mlp_value_and_jacobian(network: TanhMLP, inputs: torch.Tensor) -> tuple[torc
     layers = list(network.layers)
     first = layers[0]
     hidden = torch.tanh(first(inputs))
-    # tangents[k] = d hidden / d q_k, shape (d, M, width): every layer is one large matrix product.
-    tangents = first.weight.T[:, None, :] * (1.0 - hidden**2)[None]
+    # tangents[k] = d hidden / d x_k, shape (d, M, width): every layer is one large matrix product.
+    if input_jacobians is None:
+        tangents = first.weight.T[:, None, :] * (1.0 - hidden**2)[None]
+    else:
+        tangents = (first.weight @ input_jacobians).permute(2, 0, 1) * (1.0 - hidden**2)[None]
     for layer in layers[1:-1]:
         hidden = torch.tanh(layer(hidden))
         tangents = (tangents @ layer.weight.T) * (1.0 - hidden**2)[None]

@@ -72,6 +72,18 @@ def test_forward_mode_jacobian_matches_autograd(sphere_model):
     torch.testing.assert_close(values, model.network_(Q))
 
 
+def test_forward_mode_jacobian_through_input_jacobians_is_the_chain_rule(sphere_model):
+    model, X = sphere_model
+    rng = np.random.default_rng(2)
+    inputs = torch.from_numpy(X[:20].copy())
+    input_jacobians = torch.from_numpy(rng.normal(size=(20, 3, 5)))  # d inputs / dx for 5 coordinates x
+    values, jacobians = mlp_value_and_jacobian(model.network_, inputs, input_jacobians)
+    _, with_respect_to_inputs = mlp_value_and_jacobian(model.network_, inputs)
+    assert jacobians.shape == (20, 1, 5)
+    torch.testing.assert_close(jacobians, with_respect_to_inputs @ input_jacobians, rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(values, model.network_(inputs))
+
+
 def test_save_and_load_round_trip(sphere_model, tmp_path):
     model, X = sphere_model
     path = tmp_path / "sphere.npz"
