@@ -18,7 +18,12 @@ NAV_RADIUS = 1.0
 
 @dataclass(frozen=True)
 class DatasetInfo:
-    """One dataset: its size in the paper, dimensions, kind and the constraint in words."""
+    """One dataset: its size in the paper, dimensions, kind and the constraint in words.
+
+    ``robot`` names the robot whose joints the points hold (``None``: plain coordinates), and
+    ``sites`` the sites of that robot that carry what the task is about (the tool, the tray): a
+    model learned from the dataset sees their poses (:func:`problems.datasets.site_features`).
+    """
 
     name: str
     default_n: int
@@ -27,6 +32,7 @@ class DatasetInfo:
     kind: str
     constraint: str
     robot: str | None = None
+    sites: tuple[str, ...] = ()
 
 
 DATASETS: dict[str, DatasetInfo] = {
@@ -59,6 +65,7 @@ DATASETS: dict[str, DatasetInfo] = {
             f"3-DOF arm (arm3: yaw, pitch, pitch): site 'ee' on the plane "
             f"z = {PLANE_OFFSET} m; h = p_z - {PLANE_OFFSET}.",
             "arm3",
+            ("ee",),
         ),
         DatasetInfo(
             "orient",
@@ -69,6 +76,7 @@ DATASETS: dict[str, DatasetInfo] = {
             "6-DOF arm (arm6): z-axis of site 'ee' (the axis of a "
             "grasped cup) straight up; h = 2 (z_x, z_y) / (1 + z_z).",
             "arm6",
+            ("ee",),
         ),
         DatasetInfo(
             "tilt",
@@ -80,6 +88,7 @@ DATASETS: dict[str, DatasetInfo] = {
             f"at most 2 atan({TILT_TOLERANCE}/2) = 5.72 deg, i.e. ||2 (z_x, z_y) / (1 + z_z)|| <= "
             f"{TILT_TOLERANCE}; targets uniform in that disc of the stereographic plane.",
             "arm6",
+            ("ee",),
         ),
         DatasetInfo(
             "handover",
@@ -91,6 +100,7 @@ DATASETS: dict[str, DatasetInfo] = {
             "on 2 slide joints (q[6:8] = base x, y): site 'ee' coincides with the mobile robot's site 'tray' "
             "and its z-axis is straight up; h = [p_ee - p_tray, 2 (z_x, z_y) / (1 + z_z)].",
             "handover",
+            ("ee", "tray"),
         ),
     )
 }

@@ -38,6 +38,7 @@ from tqdm.auto import tqdm
 
 from learned_constraints.data_files import write_dataset
 from learned_constraints.exceptions import InvalidOption
+from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints.projection import project_points
 
 from .analytic import Sphere, UnitCircle3D
@@ -154,6 +155,19 @@ def ground_truth_for(meta: dict[str, Any]):
     if info.name == "tilt":
         return TiltCone(Kinematics(load_model("arm6")), parameters.get("tolerance", TILT_TOLERANCE))
     return Handover(Kinematics(load_model("handover"), sites=("ee", "tray")))
+
+
+def site_features(name: str) -> KinematicFeatures | None:
+    """The poses of dataset ``name``'s sites (see :class:`~problems.dataset_catalog.DatasetInfo`) as
+    functions of its points, for ``ECoMaNN(features=...)``; ``None`` for a dataset without a robot.
+
+    Raises:
+        UnknownName: ``name`` is not a dataset of this project.
+    """
+    info = dataset_info(name)
+    if info.robot is None:
+        return None
+    return KinematicFeatures.from_model(load_model(info.robot), robot_info(info.robot).joint_names, info.sites)
 
 
 # ---- generators ------------------------------------------------------------------------------

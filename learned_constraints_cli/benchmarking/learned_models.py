@@ -3,7 +3,8 @@
 ``--constraint ecomann`` / ``vae`` without a model: generate the scenario's dataset, train the
 model with the learnable stage's co-dimension, and cache it under ``cache_dir`` with a name
 built from the kind, the dataset and the hash of the training points. Every run (in every worker
-process) then loads that same file, so all runs plan on one model.
+process) then loads that same file, so all runs plan on one model. On a robot's dataset ECoMaNN
+sees the poses of the dataset's sites (:func:`problems.datasets.site_features`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,17 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
+import torch
+
+import learned_constraints
+from learned_constraints.data_files import data_hash
+from learned_constraints.ecomann import ECoMaNN
 from learned_constraints.exceptions import InvalidOption
+from learned_constraints.kinematic_features import KinematicFeatures
+from learned_constraints.vae import PRESETS, VAE
+from problems.datasets import generate_dataset, site_features
+from problems.registry import get_problem
 
 from .registry import Scenario
 
@@ -41,11 +52,8 @@ def check_constraint_spec(spec: str) -> None:
 def _estimator(kind: str, q, scenario: Scenario, codim: int, progress: bool):
     """The unfitted model that ``kind`` trains on the scenario's points q (N, d)."""
     if kind == "ecomann":
-        from learned_constraints.ecomann import ECoMaNN
-
-        return ECoMaNN(codim=codim, seed=scenario.training_seed, progress=progress)
-    from learned_constraints.vae import PRESETS, VAE
-
+        features = site_features(scenario.dataset)
+        return ECoMaNN(codim=codim, features=features, seed=scenario.training_seed, progress=progress)
     latent_dim = q.shape[1] - codim
     preset = PRESETS.get(scenario.dataset)
     if preset is not None and preset.latent_dim == latent_dim:
@@ -59,15 +67,29 @@ def _settings_hash(estimator) -> str:
     The settings alone miss defaults that live in the code (``loss_weights=None`` stands for
     whatever the library's default weights are), so every ``.py`` file of the package counts.
     """
-    import learned_constraints
-
     settings = {name: value for name, value in vars(estimator).items() if name != "progress"}
     text = json.dumps(
         [type(estimator).__name__, settings, _source_hash(Path(learned_constraints.__file__).parent)],
         sort_keys=True,
-        default=repr,
+        default=_setting_text,
     )
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _setting_text(value) -> str:
+    """A text that stands for a setting JSON cannot hold, the same in every process.
+
+    Kinematic features stand for their names and the SHA-256 of their chain arrays (their default
+    ``repr`` holds a memory address); anything else for its ``repr``.
+    """
+    if isinstance(value, KinematicFeatures):
+        meta, arrays = value.to_checkpoint()
+        digest = hashlib.sha256()
+        for name in sorted(arrays):
+            digest.update(name.encode())
+            digest.update(np.ascontiguousarray(arrays[name]).tobytes())
+        return json.dumps([meta, digest.hexdigest()], sort_keys=True)
+    return repr(value)
 
 
 def _source_hash(package: Path) -> str:
@@ -91,10 +113,6 @@ def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLik
     Returns:
         Path of the ``.npz`` checkpoint, ``<kind>-<dataset>-n<N>-s<seed>-<data hash>-<settings hash>.npz``.
     """
-    from learned_constraints.data_files import data_hash
-    from problems.datasets import generate_dataset
-    from problems.registry import get_problem
-
     if kind not in LEARNED_KINDS:
         raise InvalidOption(f"Can only train {' or '.join(LEARNED_KINDS)} models, got '{kind}'.")
     problem = get_problem(scenario.problem)
@@ -108,8 +126,6 @@ def cached_model_path(kind: str, scenario: Scenario, cache_dir: str | os.PathLik
     name = f"{kind}-{scenario.dataset}-n{len(q)}-s{scenario.training_seed}"
     path = cache_dir / f"{name}-{data_hash(q)[:12]}-{_settings_hash(estimator)[:8]}.npz"
     if not path.is_file():
-        import torch
-
         torch.set_num_threads(1)
         estimator.fit(q)
         estimator.save(path)

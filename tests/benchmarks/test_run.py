@@ -171,3 +171,17 @@ def test_the_source_hash_follows_every_edit_of_the_library(tmp_path):
     assert _source_hash(tmp_path) == reference
     (tmp_path / "a.py").write_text("WEIGHT = 3.0\n")  # a default changed in the code
     assert _source_hash(tmp_path) != reference
+
+
+def test_a_robot_scenarios_ecomann_sees_its_datasets_sites_and_keeps_one_name():
+    import numpy as np
+
+    from learned_constraints_cli.benchmarking.learned_models import _estimator, _settings_hash
+
+    scenario = get_scenario("handover")
+    q = np.zeros((10, 8))
+    estimator = _estimator("ecomann", q, scenario, 5, progress=False)
+    assert estimator.features.site_names == ("ee", "tray")
+    # The features' hash is their content, not where they sit in memory: a second process names it alike.
+    assert _settings_hash(_estimator("ecomann", q, scenario, 5, progress=False)) == _settings_hash(estimator)
+    assert _estimator("ecomann", np.zeros((10, 3)), get_scenario("hourglass"), 1, progress=False).features is None

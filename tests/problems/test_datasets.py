@@ -3,6 +3,7 @@ points are locally of the dimension the metadata claims, and bad requests fail c
 
 import json
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -10,7 +11,8 @@ from scipy.spatial import cKDTree
 from learned_constraints.data_files import read_points
 from learned_constraints.exceptions import InvalidOption, UnknownName
 from problems.dataset_catalog import DATASETS, dataset_names
-from problems.datasets import generate_dataset, ground_truth_for, write_generated_dataset
+from problems.datasets import generate_dataset, ground_truth_for, site_features, write_generated_dataset
+from problems.robots import load_model
 
 SMALL = {"nav": 400, "sphere": 400, "circle": 300, "plane": 400, "orient": 600, "tilt": 300, "handover": 300}
 
@@ -117,3 +119,25 @@ def test_errors():
         generate_dataset("nav", n=5, seed=1.5)
     with pytest.raises(InvalidOption, match="only .* of 500 valid points after 100 candidates"):
         generate_dataset("orient", n=500, max_attempts=100, progress=False)
+
+
+@pytest.mark.parametrize("name", [name for name in sorted(SMALL) if DATASETS[name].robot is not None])
+def test_site_features_are_the_mujoco_poses_of_the_datasets_sites(generated, name):
+    q, _ = generated[name]
+    features = site_features(name)
+    info = DATASETS[name]
+    assert features.site_names == info.sites and features.ambient_dim == info.ambient_dim
+    model = load_model(info.robot)
+    data = mujoco.MjData(model)
+    values, _ = features.value_and_jacobian(q[:5])
+    for row, point in zip(values, q[:5]):
+        data.qpos[: len(point)] = point
+        mujoco.mj_kinematics(model, data)
+        for index, site in enumerate(info.sites):
+            pose = row[12 * index : 12 * (index + 1)]
+            np.testing.assert_allclose(pose[:3], data.site(site).xpos, atol=1e-9)
+            np.testing.assert_allclose(pose[3:], data.site(site).xmat, atol=1e-9)
+
+
+def test_datasets_without_a_robot_have_no_site_features():
+    assert site_features("sphere") is None and site_features("circle") is None
