@@ -159,3 +159,15 @@ def test_the_own_robot_benchmark_writes_its_table_and_picture(tmp_path, monkeypa
     # The picture of seed 0 goes beside the page, not into the repository's docs/figures.
     assert (tmp_path / "figures" / "own-robot.png").stat().st_size > 10_000
     assert (repository_figure.stat().st_mtime_ns if repository_figure.exists() else None) == before
+
+
+def test_the_planning_benchmark_writes_its_table_and_picture(tmp_path):
+    arguments = ("--problems", "hourglass", "--constraints", "analytic", "--runs", "1", "--time", "5")
+    text = _write_in_small_form("benchmarks.planning", *arguments, "--workers", "1", page=tmp_path / "results.md")
+    assert "## Planning benchmark: the built-in problems, analytic and learned" in text
+    assert len(_rows(text, r"\| hourglass \| analytic \| [01]/1 \| .* \|")) == 1  # solved or not, one row
+    assert (
+        "Measured by `python -m benchmarks.planning --problems hourglass --constraints analytic --runs 1 --time 5 "
+        "--workers 1 --write` on " in text
+    )
+    assert (tmp_path / "figures" / "planning.png").stat().st_size > 10_000
