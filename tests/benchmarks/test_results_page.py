@@ -171,3 +171,18 @@ def test_the_planning_benchmark_writes_its_table_and_picture(tmp_path):
         "--workers 1 --write` on " in text
     )
     assert (tmp_path / "figures" / "planning.png").stat().st_size > 10_000
+
+
+def test_the_accuracy_benchmark_writes_its_table(tmp_path):
+    arguments = ("--datasets", "sphere", "plane", "--n", "100", "--epochs", "1", "--mining-rounds", "0")
+    arguments += ("--refinement-iterations", "0", "--probes", "50")
+    text = _write_in_small_form("benchmarks.ecomann_accuracy", *arguments, page=tmp_path / "results.md")
+    assert "## ECoMaNN's accuracy on the datasets" in text
+    assert "with its defaults except epochs 1, mining_rounds 0, refinement_iterations 0, one torch thread" in text
+    scores = r"\d+\.\d % \| .* \| \d+ s \| 1 \|"
+    assert len(_rows(text, r"\| sphere \| 100 \| 3 \| 1 \(\d\) \| coordinates \| " + scores)) == 1
+    assert len(_rows(text, r"\| plane \| 100 \| 3 \| 1 \(\d\) \| site poses \(ee\) \| " + scores)) == 1
+    assert (
+        "Measured by `python -m benchmarks.ecomann_accuracy --datasets sphere plane --n 100 --epochs 1 "
+        "--mining-rounds 0 --refinement-iterations 0 --probes 50 --write` on " in text
+    )
