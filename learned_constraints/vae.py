@@ -27,6 +27,7 @@ from .learned_manifold import LearnedManifold
 from .networks import TanhMLP
 from .training import TrainingOptions, train_module
 from .vae_compiled import build_vae_evaluator
+from .validation import check_samples
 
 PAPER_BETA = 0.25
 """The paper's KL weight (with its fixed decoder variance)."""
@@ -396,8 +397,6 @@ class VAE(LearnedManifold):
             InvalidOption: latent_dim outside 1..d, or a bad training option.
             InvalidData: Bad samples (wrong shape, NaN or inf, fewer than 10, all equal).
         """
-        from .validation import check_samples
-
         _check_latent_dim(self.latent_dim)
         options = self._training_options()
         if not isinstance(self.refinement_steps, (int, np.integer)) or self.refinement_steps < 0:
@@ -463,8 +462,6 @@ class VAE(LearnedManifold):
 
     def decode(self, Z: npt.ArrayLike) -> np.ndarray:
         """Decoder. Z: latent points, shape (N, m) -> configurations, shape (N, d)."""
-        from .validation import check_samples
-
         self._check_fitted()
         Z = check_samples(Z, ambient_dim=self.latent_dim, name="Z")
         with torch.no_grad():

@@ -12,7 +12,7 @@ ground-truth manifold per stage is optional: it is used to check the endpoints a
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import ompl.base as ob
@@ -130,8 +130,6 @@ class Problem:
 
     def with_endpoints(self, start: Sequence[float] | None = None, goal: Sequence[float] | None = None) -> Problem:
         """A copy with another start and/or goal, e.g. for a user's own query."""
-        from dataclasses import replace
-
         return replace(
             self,
             start=self.start if start is None else np.asarray(start, dtype=np.float64),

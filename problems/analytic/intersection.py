@@ -9,6 +9,8 @@ import numpy as np
 from learned_constraints.exceptions import DimensionMismatch
 
 from .base import AnalyticManifold
+from .plane import Plane
+from .sphere import Sphere
 
 
 class Intersection(AnalyticManifold):
@@ -35,7 +37,4 @@ class Intersection(AnalyticManifold):
 
 def UnitCircle3D() -> Intersection:
     """The unit circle x^2 + y^2 = 1 in the plane z = 0 of R^3 (l = 2), the paper's 'circle'."""
-    from .plane import Plane
-    from .sphere import Sphere
-
     return Intersection([Sphere((0.0, 0.0, 0.0), 1.0), Plane((0.0, 0.0, 1.0), 0.0)], name="circle")
