@@ -23,8 +23,9 @@ CASES = {
     ),
     "import planners": "import planners",
     "plan hourglass --constraint analytic, up to the first solve": (
-        "from learned_constraints_cli.cli import build_parser\nimport planners.smp, planners.learned_stages\n"
-        "from problems.registry import get_problem\nget_problem('hourglass')"
+        "from learned_constraints_cli.cli import build_parser\n"
+        "args = build_parser('plan').parse_args(['plan', 'hourglass', '--constraint', 'analytic'])\n"
+        "from problems.registry import get_problem\nget_problem(args.problem)"
     ),
     "import learned_constraints; lc.ECoMaNN (torch)": "import learned_constraints as lc\nlc.ECoMaNN",
 }

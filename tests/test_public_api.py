@@ -16,12 +16,32 @@ def test_all_names_import(package):
 
 
 def test_console_entry_point_runs_help(capsys):
-    from learned_constraints_cli.cli import main
+    from learned_constraints_cli.cli import COMMANDS, main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--help"])
     assert exit_info.value.code == 0
-    assert "plan" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    for name, help_text in COMMANDS.items():
+        assert name in out and help_text.split()[0] in out
+
+
+def test_a_command_help_shows_its_arguments(capsys):
+    from learned_constraints_cli.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["plan", "--help"])
+    assert exit_info.value.code == 0
+    out = capsys.readouterr().out
+    assert "sequential manifold planning" in out and "--constraint" in out
+
+
+def test_build_parser_rejects_an_unknown_command():
+    from learned_constraints.exceptions import UnknownName
+    from learned_constraints_cli.cli import build_parser
+
+    with pytest.raises(UnknownName, match="Unknown command 'nope'. Available: benchmark, dataset"):
+        build_parser("nope")
 
 
 def _modules_after(statement: str) -> set[str]:
@@ -36,9 +56,10 @@ def _modules_after(statement: str) -> set[str]:
     [
         "import learned_constraints, planners, problems",
         "from learned_constraints_cli.cli import build_parser; build_parser()",
+        "from learned_constraints_cli.cli import build_parser; build_parser('plan').parse_args(['plan', 'hourglass'])",
         "from problems import get_problem; from planners import plan; get_problem('hourglass')",
     ],
-    ids=["packages", "cli-parser", "analytic-problem"],
+    ids=["packages", "cli-parser", "cli-plan-parser", "analytic-problem"],
 )
 def test_analytic_planning_and_the_cli_start_without_torch(statement):
     assert "torch" not in _modules_after(statement)

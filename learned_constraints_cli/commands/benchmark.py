@@ -10,17 +10,16 @@ import os
 import sys
 from pathlib import Path
 
+from learned_constraints_cli.benchmarking.run import BenchmarkOptions, run_benchmark
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "benchmark",
-        help="benchmark problems with analytic and learned constraints (OMPL log, CSV, summary)",
-        description=(
-            "Plan each problem RUNS times per constraint, each run in a fresh process with its own seed. "
-            "Writes DIR/results.csv (a row per run, kept as runs finish), DIR/results.log (OMPL benchmark log "
-            "for ompl_benchmark_statistics / Planner Arena), DIR/ompl/<problem>.log, DIR/summary.md and "
-            "DIR/summary.png. Exit 0: every run finished; 1: some runs crashed; 2: bad input."
-        ),
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``benchmark`` sub-parser's description, arguments and ``run``."""
+    parser.description = (
+        "Plan each problem RUNS times per constraint, each run in a fresh process with its own seed. "
+        "Writes DIR/results.csv (a row per run, kept as runs finish), DIR/results.log (OMPL benchmark log "
+        "for ompl_benchmark_statistics / Planner Arena), DIR/ompl/<problem>.log, DIR/summary.md and "
+        "DIR/summary.png. Exit 0: every run finished; 1: some runs crashed; 2: bad input."
     )
     parser.add_argument(
         "--problem",
@@ -71,10 +70,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # Deferred: the runner imports the planners and MuJoCo, which `--help` should not wait for.
-    from learned_constraints_cli.benchmarking import run as runner
-
-    options = runner.BenchmarkOptions(
+    options = BenchmarkOptions(
         problems=tuple(args.problem),
         constraints=tuple(args.constraint),
         out=Path(args.out),
@@ -90,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
     )
     try:
-        report = runner.run_benchmark(options)
+        report = run_benchmark(options)
     except KeyboardInterrupt:
         # The finished runs are already in results.csv. Exit at once: after an interrupt the
         # process pool's manager thread can block the interpreter's exit (CPython joins it).

@@ -6,15 +6,17 @@ import argparse
 import sys
 import time
 
+from learned_constraints.atomic_files import check_writable_destination
+from learned_constraints.exceptions import InvalidOption
+from problems.dataset_catalog import DATASETS, dataset_info
+from problems.datasets import generate_dataset, write_generated_dataset
 
-def add_parser(subparsers) -> None:
-    from problems.dataset_catalog import DATASETS
 
-    parser = subparsers.add_parser(
-        "dataset",
-        help="generate a dataset (.npz of on-constraint configurations with metadata)",
-        description="Sample configurations, project them onto the constraint, reject collisions and "
-        "joint-limit violations, and write FILE (.npz with q (N, d) and a JSON meta).",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``dataset`` sub-parser's description, arguments and ``run``."""
+    parser.description = (
+        "Sample configurations, project them onto the constraint, reject collisions and "
+        "joint-limit violations, and write FILE (.npz with q (N, d) and a JSON meta)."
     )
     parser.add_argument("name", help="dataset: " + ", ".join(sorted(DATASETS)))
     parser.add_argument("--out", required=True, metavar="FILE", help="output .npz (its folder must exist)")
@@ -25,11 +27,6 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from learned_constraints.atomic_files import check_writable_destination
-    from learned_constraints.exceptions import InvalidOption
-    from problems.dataset_catalog import dataset_info
-    from problems.datasets import generate_dataset, write_generated_dataset
-
     info = dataset_info(args.name)
     if args.n is not None and args.n < 1:
         raise InvalidOption(f"--n must be >= 1, got {args.n}.")

@@ -12,14 +12,20 @@ import json
 import sys
 from typing import Any
 
+from learned_constraints.checkpoints import load
+from learned_constraints.data_files import read_points
+from learned_constraints.evaluation import evaluate_projection
+from learned_constraints.exceptions import UnknownName
+from learned_constraints.vae_evaluation import evaluate_vae
+from problems.datasets import ground_truth_for
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "evaluate",
-        help="projection success and Table I statistics of a learned model on a dataset",
-        description="Project 1000 points drawn uniformly in the bounding box of FILE with MODEL (kept to the "
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``evaluate`` sub-parser's description, arguments and ``run``."""
+    parser.description = (
+        "Project 1000 points drawn uniformly in the bounding box of FILE with MODEL (kept to the "
         "box of MODEL's training data unless --no-box); a probe succeeds when the projection converges "
-        "within 0.1 of the dataset's true manifold.",
+        "within 0.1 of the dataset's true manifold."
     )
     parser.add_argument("model", metavar="MODEL", help="model file written by `learned-constraints train`")
     parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
@@ -38,12 +44,6 @@ def ground_truth_of(meta: dict[str, Any]):
     """The dataset's true constraint, or ``None`` when the metadata names none we know."""
     if not meta:
         return None
-    from learned_constraints.exceptions import UnknownName
-
-    try:
-        from problems.datasets import ground_truth_for
-    except ImportError:
-        return None
     try:
         return ground_truth_for(meta)
     except UnknownName:
@@ -51,10 +51,6 @@ def ground_truth_of(meta: dict[str, Any]):
 
 
 def run(args: argparse.Namespace) -> int:
-    from learned_constraints.checkpoints import load
-    from learned_constraints.data_files import read_points
-    from learned_constraints.evaluation import evaluate_projection
-
     model = load(args.model)
     X, meta = read_points(args.data)
     ground_truth = ground_truth_of(meta)
@@ -62,8 +58,6 @@ def run(args: argparse.Namespace) -> int:
         ground_truth = None
     vae_report = None
     if ground_truth is not None and getattr(model, "checkpoint_kind", None) == "vae":
-        from learned_constraints.vae_evaluation import evaluate_vae
-
         vae_report = evaluate_vae(model, X, ground_truth, kind=meta.get("kind", "equality"), seed=args.seed)
     bounds = None if args.no_box else "data"
     report = evaluate_projection(model, X, ground_truth, n_probes=args.probes, seed=args.seed, bounds=bounds)

@@ -5,16 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 
+from learned_constraints.checkpoints import load
+from learned_constraints.cpp_export import export_cpp
+
 FORMATS = ("cpp",)
 
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "export",
-        help="write a model as a self-contained C++ ompl::base::Constraint header",
-        description="Write DIR/<CLASS>.h, a header-only ompl::base::Constraint with the network's weights "
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``export`` sub-parser's description, arguments and ``run``."""
+    parser.description = (
+        "Write DIR/<CLASS>.h, a header-only ompl::base::Constraint with the network's weights "
         "baked in (needs only OMPL and Eigen), and DIR/README.md with a CMake snippet. "
-        "Models that are one tanh MLP (ECoMaNN) can be exported; VAEs cannot yet.",
+        "Models that are one tanh MLP (ECoMaNN) can be exported; VAEs cannot yet."
     )
     parser.add_argument("model", metavar="MODEL", help="a model file written by `learned-constraints train`")
     parser.add_argument("--format", choices=FORMATS, default="cpp", help="output format (default: cpp)")
@@ -31,9 +33,6 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from learned_constraints.checkpoints import load
-    from learned_constraints.cpp_export import export_cpp
-
     model = load(args.model)
     header = export_cpp(model, args.out, class_name=args.class_name)
     sys.stdout.write(

@@ -6,12 +6,20 @@ import argparse
 import json
 import sys
 
+import ompl.util as ou
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "plan",
-        help="plan a problem with SMP (OMPL RRT* on each manifold)",
-        description="Plan PROBLEM with sequential manifold planning. Exit 0: solved; 1: no plan found; 2: bad input.",
+from learned_constraints.atomic_files import check_writable_destination
+from learned_constraints.exceptions import InvalidOption
+from planners.learned_stages import constraints_with_model
+from planners.options import SMPOptions
+from planners.smp import plan
+from problems.registry import get_problem
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``plan`` sub-parser's description, arguments and ``run``."""
+    parser.description = (
+        "Plan PROBLEM with sequential manifold planning. Exit 0: solved; 1: no plan found; 2: bad input."
     )
     parser.add_argument(
         "problem", help="problem name, e.g. hourglass, hourglass-obstacles, or a task file TASK.toml (your own robot)"
@@ -36,16 +44,6 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import ompl.util as ou
-
-    from learned_constraints.atomic_files import check_writable_destination
-    from learned_constraints.exceptions import InvalidOption
-    from planners.learned_stages import constraints_with_model
-    from planners.options import SMPOptions
-    from planners.smp import plan
-    from problems.registry import get_problem
-    from problems.task_file import load_task
-
     ou.setLogLevel(ou.LOG_ERROR)
     options = SMPOptions(
         planner=args.planner, time_limit=args.time, seed=args.seed, project_endpoints=args.project_endpoints
@@ -53,7 +51,14 @@ def run(args: argparse.Namespace) -> int:
     is_task = args.problem.endswith(".toml")
     if is_task and args.constraint != "analytic":
         raise InvalidOption("A task file names each stage's constraint itself: drop --constraint.")
-    problem = load_task(args.problem) if is_task else get_problem(args.problem)
+    if is_task:
+        # Deferred, measured: task files load learned models (numba), which an analytic plan must not
+        # wait for (benchmarks/startup.py times its start).
+        from problems.task_file import load_task
+
+        problem = load_task(args.problem)
+    else:
+        problem = get_problem(args.problem)
     if args.plot:
         check_writable_destination(args.plot)
     constraints = None if args.constraint == "analytic" else constraints_with_model(problem, args.constraint)
@@ -92,6 +97,8 @@ def _plot(problem, result, constraints, out: str) -> None:
     if problem.plot is not None:
         problem.plot(problem, result, out)
         return
+    # Deferred, measured: matplotlib, which a plan without --plot must not wait for
+    # (benchmarks/startup.py times an analytic plan's start).
     from planners.plotting import plot_plan_3d
 
     plot_plan_3d(problem, result, out, constraints)

@@ -13,7 +13,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from learned_constraints.exceptions import InvalidOption
+from learned_constraints.atomic_files import check_writable_destination
+from learned_constraints.data_files import read_points
+from learned_constraints.ecomann import ECoMaNN
+from learned_constraints.exceptions import InvalidOption, unknown_name_error
+from learned_constraints.kinematic_features import KinematicFeatures
+from learned_constraints.vae import VAE
 
 
 @dataclass(frozen=True)
@@ -75,8 +80,6 @@ class TrainCommandOptions:
 
 def build_ecomann(options: TrainCommandOptions):
     """An unfitted :class:`~learned_constraints.ECoMaNN` for these options."""
-    from learned_constraints.ecomann import ECoMaNN
-
     if options.latent_dim is not None:
         raise InvalidOption(
             "--latent-dim is a VAE option; ECoMaNN learns l constraints instead. Use --codim L "
@@ -86,8 +89,6 @@ def build_ecomann(options: TrainCommandOptions):
         raise InvalidOption("--beta is the VAE's KL weight; ECoMaNN has no such option.")
     kwargs = {"codim": options.codim, "seed": options.seed, "progress": options.progress}
     if options.robot is not None:
-        from learned_constraints.kinematic_features import KinematicFeatures
-
         kwargs["features"] = KinematicFeatures.from_mjcf(
             options.robot, options.joints, options.sites, keyframe=options.keyframe
         )
@@ -104,8 +105,6 @@ def build_ecomann(options: TrainCommandOptions):
 
 def build_vae(options: TrainCommandOptions):
     """An unfitted :class:`~learned_constraints.VAE`; its fit rejects latent_dim >= d."""
-    from learned_constraints.vae import VAE
-
     if options.codim is not None:
         raise InvalidOption("--codim is an ECoMaNN option; a VAE's co-dimension is d - latent_dim. Use --latent-dim M.")
     if options.robot is not None:
@@ -127,12 +126,11 @@ def build_vae(options: TrainCommandOptions):
 MODEL_BUILDERS: dict[str, Callable[[TrainCommandOptions], object]] = {"ecomann": build_ecomann, "vae": build_vae}
 
 
-def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "train",
-        help="learn a constraint from on-manifold samples and save the model",
-        description="Fit a learned constraint to the points in FILE and write the model to MODEL "
-        "(atomically: a failed or interrupted run leaves an existing MODEL as it was).",
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``train`` sub-parser's description, arguments and ``run``."""
+    parser.description = (
+        "Fit a learned constraint to the points in FILE and write the model to MODEL "
+        "(atomically: a failed or interrupted run leaves an existing MODEL as it was)."
     )
     parser.add_argument("kind", help="model kind: " + ", ".join(sorted(MODEL_BUILDERS)))
     parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
@@ -216,10 +214,6 @@ def _save_interrupted(model, out: Path) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from learned_constraints.atomic_files import check_writable_destination
-    from learned_constraints.data_files import read_points
-    from learned_constraints.exceptions import unknown_name_error
-
     if args.kind not in MODEL_BUILDERS:
         raise unknown_name_error("model kind", args.kind, MODEL_BUILDERS)
     options = TrainCommandOptions(
