@@ -15,6 +15,17 @@ import sys
 import time
 from pathlib import Path
 
+import ompl.util as ou
+
+import learned_constraints as lc
+from learned_constraints.data_files import write_dataset
+from learned_constraints.evaluation import evaluate_projection
+from learned_constraints.level_set_plot import plot_level_sets
+from planners import SMPOptions, constraints_with_model, plan
+from planners.plotting import plot_plan_3d
+from problems import get_problem
+from problems.datasets import generate_dataset, ground_truth_for
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -22,18 +33,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n", type=int, default=10000, help="sphere samples (default 10000, the paper's)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-
-    import ompl.util as ou
-
-    import learned_constraints as lc
-    from learned_constraints.data_files import write_dataset
-    from learned_constraints.evaluation import evaluate_projection
-    from learned_constraints.level_set_plot import plot_level_sets
-    from planners import SMPOptions, constraints_with_model, plan
-    from planners.plotting import plot_plan_3d
-    from problems import get_problem
-    from problems.datasets import generate_dataset, ground_truth_for
-
     ou.setLogLevel(ou.LOG_ERROR)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

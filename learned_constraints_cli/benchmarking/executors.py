@@ -62,7 +62,7 @@ def run_ray(jobs: Sequence[Job], address: str | None) -> Iterable[tuple[Job, dic
     Raises:
         InvalidOption: Ray is not installed.
     """
-    try:
+    try:  # deferred: Ray is an optional extra (learned-constraints[ray])
         import ray
     except ImportError:
         raise InvalidOption(

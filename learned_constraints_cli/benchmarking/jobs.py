@@ -12,6 +12,15 @@ import platform
 import tempfile
 import time
 from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+
+import numpy as np
+import ompl.base as ob
+import ompl.util as ou
+import torch
+
+from planners import SMPOptions, constraints_with_model, plan
+from problems.registry import get_problem
 
 
 @dataclass(frozen=True)
@@ -53,8 +62,6 @@ class _ProjectionCounter:
     """
 
     def __init__(self, constraint) -> None:
-        import ompl.base as ob
-
         self.calls = 0
         self.failures = 0
         self._constraint = constraint
@@ -73,8 +80,6 @@ class _ProjectionCounter:
             self._constraint.project = self
 
     def __call__(self, x) -> bool:
-        import numpy as np
-
         if not isinstance(x, np.ndarray):
             return bool(self._base_project(self._constraint, x))
         if self._active:  # OMPL's C++ Newton dispatches back to this override once: count the projection once
@@ -90,8 +95,6 @@ class _ProjectionCounter:
 
 
 def _versions() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     found = []
     for name in ("learned-constraints", "ompl", "torch", "mujoco", "numpy"):
         try:
@@ -104,15 +107,8 @@ def _versions() -> str:
 def run_job(job: Job) -> dict:
     """Plan one run and return its result row (meant for a fresh process: it seeds OMPL)."""
     started = time.perf_counter()
-    import numpy as np
-    import ompl.util as ou
-    import torch
-
     torch.set_num_threads(1)
     ou.setLogLevel(ou.LOG_ERROR)
-    from planners import SMPOptions, constraints_with_model, plan
-    from problems.registry import get_problem
-
     problem = get_problem(job.problem)
     target = problem.manifolds[problem.learnable]
     row: dict = {

@@ -44,6 +44,7 @@ import os
 import platform
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
 
 from learned_constraints.atomic_files import atomic_write
 from learned_constraints.exceptions import InvalidOption
@@ -109,8 +110,6 @@ class Experiment:
 
 
 def _ompl_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("ompl")
     except PackageNotFoundError:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from learned_constraints.exceptions import InvalidOption
+from problems.registry import get_problem
 
 DEFAULT_RUNS = 20
 DEFAULT_TIME_LIMIT = 60.0  # [s]
@@ -65,8 +66,6 @@ def get_scenario(name: str) -> Scenario:
     Raises:
         UnknownName: ``name`` is not a registered problem; the message lists them.
     """
-    from problems.registry import get_problem
-
     problem = get_problem(name)  # raises UnknownName for an unknown problem
     scenario = SCENARIOS.get(name, Scenario(name))
     if scenario.dataset is None:

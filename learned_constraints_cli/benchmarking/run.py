@@ -23,13 +23,20 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from learned_constraints.exceptions import InvalidOption, unknown_name_error
+from tqdm import tqdm
+
+from learned_constraints.checkpoints import load
+from learned_constraints.exceptions import DimensionMismatch, InvalidOption, unknown_name_error
+from planners import SMPOptions
+from problems.registry import get_problem
 
 from .executors import START_METHODS, run_local, run_ray
 from .jobs import Job, run_job
 from .learned_models import LEARNED_KINDS, cached_model_path, check_constraint_spec, constraint_label
+from .ompl_log import benchmark_experiments, write_log
 from .registry import Scenario, get_scenario
 from .results import RESULTS_FILE, prepare_folder, read_results, result_columns, write_results
+from .summary import write_summary
 
 __all__ = [
     "BenchmarkOptions",
@@ -163,10 +170,6 @@ def plan_jobs(
 
 
 def _check_model(problem_name: str, path: str) -> None:
-    from learned_constraints.checkpoints import load
-    from learned_constraints.exceptions import DimensionMismatch
-    from problems.registry import get_problem
-
     problem = get_problem(problem_name)
     model = load(path)
     target = problem.manifolds[problem.learnable]
@@ -178,9 +181,6 @@ def _check_model(problem_name: str, path: str) -> None:
 
 
 def _setup_text(options: BenchmarkOptions, scenarios: Sequence[Scenario], models: dict) -> str:
-    from planners import SMPOptions
-    from problems.registry import get_problem
-
     lines = [
         "learned-constraints benchmark: sequential manifold planning (SMP) on OMPL",
         f"SMP options: {SMPOptions()} (seed and time_limit set per run)",
@@ -212,11 +212,6 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
         InvalidOption: An unknown constraint, runs < 1, or a folder holding another benchmark.
         DimensionMismatch: A model file that does not fit a problem.
     """
-    from tqdm import tqdm
-
-    from .ompl_log import benchmark_experiments, write_log
-    from .summary import write_summary
-
     started = time.perf_counter()
     date = datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
     scenarios = [get_scenario(name) for name in options.problems]
@@ -245,8 +240,6 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
     todo = [job for job in jobs if job.key not in done]
     wanted = {job.key for job in jobs}
     rows = [r for r in finished if (r["problem"], r["constraint"], int(r["run"])) in wanted]
-    from problems.registry import get_problem
-
     columns = result_columns(max(get_problem(s.problem).n_stages for s in scenarios))
     write_results(out / RESULTS_FILE, rows, columns)
     if options.use_ray or options.ray_address is not None:

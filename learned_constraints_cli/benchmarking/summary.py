@@ -10,7 +10,9 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import matplotlib
 import numpy as np
+from matplotlib.figure import Figure
 
 from learned_constraints.atomic_files import atomic_write
 
@@ -95,9 +97,6 @@ def plot_summary(
     path: str | os.PathLike, rows: Sequence[Mapping], problems: Sequence[str], labels: Sequence[str]
 ) -> None:
     """Success rate, planning time and largest constraint error per problem and constraint (a PNG)."""
-    import matplotlib
-    from matplotlib.figure import Figure
-
     entries = summary_table(rows, problems, labels)
     figure = Figure(figsize=(14, 4.2))  # no pyplot, no backend to choose
     axes = figure.subplots(1, 3)
