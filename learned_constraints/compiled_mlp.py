@@ -43,6 +43,7 @@ from numba import types
 from .atomic_files import atomic_write
 from .exceptions import DimensionMismatch, InvalidData
 from .min_norm_step import min_norm_step, source_digest
+from .projection import RIDGE
 
 OK = 0
 """Kernel status: success (``project``: converged)."""
@@ -255,7 +256,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
     iteration = 0
     while norm > squared_tolerance and iteration < max_iterations:
         iteration += 1
-        if not min_norm_step(cache_h, cache_J, step, gram, weights):
+        if not min_norm_step(cache_h, cache_J, RIDGE, step, gram, weights):
             break
         previous_x[:] = cache_x
         previous_h[:] = cache_h
@@ -289,7 +290,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
 """The three callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
 evaluates unless x is the cached point; the Newton step is
 :func:`~learned_constraints.min_norm_step.min_norm_step`). Written once as source and compiled in a
-namespace that supplies ``evaluate``, ``min_norm_step``, ``D``, ``L`` and ``CACHE``, either in
+namespace that supplies ``evaluate``, ``min_norm_step``, ``RIDGE``, ``D``, ``L`` and ``CACHE``, either in
 memory or from a generated module on disk (see :func:`mlp_kernels`)."""
 
 
@@ -297,7 +298,7 @@ def _kernel_globals(ambient_dim: int, codim: int, cache: bool) -> dict:
     """What :data:`_KERNELS_SOURCE` needs besides ``evaluate``."""
     return {
         "np": np, "numba": numba, "types": types, "min_norm_step": min_norm_step,
-        "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS,
+        "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS, "RIDGE": RIDGE,
         "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
         "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
     }  # fmt: skip

@@ -41,6 +41,7 @@ from . import compiled_mlp
 from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
 from .exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
 from .min_norm_step import min_norm_step
+from .projection import RIDGE
 
 EVALUATIONS = ("compiled", "autograd")
 """How ``function``/``jacobian``/``project`` evaluate the model."""
@@ -103,7 +104,9 @@ class _AutogradKernels:
         for _ in range(max_iterations):
             if not norm > squared_tolerance:
                 break
-            if not min_norm_step(cache_h, cache_J, step, gram, weights):  # J = 0: no step reduces h (see min_norm_step)
+            if not min_norm_step(
+                cache_h, cache_J, RIDGE, step, gram, weights
+            ):  # J = 0: no step reduces h (see min_norm_step)
                 break
             previous = (cache_x.copy(), cache_h.copy(), cache_J.copy())
             accepted = False

@@ -26,6 +26,7 @@ import numpy as np
 from .atomic_files import atomic_write
 from .compiled_mlp import check_mlp_layers
 from .exceptions import DimensionMismatch, InvalidOption
+from .projection import RIDGE
 
 README_NAME = "README.md"
 DEFAULT_CLASS_NAME = "LearnedConstraint"
@@ -330,10 +331,10 @@ namespace learned_constraints
             while (norm > squaredTolerance && iteration++ < getMaxIterations())
             {{
                 Gram gram = J * J.transpose();
-                const double largest = gram.cwiseAbs().maxCoeff();
-                if (!(largest > std::numeric_limits<double>::min()))
+                const double trace = gram.trace();  // ||J||_F^2
+                if (!(trace > std::numeric_limits<double>::min()))
                     break;  // J is zero: no direction to move in
-                gram.diagonal().array() += 1e-12 * largest;  // the Python fast path's damping
+                gram.diagonal().array() += {RIDGE!r} * trace;  // learned_constraints.projection.RIDGE
                 const Eigen::LLT<Gram> cholesky(gram);
                 if (cholesky.info() != Eigen::Success)
                     break;

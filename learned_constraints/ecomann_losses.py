@@ -51,6 +51,7 @@ import torch
 
 from .exceptions import InvalidOption
 from .networks import TanhMLP
+from .projection import FLOAT32_RIDGE, RIDGE
 
 _TINY = 1e-12
 
@@ -103,14 +104,16 @@ LANDING_STEPS = 2
 
 
 def gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.Tensor:
-    """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d) (a tiny ridge).
+    """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d).
 
-    torch and differentiable (training, zero-set refinement), with a ridge that suits float32; the
-    numpy version for batches of points is :func:`~learned_constraints.projection.gauss_newton_step`.
+    The ridge is :data:`~learned_constraints.projection.RIDGE` ||J||_F^2 in float64 and
+    :data:`~learned_constraints.projection.FLOAT32_RIDGE` ||J||_F^2 in lower precision. Kept beside
+    the numpy step (:func:`~learned_constraints.projection.gauss_newton_step`) because training and
+    the zero-set refinement differentiate through it.
     """
     codim = outputs.shape[1]
     gram = jacobians @ jacobians.transpose(-1, -2)
-    relative_ridge = 1e-9 if gram.dtype == torch.float64 else 1e-5
+    relative_ridge = RIDGE if gram.dtype == torch.float64 else FLOAT32_RIDGE
     ridge = relative_ridge * torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1).clamp_min(_TINY)
     gram = gram + ridge[:, None, None] * torch.eye(codim, dtype=gram.dtype)
     return (jacobians.transpose(-1, -2) @ torch.linalg.solve(gram, outputs[..., None]))[..., 0]

@@ -1,14 +1,17 @@
 """The minimum-norm Gauss-Newton step at one point, in numba, for the per-state OMPL callbacks.
 
-``step = J^T (J J^T + damping I)^-1 h`` moves x onto h = 0 to first order by the shortest step.
-The compiled constraint kernels (:mod:`learned_constraints.compiled_mlp`) and the robot
-constraints' one-callback projection (:mod:`problems.robot_manifolds`) both call it. The batched
-numpy version is :func:`learned_constraints.projection.gauss_newton_step`, the differentiable
-torch one :func:`learned_constraints.ecomann_losses.gauss_newton_steps`.
+``step = J^T (J J^T + ridge I)^-1 h`` moves x onto h = 0 to first order by the shortest step, with
+the ridge of :data:`learned_constraints.projection.RIDGE`. The compiled constraint kernels
+(:mod:`learned_constraints.compiled_mlp`) and the robot constraints' one-callback projection
+(:mod:`problems.robot_manifolds`) both call it. Kept beside the batched numpy step
+(:func:`learned_constraints.projection.gauss_newton_step`) because those callers run inside compiled
+code, one point at a time, where numpy's batched solve cannot be called; the torch step
+(:func:`learned_constraints.ecomann_losses.gauss_newton_steps`) is the differentiable one.
 
-Both functions are compiled with ``cache=True``. numba does not invalidate a caller's cache when a
-function it calls from another file changes, so callers in other files that are cached keep a
-digest of this file's source in their own (see :func:`source_digest`).
+Both functions are compiled with ``cache=True`` and take the ridge as an argument: numba freezes a
+global into the compiled code, and its cache of this file would not notice a change of a constant
+defined in another file. For the same reason callers in other files that are cached keep a digest
+of this file's source in their own (see :func:`source_digest`).
 """
 
 from __future__ import annotations
@@ -19,18 +22,17 @@ from pathlib import Path
 import numba
 import numpy as np
 
-DAMPING = 1e-12
-"""Tikhonov term of the l x l solve, relative to the largest entry of J J^T."""
 _TINY = np.finfo(np.float64).tiny
 
 
 @numba.njit(cache=True, inline="always")
-def min_norm_step(values, jacobian, step, gram, weights):
-    """Write ``J^T (J J^T + DAMPING * max|J J^T| I)^-1 h`` into ``step``, by Cholesky.
+def min_norm_step(values, jacobian, relative_ridge, step, gram, weights):
+    """Write ``J^T (J J^T + relative_ridge ||J||_F^2 I)^-1 h`` into ``step``, by Cholesky.
 
     Args:
         values: h at the point, shape (l,).
         jacobian: J at the point, shape (l, d).
+        relative_ridge: The ridge relative to ||J||_F^2, :data:`learned_constraints.projection.RIDGE`.
         step: Output, shape (d,): the step to subtract from x.
         gram: Scratch, shape (l, l).
         weights: Scratch, shape (l,).
@@ -40,19 +42,18 @@ def min_norm_step(values, jacobian, step, gram, weights):
         definite in floating point, ``True`` otherwise.
     """
     l, d = jacobian.shape
-    largest = 0.0
+    trace = 0.0
     for r in range(l):
         for c in range(r + 1):
             s = 0.0
             for j in range(d):
                 s += jacobian[r, j] * jacobian[c, j]
             gram[r, c] = s
-            if abs(s) > largest:
-                largest = abs(s)
-    if not largest > _TINY:
+        trace += gram[r, r]
+    if not trace > _TINY:
         return False
     for r in range(l):
-        gram[r, r] += DAMPING * largest
+        gram[r, r] += relative_ridge * trace
     for c in range(l):  # Cholesky, lower triangle in place
         s = gram[c, c]
         for k in range(c):
@@ -85,20 +86,21 @@ def min_norm_step(values, jacobian, step, gram, weights):
 
 
 @numba.njit(cache=True)
-def gauss_newton_update(x, values, jacobian):
-    """``x -= J^T (J J^T + damping I)^-1 h`` in place (:func:`min_norm_step`).
+def gauss_newton_update(x, values, jacobian, relative_ridge):
+    """``x -= J^T (J J^T + relative_ridge ||J||_F^2 I)^-1 h`` in place (:func:`min_norm_step`).
 
     Args:
         x: The point, shape (d,), modified in place.
         values: h at x, shape (l,).
         jacobian: J at x, shape (l, d).
+        relative_ridge: As in :func:`min_norm_step`.
 
     Returns:
         Whether x moved (``False``, x unchanged, where :func:`min_norm_step` has no step).
     """
     l, d = jacobian.shape
     step = np.empty(d)
-    if not min_norm_step(values, jacobian, step, np.empty((l, l)), np.empty(l)):
+    if not min_norm_step(values, jacobian, relative_ridge, step, np.empty((l, l)), np.empty(l)):
         return False
     for j in range(d):
         x[j] -= step[j]

@@ -13,25 +13,36 @@ import numpy as np
 ValueAndJacobian = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """Maps points (N, d) to (h (N, l), J (N, l, d))."""
 
+RIDGE = 1e-12
+"""The ridge of every minimum-norm step ``J^T (J J^T + ridge I)^-1 h``, relative to the squared
+Frobenius norm of J: ``ridge = RIDGE ||J||_F^2 = RIDGE trace(J J^T)`` in float64. The numpy step
+(:func:`gauss_newton_step`), the numba one (:func:`~learned_constraints.min_norm_step.min_norm_step`),
+the torch one (:func:`~learned_constraints.ecomann_losses.gauss_newton_steps`) and the C++ export all
+use it, so that J J^T stays invertible where the rows of J are (nearly) dependent. Defined here, in a
+module without numba, so that the numpy-only users of this module do not import numba."""
 
-def gauss_newton_step(values: np.ndarray, jacobians: np.ndarray, damping: float = 1e-12) -> np.ndarray:
-    """Minimum-norm step ``J^T (J J^T + damping I)^-1 h`` for each point.
+FLOAT32_RIDGE = 1e-5
+""":data:`RIDGE` for float32 (the torch training): float32 rounds J J^T to about 1e-7 of its scale,
+which a ridge of ``RIDGE`` would not change."""
 
-    numpy, batched over points; one point in numba (OMPL callbacks) is
-    :func:`~learned_constraints.min_norm_step.min_norm_step`, torch (differentiable, for training)
-    :func:`~learned_constraints.ecomann_losses.gauss_newton_steps`.
+
+def gauss_newton_step(values: np.ndarray, jacobians: np.ndarray) -> np.ndarray:
+    """Minimum-norm step ``J^T (J J^T + RIDGE ||J||_F^2 I)^-1 h`` for each point (:data:`RIDGE`).
+
+    numpy, batched over points. Kept beside the numba step (a loop over it is faster per call) because
+    the analytic planners' batched projections would pay more for numba's import and first call than
+    they save (``python -m benchmarks.gauss_newton_step``).
 
     Args:
         values: h at the points, shape (N, l).
         jacobians: J at the points, shape (N, l, d).
-        damping: Tikhonov term relative to the largest entry of J J^T.
 
     Returns:
         Steps to subtract from the points, shape (N, d).
     """
     gram = jacobians @ np.swapaxes(jacobians, 1, 2)  # (N, l, l)
-    scale = np.maximum(np.abs(gram).max(axis=(1, 2), keepdims=True), 1e-300)
-    gram = gram + damping * scale * np.eye(gram.shape[1])
+    scale = np.maximum(np.einsum("nij,nij->n", jacobians, jacobians), 1e-300)[:, None, None]
+    gram = gram + RIDGE * scale * np.eye(gram.shape[1])
     with np.errstate(invalid="ignore", over="ignore"):  # J == 0 gives NaN steps; callers drop them
         weights = np.linalg.solve(gram, values[..., None])  # (N, l, 1)
         return (np.swapaxes(jacobians, 1, 2) @ weights)[..., 0]

@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from learned_constraints.exceptions import InvalidOption
 from learned_constraints.min_norm_step import gauss_newton_update
+from learned_constraints.projection import RIDGE, project_points
 
 from . import _kernels
 from .analytic.base import AnalyticManifold
@@ -132,7 +133,7 @@ class RobotManifold(AnalyticManifold):
                 return False
             com_pos(model, data)
             evaluate(data, None, jacobian)
-            if not update(x, values, jacobian):
+            if not update(x, values, jacobian, RIDGE):
                 return False
         return False
 
@@ -322,8 +323,6 @@ def inverse_kinematics(
     Raises:
         InvalidOption: Nothing asked for, or the iteration did not reach ``tol`` (unreachable target).
     """
-    from learned_constraints.projection import project_points
-
     if position is None and not upright:
         raise InvalidOption("inverse_kinematics needs a position, upright=True, or both.")
     target = None if position is None else np.asarray(position, dtype=np.float64)

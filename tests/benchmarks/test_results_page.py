@@ -53,6 +53,14 @@ def test_the_dataset_and_validity_scripts_write_their_tables(tmp_path):
     assert "Measured by `python -m benchmarks.validity_speed --n 200 --repeats 1 --write`" in text
 
 
+def test_the_gauss_newton_step_script_writes_its_tables(tmp_path):
+    arguments = ("--sizes", "30", "--repeats", "1", "--fresh-repeats", "1")
+    text = _write_in_small_form("benchmarks.gauss_newton_step", *arguments, page=tmp_path / "results.md")
+    assert "## The minimum-norm Gauss-Newton step over a batch" in text
+    assert "| 30 | 1 | 3 |" in text and "| 30 | 5 | 8 |" in text and "| 30 | 5 | 3 |" not in text
+    assert "| numba loop |" in text
+
+
 def test_the_hourglass_benchmark_writes_its_table(tmp_path):
     arguments = ("--seeds", "1", "--problem", "hourglass")
     text = _write_in_small_form("benchmarks.smp_hourglass", *arguments, page=tmp_path / "results.md")

@@ -1,10 +1,13 @@
-"""Batched Gauss-Newton projection onto analytic zero sets."""
+"""Batched Gauss-Newton projection onto analytic zero sets, and the one ridge of every minimum-norm step."""
 
 import numpy as np
+import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from learned_constraints.projection import project_points
+from learned_constraints.ecomann_losses import gauss_newton_steps
+from learned_constraints.min_norm_step import gauss_newton_update
+from learned_constraints.projection import RIDGE, gauss_newton_step, project_points
 from problems.analytic import Sphere, UnitCircle3D
 
 
@@ -88,3 +91,17 @@ def test_bounded_projection_onto_a_sphere_ends_in_the_box_and_on_the_sphere(half
     assert ((projected >= box[0]) & (projected <= box[1])).all()
     assert sphere.error(projected[converged]).max(initial=0.0) <= 1e-9
     assert converged.mean() > 0.9  # the active set walks a start along the faces to a corner cap
+
+
+def test_numpy_numba_and_torch_steps_use_the_same_ridge():
+    # Two rows 1e-8 apart: J J^T is singular to far below the ridge, so the step is ~ 1 / ridge.
+    jacobian = np.array([[3.0, 6.0, 6.0], [3.0, 6.0, 6.0 + 1e-8]])
+    values = np.array([1.0, 0.0])
+    gram = jacobian @ jacobian.T + RIDGE * (jacobian**2).sum() * np.eye(2)
+    expected = jacobian.T @ np.linalg.solve(gram, values)
+    assert np.linalg.norm(expected) > 10.0  # the ridge, not J, sets the size of this step
+    x = np.zeros(3)
+    assert gauss_newton_update(x, values, jacobian, RIDGE)
+    torch_step = gauss_newton_steps(torch.from_numpy(values[None]), torch.from_numpy(jacobian[None]))[0].numpy()
+    for step in (gauss_newton_step(values[None], jacobian[None])[0], -x, torch_step):
+        np.testing.assert_allclose(step, expected, rtol=1e-3)
