@@ -10,14 +10,11 @@ code, one point at a time, where numpy's batched solve cannot be called; the tor
 
 Both functions are compiled with ``cache=True`` and take the ridge as an argument: numba freezes a
 global into the compiled code, and its cache of this file would not notice a change of a constant
-defined in another file. For the same reason callers in other files that are cached keep a digest
-of this file's source in their own (see :func:`source_digest`).
+defined in another file. For the same reason :mod:`learned_constraints.compiled_mlp` keeps a digest of
+this file's source in the kernels it generates.
 """
 
 from __future__ import annotations
-
-import hashlib
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -105,8 +102,3 @@ def gauss_newton_update(x, values, jacobian, relative_ridge):
     for j in range(d):
         x[j] -= step[j]
     return True
-
-
-def source_digest() -> str:
-    """SHA-256 of this module's source: changes whenever the compiled functions above may have."""
-    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()

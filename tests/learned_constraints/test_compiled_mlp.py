@@ -1,4 +1,4 @@
-"""The numba kernels: value and Jacobian equal torch autograd, the cache, Newton, status codes."""
+"""The numba kernels: value and Jacobian equal torch autograd, the cache and its key, Newton, status codes."""
 
 import os
 import subprocess
@@ -8,16 +8,20 @@ import numpy as np
 import pytest
 import torch
 
-from learned_constraints import DimensionMismatch, InvalidData
+from learned_constraints import DimensionMismatch, InvalidData, compiled_mlp
 from learned_constraints.compiled_mlp import (
     KERNEL_CACHE_VARIABLE,
     NONFINITE_INPUT,
     NOT_CONVERGED,
     OK,
     WRONG_SHAPE,
+    _mlp_module_source,
     check_mlp_layers,
+    jitted_source_digests,
     mlp_kernels,
 )
+from learned_constraints.kinematic_features import HINGE, KinematicFeatures, evaluate_point
+from learned_constraints.min_norm_step import min_norm_step
 
 
 def random_layers(sizes, seed):
@@ -194,3 +198,36 @@ def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path):
     blocker.write_text("not a folder")
     value, misses, hits = _run_cache_probe(blocker / "cache")
     assert np.isfinite(value) and hits == 0
+
+
+@pytest.fixture(scope="module")
+def one_hinge_features():
+    """phi(q) = the pose of a site 0.5 m out on an arm turning about z by q_0: no MJCF needed."""
+    arrays = {
+        "step_kind": [HINGE], "step_rotation": [np.eye(3)], "step_translation": [np.zeros(3)],
+        "step_axis": [[0.0, 0.0, 1.0]], "step_joint": [0], "step_offset": [0.0], "site_step_start": [0, 1],
+        "base_rotation": [np.eye(3)], "base_position": [[0.5, 0.0, 0.0]],
+    }  # fmt: skip
+    return KinematicFeatures(arrays, ["q0"], ["tip"])
+
+
+def test_the_jitted_code_a_kernel_calls_is_found_across_modules():
+    assert set(jitted_source_digests([min_norm_step])) == {"learned_constraints.min_norm_step"}
+    assert set(jitted_source_digests([evaluate_point])) == {"learned_constraints.kinematic_features"}
+
+
+@pytest.mark.parametrize("edited", ["learned_constraints.min_norm_step", "learned_constraints.kinematic_features"])
+@pytest.mark.parametrize("with_features", [False, True], ids=["mlp", "features"])
+def test_a_kernel_module_changes_with_the_source_of_the_code_it_calls(
+    monkeypatch, one_hinge_features, edited, with_features
+):
+    features = one_hinge_features if with_features else None
+    layers = check_mlp_layers(random_layers((12 if with_features else 3, 5, 1), seed=4))
+    before = _mlp_module_source(layers, features)
+    read_source = compiled_mlp._module_source
+    monkeypatch.setattr(
+        compiled_mlp, "_module_source", lambda name: read_source(name) + b"\n# edited" * (name == edited)
+    )
+    changed = _mlp_module_source(layers, features) != before
+    # The module's file name and numba's cache are keyed by its source: a new source is compiled afresh.
+    assert changed == (with_features or edited == "learned_constraints.min_norm_step")
