@@ -18,31 +18,35 @@ compile time, so each network gets its own generated source: one loop nest per l
 layer sizes as literals and the weights as frozen constant arrays; tanh is written as
 ``1 - 2 / (exp(2 z) + 1)`` (cheaper than ``np.tanh`` in numba, the same value to float64 rounding).
 Kernels are compiled once per network and reused (keyed by a hash of the weights). Across
-processes, the network's source (weights included, as exact bytes) is written as a module to
-:func:`kernel_cache_folder` and compiled there with numba's ``cache=True``, so the next process
-loads the machine code instead of compiling again (see
-``tests/learned_constraints/test_compiled_mlp.py``). The numba cache is this machine's own; a
-checkpoint never carries code.
+processes, the network's source (weights included, as exact bytes, and the digests of the code it
+calls, :func:`jitted_source_digests`) is written as a module to :func:`kernel_cache_folder` and
+compiled there with numba's ``cache=True``, so the next process loads the machine code instead of
+compiling again (see ``tests/learned_constraints/test_compiled_mlp.py``). The numba cache is this
+machine's own; a checkpoint never carries code.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib.util
+import inspect
 import os
 import sys
 from collections import OrderedDict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import CodeType
 
 import numba
 import numpy as np
 from numba import types
+from numba.core.dispatcher import Dispatcher
 
 from .atomic_files import atomic_write
 from .exceptions import DimensionMismatch, InvalidData
-from .min_norm_step import min_norm_step, source_digest
+from .min_norm_step import min_norm_step
+from .projection import RIDGE
 
 OK = 0
 """Kernel status: success (``project``: converged)."""
@@ -255,7 +259,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
     iteration = 0
     while norm > squared_tolerance and iteration < max_iterations:
         iteration += 1
-        if not min_norm_step(cache_h, cache_J, step, gram, weights):
+        if not min_norm_step(cache_h, cache_J, RIDGE, step, gram, weights):
             break
         previous_x[:] = cache_x
         previous_h[:] = cache_h
@@ -289,7 +293,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
 """The three callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
 evaluates unless x is the cached point; the Newton step is
 :func:`~learned_constraints.min_norm_step.min_norm_step`). Written once as source and compiled in a
-namespace that supplies ``evaluate``, ``min_norm_step``, ``D``, ``L`` and ``CACHE``, either in
+namespace that supplies ``evaluate``, ``min_norm_step``, ``RIDGE``, ``D``, ``L`` and ``CACHE``, either in
 memory or from a generated module on disk (see :func:`mlp_kernels`)."""
 
 
@@ -297,7 +301,7 @@ def _kernel_globals(ambient_dim: int, codim: int, cache: bool) -> dict:
     """What :data:`_KERNELS_SOURCE` needs besides ``evaluate``."""
     return {
         "np": np, "numba": numba, "types": types, "min_norm_step": min_norm_step,
-        "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS,
+        "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS, "RIDGE": RIDGE,
         "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
         "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
     }  # fmt: skip
@@ -355,22 +359,70 @@ def _hex_array(name: str, array: np.ndarray) -> str:
     return f'{name} = np.frombuffer(bytes.fromhex("{data}"), dtype="{dtype}").reshape({array.shape}).copy()'
 
 
+def _module_source(module_name: str) -> bytes:
+    """The source file of an imported module, as bytes."""
+    return Path(inspect.getsourcefile(sys.modules[module_name])).read_bytes()
+
+
+def _global_names(code: CodeType) -> set[str]:
+    """The global (and attribute) names a function's code uses, its nested code's included."""
+    names = set(code.co_names)
+    for constant in code.co_consts:
+        if isinstance(constant, CodeType):
+            names |= _global_names(constant)
+    return names
+
+
+def jitted_source_digests(functions: Iterable[Dispatcher]) -> dict[str, str]:
+    """SHA-256 of the source of every module whose jitted code ``functions`` run, by module name.
+
+    Follows the jitted functions that each function calls by a global name, transitively. numba's
+    cache of a function notices changes to the function's own file only, not to the code it inlines
+    or links from other files; a kernel whose cache key holds these digests does.
+
+    Args:
+        functions: numba-jitted functions.
+
+    Returns:
+        ``{module name: hex digest}``, sorted by module name.
+    """
+    digests: dict[str, str] = {}
+    pending, seen = list(functions), set()
+    while pending:
+        function = pending.pop().py_func
+        if function in seen:
+            continue
+        seen.add(function)
+        if function.__module__ not in digests:
+            digests[function.__module__] = hashlib.sha256(_module_source(function.__module__)).hexdigest()
+        called = (function.__globals__.get(name) for name in _global_names(function.__code__))
+        pending += [value for value in called if isinstance(value, Dispatcher)]
+    return dict(sorted(digests.items()))
+
+
 def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=None) -> str:
     """A self-contained module: the weights (as exact hex bytes), ``evaluate`` and the kernels.
 
     With ``features`` (:class:`~learned_constraints.kinematic_features.KinematicFeatures`), the MLP
     reads phi(q): the module also holds the kinematic chains, and ``evaluate`` chains the features'
-    Jacobian into the MLP's.
+    Jacobian into the MLP's. The module imports the jitted functions it calls from other modules and
+    holds the digests of their source (:func:`jitted_source_digests`), so that a change to that code
+    gives a new module (and numba compiles it afresh) instead of a stale cached kernel.
     """
+    callees = [min_norm_step]
+    if features is not None:
+        from .kinematic_features import evaluate_point  # features given: the module is loaded already
+
+        callees.append(evaluate_point)
     lines = [
         '"""Generated by learned_constraints.compiled_mlp: one tanh MLP and its OMPL kernels. Safe to delete."""',
         "import numba",
         "import numpy as np",
         "from numba import types",
         "",
-        "from learned_constraints.min_norm_step import min_norm_step",
-        # numba's cache of this module does not notice a change of min_norm_step: its digest does.
-        f"# learned_constraints/min_norm_step.py: {source_digest()}",
+        *(f"from {callee.py_func.__module__} import {callee.py_func.__name__}" for callee in callees),
+        "# numba's cache of this module does not notice changes to the code it calls; these digests do.",
+        *(f"# {module}: {digest}" for module, digest in jitted_source_digests(callees).items()),
         "",
     ]
     ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim
@@ -382,7 +434,6 @@ def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=Non
         lines += ["", "", "@numba.njit(cache=True)", _mlp_source(layers)]
         return "\n".join(lines) + _KERNELS_SOURCE
     chain = features.chain_arrays()
-    lines.insert(4, "from learned_constraints.kinematic_features import evaluate_point")
     lines += [_hex_array(name.upper(), array) for name, array in chain.items()]
     lines += [f"N_FEATURES = {features.n_features}", "", "", "@numba.njit(cache=True)"]
     lines.append(_mlp_source(layers).replace("def evaluate(", "def mlp_evaluate(", 1))

@@ -26,7 +26,7 @@ import numpy.typing as npt
 
 from learned_constraints.exceptions import InvalidOption
 from learned_constraints.min_norm_step import gauss_newton_update
-from learned_constraints.projection import project_points
+from learned_constraints.projection import RIDGE, project_points
 
 from . import _kernels
 from .analytic.base import AnalyticManifold
@@ -133,7 +133,7 @@ class RobotManifold(AnalyticManifold):
                 return False
             com_pos(model, data)
             evaluate(data, None, jacobian)
-            if not update(x, values, jacobian):
+            if not update(x, values, jacobian, RIDGE):
                 return False
         return False
 
