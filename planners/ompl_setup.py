@@ -80,6 +80,39 @@ def path_to_array(path: og.PathGeometric, dim: int) -> np.ndarray:
     return np.array([state_to_array(path.getState(i), dim) for i in range(path.getStateCount())]).reshape(-1, dim)
 
 
+def array_to_path(space_information: ob.SpaceInformation, vertices: np.ndarray) -> og.PathGeometric:
+    """A geometric path through the states vertices, shape (K, d)."""
+    path = og.PathGeometric(space_information)
+    for x in vertices:
+        path.append(state_from_array(space_information, x))
+    return path
+
+
+def motion_checker(space_information: ob.SpaceInformation, dim: int):
+    """``check(a (d,), b (d,)) -> bool``: OMPL's motion validator on the space (set up, with a checker)."""
+    a, b = space_information.allocState(), space_information.allocState()
+
+    def check(x: np.ndarray, y: np.ndarray) -> bool:
+        write_state(a, x)
+        write_state(b, y)
+        return bool(space_information.checkMotion(a, b))
+
+    return check
+
+
+def shortcutter(space_information: ob.SpaceInformation, dim: int):
+    """``shorten(vertices (K, d)) -> (K', d)``: OMPL's vertex reduction and shortcutting, same endpoints."""
+    simplifier = og.PathSimplifier(space_information)
+
+    def shorten(vertices: np.ndarray) -> np.ndarray:
+        path = array_to_path(space_information, vertices)
+        simplifier.reduceVertices(path)
+        simplifier.shortcutPath(path)
+        return path_to_array(path, dim)
+
+    return shorten
+
+
 def polyline_length(points: np.ndarray) -> float:
     """Sum of the chord lengths of points, shape (M, d)."""
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0

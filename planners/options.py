@@ -38,10 +38,13 @@ class SMPOptions:
             constraint's tolerance, as a learned manifold may be, is refused with the distance
             (``False``), or projected onto it, the plan then starting (ending) with the step from
             the given point (``True``).
+        slide_transitions: Once the chain is planned, move each transition point along its
+            intersection to shorten the chain (:mod:`planners.transitions`); ``False`` keeps the
+            points the stage solves reached.
         seed: Seed of OMPL's and this planner's random numbers.
     """
 
-    planner: str = "rrtstar"
+    planner: str = "rrtconnect"
     time_limit: float = 60.0
     n_candidates: int = 3
     candidate_separation: float = 0.25
@@ -55,6 +58,7 @@ class SMPOptions:
     simplify_time: float = 0.2
     goal_tolerance: float = 1e-6
     project_endpoints: bool = False
+    slide_transitions: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -98,7 +102,8 @@ class SMPOptions:
             raise InvalidOption(f"goal_bias must be in [0, 1], got {self.goal_bias}.")
         if self.candidate_separation < 0 or self.improvement < 0:
             raise InvalidOption("candidate_separation and improvement must be >= 0.")
-        if not isinstance(self.project_endpoints, bool):
-            raise InvalidOption(f"project_endpoints must be True or False, got {self.project_endpoints!r}.")
+        for name in ("project_endpoints", "slide_transitions"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidOption(f"{name} must be True or False, got {getattr(self, name)!r}.")
         if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral) or not 0 <= self.seed < 2**64:
             raise InvalidOption(f"seed must be an integer in [0, 2**64), got {self.seed!r}.")

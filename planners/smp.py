@@ -23,15 +23,19 @@ from problems.problem import Problem
 
 from .goal_regions import IntersectionGoal, sample_intersection
 from .ompl_setup import (
+    array_to_path,
     free_space,
     make_planner,
+    motion_checker,
     path_to_array,
     polyline_length,
     projected_space,
+    shortcutter,
     state_from_array,
     state_to_array,
 )
 from .options import SMPOptions
+from .transitions import StagePath, slide_transitions
 
 
 @dataclass
@@ -118,6 +122,7 @@ class _Candidate:
     end: np.ndarray  # (d,)
     cost: float
     segments: list[np.ndarray]  # one interpolated path (M_i, d) per finished stage
+    vertices: list[np.ndarray]  # the same stages' simplified paths before interpolation, (K_i, d) each
 
 
 def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint | None], project_endpoints: bool) -> None:
@@ -261,19 +266,24 @@ class SequentialManifoldPlanner:
         self.hit_time_cap = False
 
     # -- one solve -------------------------------------------------------------------------
+    def _space(self, index: int):
+        """The OMPL space information of stage ``index`` (its constraint's, or the box's)."""
+        problem, constraint = self.problem, self.constraints[index]
+        if constraint is None:
+            return free_space(problem.lower, problem.upper, self.options.delta)[1]
+        return projected_space(constraint, problem.lower, problem.upper, self.options.delta)[1]
+
     def _solve_stage(
         self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float
-    ) -> list[tuple[np.ndarray, float]]:
-        """Plan stage ``index`` from ``start``; returns (interpolated path (M, d), length) per kept end."""
+    ) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """Plan stage ``index`` from ``start``; returns (vertices (K, d), interpolated path (M, d),
+        length) per kept end."""
         problem, options = self.problem, self.options
         own_goal = problem.stage_goal(index)
         if self._already_there(index, start):
-            return [(start[None, :], 0.0)]
+            return [(start[None, :], start[None, :], 0.0)]
         constraint = self.constraints[index]
-        if constraint is None:
-            space, si = free_space(problem.lower, problem.upper, options.delta)
-        else:
-            space, si = projected_space(constraint, problem.lower, problem.upper, options.delta)
+        si = self._space(index)
         setup = og.SimpleSetup(si)
         checker = problem.validity[index](start)
         setup.setStateValidityChecker(checker)
@@ -297,8 +307,9 @@ class SequentialManifoldPlanner:
         self.n_collision_checks += checker.n_checks
         return results
 
-    def _kept_paths(self, si, setup, planner, checker, index: int) -> list[tuple[np.ndarray, float]]:
-        """The solved stage's paths to keep, simplified and interpolated: (points (M, d), length) each."""
+    def _kept_paths(self, si, setup, planner, checker, index: int) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """The solved stage's paths to keep, simplified and interpolated: (vertices (K, d), points (M, d),
+        length) each."""
         options, d = self.options, self.problem.ambient_dim
         if options.planner == "rrtconnect" or self.problem.stage_goal(index) is not None:
             ends = [setup.getSolutionPath()]
@@ -308,12 +319,13 @@ class SequentialManifoldPlanner:
         simplifier = og.PathSimplifier(si)
         for path in ends:
             simplifier.simplify(path, options.simplify_time)
+            vertices = path_to_array(path, d)
             path.interpolate()
             points = path_to_array(path, d)
             # The interpolated states lie between those the motion checks visited: keep a path only
             # if every one of its points is valid.
             if checker.are_valid(points).all():
-                results.append((points, polyline_length(points)))
+                results.append((vertices, points, polyline_length(points)))
         return results
 
     def _already_there(self, index: int, start: np.ndarray) -> bool:
@@ -405,7 +417,7 @@ class SequentialManifoldPlanner:
         names = problem.names_of_stages()
         t_start = time.perf_counter()
         start = _onto(self.constraints[0], problem.start)
-        frontier = [_Candidate(end=start, cost=0.0, segments=[])]
+        frontier = [_Candidate(end=start, cost=0.0, segments=[], vertices=[])]
         stage_reports: list[StageResult] = []
         for index in range(problem.n_stages):
             t_stage = time.perf_counter()
@@ -417,8 +429,15 @@ class SequentialManifoldPlanner:
                     # What is left of the time cap, shared by the solves still to come (unused time carries over).
                     solves_left = len(frontier) - number + options.n_candidates * (problem.n_stages - 1 - index)
                     budget = (options.time_limit - (time.perf_counter() - t_start)) / solves_left
-                    for points, length in self._solve_stage(index, candidate.end, pool, budget):
-                        children.append(_Candidate(points[-1], candidate.cost + length, [*candidate.segments, points]))
+                    for vertices, points, length in self._solve_stage(index, candidate.end, pool, budget):
+                        children.append(
+                            _Candidate(
+                                points[-1],
+                                candidate.cost + length,
+                                [*candidate.segments, points],
+                                [*candidate.vertices, vertices],
+                            )
+                        )
             stage_reports.append(
                 StageResult(names[index], bool(children), time.perf_counter() - t_stage, len(frontier))
             )
@@ -428,11 +447,58 @@ class SequentialManifoldPlanner:
             ends = np.array([c.end for c in children])
             frontier = [children[i] for i in self._diverse(range(len(children)), ends, options.n_candidates)]
         best = frontier[0]
+        if options.slide_transitions and problem.n_stages > 1:
+            best = self._slid(best)
         for index, (a, b) in ((0, (problem.start, best.segments[0][0])), (-1, (best.segments[-1][-1], problem.goal))):
             if not problem.validity[index]().are_valid(self._straight(a, b)).all():
                 # The step between a given endpoint and its projection onto a learned constraint collides.
                 return self._failure(stage_reports, names[index], time.perf_counter() - t_start)
         return self._success(best, stage_reports, time.perf_counter() - t_start)
+
+    def _slid(self, best: _Candidate) -> _Candidate:
+        """``best`` with its transition points slid along their intersections (:mod:`planners.transitions`),
+        if that gives a shorter chain whose every interpolated point is valid; else ``best``."""
+        problem, options, d = self.problem, self.options, self.problem.ambient_dim
+        stages, spaces = [], []
+        for index, vertices in enumerate(best.vertices):
+            si = self._space(index)
+            checker = problem.validity[index](best.segments[index][0])
+            si.setStateValidityChecker(checker)
+            si.setup()
+            spaces.append((si, checker))
+            stages.append(
+                StagePath(vertices, self.constraints[index], motion_checker(si, d), shortcutter(si, d))
+            )
+        transition_checkers = [(problem.validity[i](), problem.validity[i + 1]()) for i in range(problem.n_stages - 1)]
+        paths = slide_transitions(
+            stages,
+            [problem.stage_goal(i) is None for i in range(problem.n_stages - 1)],
+            problem.lower,
+            problem.upper,
+            lambda i, x: transition_checkers[i][0].is_valid(x) and transition_checkers[i][1].is_valid(x),
+            initial_step=self.planner_range,
+            resolution=options.delta,
+        )
+        self.n_collision_checks += sum(a.n_checks + b.n_checks for a, b in transition_checkers)
+        self.n_collision_checks += sum(checker.n_checks for _, checker in spaces)
+        segments, vertex_paths, cost = [], [], 0.0
+        for index, ((si, _), vertices) in enumerate(zip(spaces, paths)):
+            path = array_to_path(si, vertices)
+            og.PathSimplifier(si).simplify(path, options.simplify_time)
+            vertex_paths.append(path_to_array(path, d))
+            path.interpolate()
+            points = path_to_array(path, d)
+            # A stage's free space may depend on where it starts (a grasp): check it from its new start.
+            checker = problem.validity[index](points[0])
+            valid = checker.are_valid(points).all()
+            self.n_collision_checks += checker.n_checks
+            if not valid:
+                return best
+            segments.append(points)
+            cost += polyline_length(points)
+        if not cost < best.cost:
+            return best
+        return _Candidate(segments[-1][-1], cost, segments, vertex_paths)
 
     def _straight(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Points from a to b (both (d,)) on the straight line, at most ``delta`` apart, ends included."""
