@@ -101,13 +101,14 @@ def motion_checker(space_information: ob.SpaceInformation, dim: int):
 
 
 def shortcutter(space_information: ob.SpaceInformation, dim: int):
-    """``shorten(vertices (K, d)) -> (K', d)``: OMPL's vertex reduction and shortcutting, same endpoints."""
+    """``shorten(vertices (K, d)) -> (K', d)``: OMPL's vertex reduction (valid motions between
+    non-adjacent vertices replace the vertices between them), same endpoints. (OMPL 2.0.1's
+    ``ropeShortcutPath`` never returned on a constrained space.)"""
     simplifier = og.PathSimplifier(space_information)
 
     def shorten(vertices: np.ndarray) -> np.ndarray:
         path = array_to_path(space_information, vertices)
         simplifier.reduceVertices(path)
-        simplifier.shortcutPath(path)
         return path_to_array(path, dim)
 
     return shorten

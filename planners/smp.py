@@ -46,7 +46,8 @@ class StageResult:
         name: The stage's label.
         solved: Whether it reached its goal (the next manifold, or the final goal).
         time_s: Planning time of all of this stage's solves [s].
-        n_solves: RRT* solves run for this stage (one per kept candidate start).
+        n_solves: Planner solves run for this stage (RRT*: one per kept candidate start; RRTConnect:
+            ``n_candidates`` per start when the stage ends on an intersection).
         path_length: Length of this stage's interpolated path in the chosen plan.
         max_violation: Largest ground-truth ||h_i|| along it (NaN: no ground truth).
         max_model_violation: Largest ||h_i|| of the constraint it planned on (NaN: a free stage).
@@ -424,11 +425,18 @@ class SequentialManifoldPlanner:
             last = index == problem.n_stages - 1
             pool = None if problem.stage_goal(index) is not None else self._pool(index)
             children: list[_Candidate] = []
+            # RRT* keeps several ends of one tree; RRTConnect returns one path a solve, so it is
+            # solved once per transition point to keep.
+            repeats = options.n_candidates if options.planner == "rrtconnect" and pool is not None else 1
+            n_solves = 0
             if pool is None or len(pool):
-                for number, candidate in enumerate(frontier):
+                for number, candidate in [(n, c) for n, c in enumerate(frontier) for _ in range(repeats)]:
                     # What is left of the time cap, shared by the solves still to come (unused time carries over).
-                    solves_left = len(frontier) - number + options.n_candidates * (problem.n_stages - 1 - index)
+                    solves_left = (len(frontier) - number) * repeats + options.n_candidates * repeats * (
+                        problem.n_stages - 1 - index
+                    )
                     budget = (options.time_limit - (time.perf_counter() - t_start)) / solves_left
+                    n_solves += 1
                     for vertices, points, length in self._solve_stage(index, candidate.end, pool, budget):
                         children.append(
                             _Candidate(
@@ -439,7 +447,7 @@ class SequentialManifoldPlanner:
                             )
                         )
             stage_reports.append(
-                StageResult(names[index], bool(children), time.perf_counter() - t_stage, len(frontier))
+                StageResult(names[index], bool(children), time.perf_counter() - t_stage, n_solves)
             )
             if not children:
                 return self._failure(stage_reports, names[index], time.perf_counter() - t_start)
