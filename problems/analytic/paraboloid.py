@@ -28,6 +28,23 @@ class Paraboloid(AnalyticManifold):
         out[0, 1] = 2.0 * self.curvature * x[1]
         out[0, 2] = -1.0
 
+    def project(self, x: np.ndarray) -> bool:
+        """OMPL's projection in one callback: its Newton iteration (minimum-norm steps ``x -= J^+ h``,
+        its tolerance and iteration limit) in scalar Python."""
+        a, c = self.curvature, self.offset
+        px, py, pz = x.tolist()
+        tolerance = self.getTolerance()
+        for _ in range(self.getMaxIterations()):
+            value = a * (px * px + py * py) + c - pz
+            if abs(value) <= tolerance:
+                x[:] = (px, py, pz)
+                return True
+            gx, gy = 2.0 * a * px, 2.0 * a * py
+            scale = value / (gx * gx + gy * gy + 1.0)
+            px, py, pz = px - scale * gx, py - scale * gy, pz + scale
+        x[:] = (px, py, pz)
+        return abs(a * (px * px + py * py) + c - pz) <= tolerance
+
     def h(self, X: np.ndarray) -> np.ndarray:
         return (self.curvature * (X[:, 0] ** 2 + X[:, 1] ** 2) + self.offset - X[:, 2])[:, None]
 

@@ -40,6 +40,12 @@ class AffineSubspace(AnalyticManifold):
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
         out[:, :] = self.normals
 
+    def project(self, x: np.ndarray) -> bool:
+        """OMPL's projection in one callback: the orthogonal projection (the rows are orthonormal),
+        where OMPL's Newton iteration on this h lands in one step."""
+        x -= self.normals.T @ (self.normals @ x - self.offsets)
+        return True
+
     def h(self, X: np.ndarray) -> np.ndarray:
         return X @ self.normals.T - self.offsets
 

@@ -45,6 +45,19 @@ class Sphere(AnalyticManifold):
         else:
             out[0, :] = [component / norm for component in offset]
 
+    def project(self, x: np.ndarray) -> bool:
+        """OMPL's projection in one callback: the radial projection, which is where OMPL's Newton
+        iteration on this h lands in one step (at the centre: along the first axis, like ``jacobian``)."""
+        offset = [a - b for a, b in zip(x.tolist(), self._center)]
+        norm = math.hypot(*offset)
+        if norm < 1e-12:
+            x[:] = self._center
+            x[0] += self.radius
+            return True
+        scale = self.radius / norm
+        x[:] = [b + scale * component for b, component in zip(self._center, offset)]
+        return True
+
     def h(self, X: np.ndarray) -> np.ndarray:
         return (np.linalg.norm(X - self.center, axis=1) - self.radius)[:, None]
 
