@@ -20,7 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.results_page import add_write_options, write_section
+from planners import SMPOptions
 from problems.registry import get_problem
+
+PLANNER = SMPOptions().planner
 
 
 def run_plan(problem: str, seed: int, constraint: str) -> dict:
@@ -34,6 +37,8 @@ def run_plan(problem: str, seed: int, constraint: str) -> dict:
         str(seed),
         "--constraint",
         constraint,
+        "--planner",
+        PLANNER,
         "--json",
     ]
     completed = subprocess.run(command, capture_output=True, text=True)
@@ -105,7 +110,8 @@ def main(argv: list[str] | None = None) -> None:
         label = "analytic" if args.constraint == "analytic" else Path(args.constraint).name
         body = (
             f"## Sequential manifold planning: the hourglass, {label} constraints\n\n"
-            f"Seeds 0-{args.seeds - 1}, default planner (RRT*), each plan a fresh `learned-constraints plan` "
+            f"Seeds 0-{args.seeds - 1}, the default planner ({PLANNER}, transitions slid), "
+            "each plan a fresh `learned-constraints plan` "
             "process (its time is the plan's own, without start-up).\n\n" + "\n".join(table)
         )
         problems = "".join(f" --problem {name}" for name in args.problem or [])

@@ -15,8 +15,9 @@ class SMPOptions:
     """How SMP plans each stage.
 
     Attributes:
-        planner: OMPL planner per stage: ``rrtstar`` (default, asymptotically optimal),
-            ``informedrrtstar``, or ``rrtconnect`` (fast, not optimising).
+        planner: OMPL planner per stage: ``rrtconnect`` (default; fast, its first path, solved
+            ``n_candidates`` times per kept start), ``rrtstar`` or ``informedrrtstar``
+            (asymptotically optimal; several ends of one tree are kept).
         time_limit: Safety cap on the planning time of the whole sequence [s], shared by the
             stage solves (each may use what is left divided by the solves still to come).
             Solves normally stop earlier, by iteration counts, which keeps plans reproducible
@@ -24,7 +25,7 @@ class SMPOptions:
         n_candidates: Transition points kept per stage; each is the start of one solve of the
             next stage, and the cheapest chain wins.
         candidate_separation: Kept transition points are at least this far apart [configuration units].
-        max_iterations: RRT* iterations per stage solve at most.
+        max_iterations: RRT* iterations per stage solve at most (RRTConnect stops at its first path).
         patience: A stage solve stops early when its cost improved by less than
             ``improvement`` (relative) during the last ``patience`` iterations.
         improvement: See ``patience``.

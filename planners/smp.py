@@ -1,10 +1,12 @@
-"""Sequential Manifold Planning (SMP) as a chain of OMPL RRT* solves on ProjectedStateSpace.
+"""Sequential Manifold Planning (SMP) as a chain of OMPL solves on ProjectedStateSpace.
 
 A task is a sequence of manifolds M_1 ... M_n. Stage i plans on M_i, from where stage i-1 ended,
-to the intersection M_i ∩ M_{i+1} (the last stage ends at the goal). Each stage solve keeps
-several transition points (the RRT* tree's goal vertices, best first by cost so far plus a
-straight-line lower bound of the rest); the next stage is solved from each, and the cheapest
-chain wins. Stage paths are simplified and interpolated on their manifold by OMPL and joined.
+to the intersection M_i ∩ M_{i+1} (the last stage ends at the goal). Each stage keeps several
+transition points (RRTConnect: one per solve, several solves; RRT*: the tree's goal vertices),
+best first by cost so far plus a straight-line lower bound of the rest; the next stage is solved
+from each, and the cheapest chain wins. Stage paths are simplified by OMPL, the chain's transition
+points slid along their intersections (:mod:`planners.transitions`), and the paths interpolated on
+their manifolds and joined.
 """
 
 from __future__ import annotations
@@ -446,9 +448,7 @@ class SequentialManifoldPlanner:
                                 [*candidate.vertices, vertices],
                             )
                         )
-            stage_reports.append(
-                StageResult(names[index], bool(children), time.perf_counter() - t_stage, n_solves)
-            )
+            stage_reports.append(StageResult(names[index], bool(children), time.perf_counter() - t_stage, n_solves))
             if not children:
                 return self._failure(stage_reports, names[index], time.perf_counter() - t_start)
             children.sort(key=lambda c: c.cost + (0.0 if last else float(np.linalg.norm(c.end - problem.goal))))
@@ -474,9 +474,7 @@ class SequentialManifoldPlanner:
             si.setStateValidityChecker(checker)
             si.setup()
             spaces.append((si, checker))
-            stages.append(
-                StagePath(vertices, self.constraints[index], motion_checker(si, d), shortcutter(si, d))
-            )
+            stages.append(StagePath(vertices, self.constraints[index], motion_checker(si, d), shortcutter(si, d)))
         transition_checkers = [(problem.validity[i](), problem.validity[i + 1]()) for i in range(problem.n_stages - 1)]
         paths = slide_transitions(
             stages,

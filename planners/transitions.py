@@ -73,6 +73,39 @@ def _tangent_basis(stack: StackedConstraint, x: np.ndarray) -> np.ndarray:
     return vt[rank:]
 
 
+def _pattern_search(
+    stack: StackedConstraint,
+    x: np.ndarray,
+    cost: Callable[[np.ndarray], float],
+    acceptable: Callable[[np.ndarray], bool],
+    step: float,
+    min_step: float,
+    n_evaluations: int,
+) -> tuple[np.ndarray, float]:
+    """Move x (d,) along the intersection ``stack`` while that lowers ``cost``: try +-step along each
+    tangent direction, keep the first acceptable improvement, halve the step when none improves.
+    Returns the point reached and the largest step taken (0: it did not move)."""
+    best, evaluations, largest_move = cost(x), 1, 0.0
+    while step >= min_step and evaluations < n_evaluations:
+        moved = False
+        for direction in _tangent_basis(stack, x):
+            for sign in (1.0, -1.0):
+                trial = x + sign * step * direction
+                evaluations += 1
+                if not bool(stack.project(trial)):
+                    continue
+                value = cost(trial)
+                if value < best - 1e-9 and acceptable(trial):
+                    x, best, moved = trial, value, True
+                    largest_move = max(largest_move, step)
+                    break
+            if moved:
+                break
+        if not moved:
+            step /= 2.0
+    return x, largest_move
+
+
 def slide_transitions(
     stages: Sequence[StagePath],
     movable: Sequence[bool],
@@ -129,12 +162,12 @@ def slide_transitions(
             here, there = stages[i], stages[i + 1]
             a, b = paths[i][-2], paths[i + 1][1]
 
-            def cost(x: np.ndarray) -> float:
+            def cost(x: np.ndarray, here=here, there=there, a=a, b=b) -> float:
                 return estimated_length(here.constraint, a, x, resolution) + estimated_length(
                     there.constraint, x, b, resolution
                 )
 
-            def acceptable(x: np.ndarray) -> bool:
+            def acceptable(x: np.ndarray, i=i, here=here, there=there, a=a, b=b) -> bool:
                 return (
                     bool(np.all((x >= lower) & (x <= upper)))
                     and is_valid_transition(i, x)
@@ -142,26 +175,7 @@ def slide_transitions(
                     and there.check_motion(x, b)
                 )
 
-            x = paths[i][-1]
-            best = cost(x)
-            step, evaluations, largest_move = steps[i], 1, 0.0
-            while step >= min_step and evaluations < n_evaluations:
-                moved = False
-                for direction in _tangent_basis(stack, x):
-                    for sign in (1.0, -1.0):
-                        trial = x + sign * step * direction
-                        evaluations += 1
-                        if not bool(stack.project(trial)):
-                            continue
-                        value = cost(trial)
-                        if value < best - 1e-9 and acceptable(trial):
-                            x, best, moved = trial, value, True
-                            largest_move = max(largest_move, step)
-                            break
-                    if moved:
-                        break
-                if not moved:
-                    step /= 2.0
+            x, largest_move = _pattern_search(stack, paths[i][-1], cost, acceptable, steps[i], min_step, n_evaluations)
             steps[i] = min(initial_step, max(2.0 * largest_move, 2.0 * min_step))
             paths[i][-1] = x
             paths[i + 1][0] = x

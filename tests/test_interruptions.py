@@ -98,7 +98,7 @@ ou.setLogLevel(ou.LOG_NONE)
 from planners import SMPOptions, plan
 from problems import get_problem
 problem = get_problem("hourglass")
-options = SMPOptions(max_iterations=10**9, patience=10**9, time_limit=600.0)
+options = SMPOptions(planner="rrtstar", max_iterations=10**9, patience=10**9, time_limit=600.0)
 print("planning", flush=True)
 started = time.monotonic()
 try:

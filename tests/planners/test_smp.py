@@ -44,8 +44,24 @@ def test_hourglass_plan_is_dense_and_joins_start_to_goal(hourglass_plan):
 def test_hourglass_path_is_near_the_shortest(hourglass_plan):
     _, result = hourglass_plan
     # The shortest path on the surfaces is 7.516 long; CBiRRT's median is 7.69.
-    assert 7.5 < result.path_length < 7.9
+    assert 7.5 < result.path_length < 7.53
     assert result.path_length == pytest.approx(sum(s.path_length for s in result.stages), rel=1e-9)
+
+
+def test_hourglass_transitions_slide_to_the_shortest_chains_azimuths(hourglass_plan):
+    # The shortest chain switches manifolds at azimuths of about 96 and 174 degrees, or at their
+    # mirror images about the start's azimuth of 45 degrees (-6 and -84).
+    problem, result = hourglass_plan
+    junctions = [result.path[result.stage_index == i][-1] for i in range(problem.n_stages - 1)]
+    azimuths = np.degrees([np.arctan2(x[1], x[0]) for x in junctions])
+    assert min(np.abs(azimuths - [96.0, 174.0]).max(), np.abs(azimuths - [-6.0, -84.0]).max()) < 3.0
+
+
+def test_without_sliding_the_chain_keeps_the_transitions_the_solves_reached():
+    problem = get_problem("hourglass")
+    result = plan(problem, SMPOptions(seed=3, slide_transitions=False))
+    assert result.solved
+    assert result.path_length > 7.53  # RRTConnect's random transition points are rarely the best
 
 
 def test_transition_points_lie_on_both_manifolds(hourglass_plan):
@@ -110,6 +126,7 @@ def test_constraint_of_wrong_dimension_raises():
         (dict(planner="prm"), "Unknown planner 'prm'"),
         (dict(n_candidates=0), "n_candidates must be >= 1"),
         (dict(goal_bias=1.5), "goal_bias must be in"),
+        (dict(slide_transitions=1), "slide_transitions must be True or False"),
     ],
 )
 def test_bad_options_raise(options, match):
@@ -117,9 +134,11 @@ def test_bad_options_raise(options, match):
         SMPOptions(**options)
 
 
-def test_same_seed_gives_the_same_plan():
+@pytest.mark.parametrize("planner", ["rrtconnect", "rrtstar"])
+def test_same_seed_gives_the_same_plan(planner):
     # OMPL seeds once per process, so each plan runs in a fresh interpreter.
     command = [sys.executable, "-m", "learned_constraints", "plan", "hourglass", "--seed", "7", "--json"]
+    command += ["--planner", planner]
     first, second = (
         json.loads(subprocess.run(command, capture_output=True, text=True, check=True).stdout) for _ in range(2)
     )
