@@ -1,6 +1,6 @@
 """Hundreds of OMPL solves in one process: does memory grow, does anything crash?
 
-Plans the hourglass again and again (each plan: one RRT* solve per stage and kept candidate)
+Plans the hourglass again and again (each plan: one RRT* solve per stage, as SMPOptions(planner="rrtstar", n_candidates=1) asks)
 and prints the resident memory after a warm-up and at the end.
 
     python benchmarks/many_solves.py [--solves 500]
@@ -33,7 +33,7 @@ def main() -> None:
     args = parser.parse_args()
     ou.setLogLevel(ou.LOG_ERROR)
     problem = get_problem("hourglass-obstacles")
-    options = SMPOptions(n_candidates=1, max_iterations=150, patience=100)
+    options = SMPOptions(planner="rrtstar", n_candidates=1, max_iterations=150, patience=100, slide_transitions=False)
     solves_per_plan = problem.n_stages
     n_plans = -(-args.solves // solves_per_plan)
     warm_plans = -(-args.warmup // solves_per_plan)

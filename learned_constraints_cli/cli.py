@@ -21,7 +21,7 @@ COMMANDS: dict[str, str] = {
     "dataset": "generate a dataset (.npz of on-constraint configurations with metadata)",
     "train": "learn a constraint from on-manifold samples and save the model",
     "evaluate": "projection success and Table I statistics of a learned model on a dataset",
-    "plan": "plan a problem with SMP (OMPL RRT* on each manifold)",
+    "plan": "plan a problem with SMP (an OMPL solve on each manifold, chained)",
     "benchmark": "benchmark problems with analytic and learned constraints (OMPL log, CSV, summary)",
     "export": "write a model as a self-contained C++ ompl::base::Constraint header",
 }

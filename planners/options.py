@@ -15,8 +15,9 @@ class SMPOptions:
     """How SMP plans each stage.
 
     Attributes:
-        planner: OMPL planner per stage: ``rrtstar`` (default, asymptotically optimal),
-            ``informedrrtstar``, or ``rrtconnect`` (fast, not optimising).
+        planner: OMPL planner per stage: ``rrtconnect`` (default; fast, its first path, solved
+            ``n_candidates`` times per kept start), ``rrtstar`` or ``informedrrtstar``
+            (asymptotically optimal; several ends of one tree are kept).
         time_limit: Safety cap on the planning time of the whole sequence [s], shared by the
             stage solves (each may use what is left divided by the solves still to come).
             Solves normally stop earlier, by iteration counts, which keeps plans reproducible
@@ -24,7 +25,7 @@ class SMPOptions:
         n_candidates: Transition points kept per stage; each is the start of one solve of the
             next stage, and the cheapest chain wins.
         candidate_separation: Kept transition points are at least this far apart [configuration units].
-        max_iterations: RRT* iterations per stage solve at most.
+        max_iterations: RRT* iterations per stage solve at most (RRTConnect stops at its first path).
         patience: A stage solve stops early when its cost improved by less than
             ``improvement`` (relative) during the last ``patience`` iterations.
         improvement: See ``patience``.
@@ -38,10 +39,13 @@ class SMPOptions:
             constraint's tolerance, as a learned manifold may be, is refused with the distance
             (``False``), or projected onto it, the plan then starting (ending) with the step from
             the given point (``True``).
+        slide_transitions: Once the chain is planned, move each transition point along its
+            intersection to shorten the chain (:mod:`planners.transitions`); ``False`` keeps the
+            points the stage solves reached.
         seed: Seed of OMPL's and this planner's random numbers.
     """
 
-    planner: str = "rrtstar"
+    planner: str = "rrtconnect"
     time_limit: float = 60.0
     n_candidates: int = 3
     candidate_separation: float = 0.25
@@ -55,6 +59,7 @@ class SMPOptions:
     simplify_time: float = 0.2
     goal_tolerance: float = 1e-6
     project_endpoints: bool = False
+    slide_transitions: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -98,7 +103,8 @@ class SMPOptions:
             raise InvalidOption(f"goal_bias must be in [0, 1], got {self.goal_bias}.")
         if self.candidate_separation < 0 or self.improvement < 0:
             raise InvalidOption("candidate_separation and improvement must be >= 0.")
-        if not isinstance(self.project_endpoints, bool):
-            raise InvalidOption(f"project_endpoints must be True or False, got {self.project_endpoints!r}.")
+        for name in ("project_endpoints", "slide_transitions"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidOption(f"{name} must be True or False, got {getattr(self, name)!r}.")
         if isinstance(self.seed, bool) or not isinstance(self.seed, numbers.Integral) or not 0 <= self.seed < 2**64:
             raise InvalidOption(f"seed must be an integer in [0, 2**64), got {self.seed!r}.")

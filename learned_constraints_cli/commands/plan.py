@@ -11,6 +11,7 @@ import ompl.util as ou
 from learned_constraints.atomic_files import check_writable_destination
 from learned_constraints.exceptions import InvalidOption
 from planners.learned_stages import constraints_with_model
+from planners.ompl_setup import PLANNERS
 from planners.options import SMPOptions
 from planners.smp import plan
 from problems.registry import get_problem
@@ -30,7 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="'analytic' (default) or a model file: it replaces the problem's learnable manifold "
         "(a task file names each stage's constraint itself)",
     )
-    parser.add_argument("--planner", default="rrtstar", help="rrtstar (default), informedrrtstar, rrtconnect")
+    parser.add_argument(
+        "--planner",
+        default=SMPOptions.planner,
+        help=f"{', '.join(PLANNERS)} (default {SMPOptions.planner}: see docs/methods.md)",
+    )
     parser.add_argument("--time", type=float, default=60.0, help="time cap for the whole plan [s] (default 60)")
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
