@@ -1,6 +1,6 @@
 """Hundreds of OMPL solves in one process: does memory grow, does anything crash?
 
-Plans the hourglass again and again (each plan: one RRT* solve per stage, as SMPOptions(planner="rrtstar", n_candidates=1) asks)
+Plans the hourglass again and again (each plan: one RRT* solve per stage, without transition sliding)
 and prints the resident memory after a warm-up and at the end.
 
     python benchmarks/many_solves.py [--solves 500]
