@@ -78,10 +78,9 @@ Transition points of a free stage drawn anywhere on the learned constraint may l
 extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
 Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
 commit history."""
-MIN_STEPS, MIN_EPOCHS = 30_000, 30
-"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs, so that
-a run is not cut short while its validation loss still improves. Chosen by measurement; see the
-commit history."""
+MIN_STEPS, MIN_EPOCHS = 1_000, 5
+"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Chosen
+by measurement (``python -m benchmarks.ecomann_accuracy``); see the commit history."""
 
 
 class ECoMaNN(LearnedManifold):
@@ -98,8 +97,8 @@ class ECoMaNN(LearnedManifold):
             ``features`` (:data:`FEATURE_EPSILON_SHARE`).
         n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
             clipped to [2, 9].
-        epochs: Maximum training epochs; ``None``: enough for at least 30 000 mini-batch steps,
-            and at least 30 epochs (small datasets get more epochs, each of fewer steps).
+        epochs: Maximum training epochs; ``None``: enough for at least 1 000 mini-batch steps,
+            and at least 5 epochs (small datasets get more epochs, each of fewer steps).
         max_points_per_epoch: An epoch visits a fresh random subset of the samples holding at
             most this many points (samples times their copies), which bounds the time per epoch
             on large datasets; ``None`` visits every sample.
