@@ -11,8 +11,9 @@ poses of their sites), cached in ``OUT/models``.
 
 ``--out`` keeps the runs, the trained models and the runner's own outputs (OMPL's log format,
 ``summary.md``, ``summary.png``; default a temporary folder); an interrupted benchmark rerun with
-the same ``--out`` resumes. ``--write`` puts the table into docs/results.md and the picture into
-docs/figures/planning.png (``figures/planning.png`` beside the page).
+the same ``--out`` resumes. ``--write`` puts the table into docs/results.md, the picture into
+docs/figures/planning.png (``figures/planning.png`` beside the page) and a short table (solved,
+median time, worst path error) into the README's results section.
 """
 
 from __future__ import annotations
@@ -23,13 +24,14 @@ import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.results_page import add_write_options, write_section
+from benchmarks.results_page import REPO, add_write_options, write_section
 from learned_constraints_cli.benchmarking.run import BenchmarkOptions, run_benchmark
 from learned_constraints_cli.benchmarking.summary import format_markdown, summary_table
 from problems.registry import problem_names
 
 FIGURE = Path("figures") / "planning.png"
 """The runner's summary picture, relative to the results page's folder (docs/)."""
+README = REPO / "README.md"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="runs at once (default 2)")
     parser.add_argument("--out", type=Path, default=None, help="folder of the runs and models (default: temporary)")
     add_write_options(parser)
+    parser.add_argument("--readme", type=Path, default=README, help=argparse.SUPPRESS)  # for the tests
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as scratch:
         out = args.out if args.out is not None else Path(scratch) / "benchmark"
@@ -54,7 +57,8 @@ def main(argv: list[str] | None = None) -> int:
             resume=(out / "benchmark.json").is_file(),
         )
         report = run_benchmark(options)
-        table = format_markdown(summary_table(report.rows, args.problems, args.constraints))
+        entries = summary_table(report.rows, args.problems, args.constraints)
+        table = format_markdown(entries)
         print(table, flush=True)
         if args.write:
             figure = args.page.parent / FIGURE
@@ -69,7 +73,22 @@ def main(argv: list[str] | None = None) -> int:
                 f"{table}\n![success, planning time and path error per problem]({FIGURE.as_posix()})"
             )
             write_section("planning", _command(args), body, args.page)
+            write_section("planning", _command(args), _short_table(entries), args.readme)
     return 0
+
+
+def _short_table(entries: list[dict]) -> str:
+    """The README's table: per problem and constraint the runs solved, median time, worst path error."""
+    lines = [
+        "| problem | constraint | solved | median plan time | largest true error on any path |",
+        "|---|---|---|---|---|",
+    ]
+    for entry in entries:
+        lines.append(
+            f"| {entry['problem']} | {entry['constraint']} | {entry['solved']}/{entry['runs']} | "
+            f"{entry['time_median']:.2f} s | {entry['max_error_worst']:.1e} |"
+        )
+    return "\n".join(lines)
 
 
 def _command(args: argparse.Namespace) -> str:

@@ -171,7 +171,10 @@ def test_the_own_robot_benchmark_writes_its_table_and_picture(tmp_path, monkeypa
 
 def test_the_planning_benchmark_writes_its_table_and_picture(tmp_path):
     arguments = ("--problems", "hourglass", "--constraints", "analytic", "--runs", "1", "--time", "5")
-    text = _write_in_small_form("benchmarks.planning", *arguments, "--workers", "1", page=tmp_path / "results.md")
+    readme = tmp_path / "README.md"
+    readme.write_text("# Project\n\n<!-- results: planning -->\nold\n<!-- end: planning -->\n\n## After\n")
+    arguments += ("--workers", "1", "--readme", str(readme))
+    text = _write_in_small_form("benchmarks.planning", *arguments, page=tmp_path / "results.md")
     assert "## Planning benchmark: the built-in problems, analytic and learned" in text
     assert len(_rows(text, r"\| hourglass \| analytic \| [01]/1 \| .* \|")) == 1  # solved or not, one row
     assert (
@@ -179,6 +182,9 @@ def test_the_planning_benchmark_writes_its_table_and_picture(tmp_path):
         "--workers 1 --write` on " in text
     )
     assert (tmp_path / "figures" / "planning.png").stat().st_size > 10_000
+    short = readme.read_text()
+    assert "old" not in short and short.endswith("<!-- end: planning -->\n\n## After\n")
+    assert len(_rows(short, r"\| hourglass \| analytic \| [01]/1 \| .* s \| .* \|")) == 1
 
 
 def test_the_accuracy_benchmark_writes_its_table(tmp_path):
