@@ -287,18 +287,37 @@ class LearnedConstraint(ob.Constraint):
     def _out_shape(self, out) -> tuple[int, ...]:
         return (self.codim,) if np.ndim(out) == 1 else (self.codim, self.ambient_dim)
 
-    # -- batched evaluation (delegated to the model) ----------------------------------------
+    # -- batched evaluation (the same kernels, point by point) ----------------------------------
     def h(self, X: npt.ArrayLike) -> np.ndarray:
         """The learned constraint. X: shape (N, d) -> shape (N, l)."""
-        return self.model.h(X)
+        return self.value_and_jacobian(X)[0]
 
     def jacobians(self, X: npt.ArrayLike) -> np.ndarray:
         """dh/dq. X: shape (N, d) -> shape (N, l, d)."""
-        return self.model.jacobian(X)
+        return self.value_and_jacobian(X)[1]
 
     def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """X: shape (N, d) -> (h (N, l), J (N, l, d))."""
-        return self.model.value_and_jacobian(X)
+        """X: shape (N, d) -> (h (N, l), J (N, l, d)), by the callbacks' own kernels.
+
+        The planner's batched uses (goal regions, transition points) get the compiled network,
+        not the model's torch autograd, which costs l backward passes per batch.
+
+        Raises:
+            DimensionMismatch: X is not of shape (N, d).
+            InvalidData: NaN or inf in X, or a model returning them.
+        """
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.ambient_dim:
+            raise DimensionMismatch(
+                f"Expected points of shape (N, {self.ambient_dim}) for this constraint (d={self.ambient_dim}), "
+                f"got {X.shape}."
+            )
+        values = np.empty((len(X), self.codim))
+        jacobians = np.empty((len(X), self.codim, self.ambient_dim))
+        for x, value, jacobian in zip(X, values, jacobians):
+            self.function(x, value)
+            self.jacobian(x, jacobian)
+        return values, jacobians
 
     def near_data(self, x: np.ndarray) -> bool:
         """Whether x (d,) lies where the model was taught (the model's ``near_data``; ``True`` for

@@ -130,12 +130,19 @@ def test_jacobian_cache_is_not_stale(compiled, sphere_model):
     np.testing.assert_allclose(J, sphere_model.jacobian(x2[None])[0], atol=1e-12)
 
 
-def test_batched_evaluation_delegates_to_the_model(compiled, sphere_model):
+def test_batched_evaluation_is_the_callbacks_and_the_models(compiled, sphere_model):
     X = random_points(7)
-    np.testing.assert_array_equal(compiled.h(X), sphere_model.h(X))
-    np.testing.assert_array_equal(compiled.jacobians(X), sphere_model.jacobian(X))
     values, jacobians = compiled.value_and_jacobian(X)
-    np.testing.assert_array_equal(values, sphere_model.h(X))
+    np.testing.assert_allclose(values, sphere_model.h(X), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(jacobians, sphere_model.jacobian(X), rtol=0, atol=1e-12)
+    for x, value, jacobian in zip(X, values, jacobians):
+        callback_value, callback_jacobian = evaluate(compiled, x)  # the OMPL callbacks' own numbers
+        np.testing.assert_array_equal(value, callback_value)
+        np.testing.assert_array_equal(jacobian, callback_jacobian)
+    np.testing.assert_array_equal(compiled.h(X), values)
+    np.testing.assert_array_equal(compiled.jacobians(X), jacobians)
+    with pytest.raises(lc.DimensionMismatch, match=r"shape \(N, 3\)"):
+        compiled.value_and_jacobian(X[:, :2])
 
 
 @pytest.mark.parametrize("which", ["compiled", "autograd"])
