@@ -300,11 +300,11 @@ class LearnedConstraint(ob.Constraint):
         """X: shape (N, d) -> (h (N, l), J (N, l, d)), by the callbacks' own kernels.
 
         The planner's batched uses (goal regions, transition points) get the compiled network,
-        not the model's torch autograd, which costs l backward passes per batch.
+        not the model's torch autograd, which costs l backward passes per batch. A row of X with
+        NaN or inf (a batched Gauss-Newton step that diverged) gets NaN rows, as numpy would give.
 
         Raises:
             DimensionMismatch: X is not of shape (N, d).
-            InvalidData: NaN or inf in X, or a model returning them.
         """
         X = np.ascontiguousarray(X, dtype=np.float64)
         if X.ndim != 2 or X.shape[1] != self.ambient_dim:
@@ -312,11 +312,12 @@ class LearnedConstraint(ob.Constraint):
                 f"Expected points of shape (N, {self.ambient_dim}) for this constraint (d={self.ambient_dim}), "
                 f"got {X.shape}."
             )
-        values = np.empty((len(X), self.codim))
-        jacobians = np.empty((len(X), self.codim, self.ambient_dim))
+        values = np.full((len(X), self.codim), np.nan)
+        jacobians = np.full((len(X), self.codim, self.ambient_dim), np.nan)
         for x, value, jacobian in zip(X, values, jacobians):
-            self.function(x, value)
-            self.jacobian(x, jacobian)
+            if np.isfinite(x).all():
+                self.function(x, value)
+                self.jacobian(x, jacobian)
         return values, jacobians
 
     def near_data(self, x: np.ndarray) -> bool:

@@ -401,13 +401,11 @@ class SequentialManifoldPlanner:
         problem = self.problem
         here, there = problem.validity[index](), problem.validity[index + 1]()
         constraints = [c for c in self.constraints[index : index + 2] if c is not None]
-        # A learned constraint's zeros far from its data may be spurious: no transition point there.
-        learned = [c for c in constraints if hasattr(c, "near_data")]
         pool = sample_intersection(
             constraints,
             problem.lower,
             problem.upper,
-            lambda x: all(c.near_data(x) for c in learned) and here.is_valid(x) and there.is_valid(x),
+            lambda x: _near_every_data(constraints, x) and here.is_valid(x) and there.is_valid(x),
             self.options.n_goal_samples,
             self.rng,
         )
@@ -481,7 +479,11 @@ class SequentialManifoldPlanner:
             [problem.stage_goal(i) is None for i in range(problem.n_stages - 1)],
             problem.lower,
             problem.upper,
-            lambda i, x: transition_checkers[i][0].is_valid(x) and transition_checkers[i][1].is_valid(x),
+            lambda i, x: (
+                _near_every_data(self.constraints[i : i + 2], x)
+                and transition_checkers[i][0].is_valid(x)
+                and transition_checkers[i][1].is_valid(x)
+            ),
             initial_step=self.planner_range,
             resolution=options.delta,
         )
@@ -564,6 +566,13 @@ class SequentialManifoldPlanner:
             n_collision_checks=self.n_collision_checks,
             hit_time_cap=self.hit_time_cap,
         )
+
+
+def _near_every_data(constraints, x: np.ndarray) -> bool:
+    """Whether x (d,) lies near the training data of every learned constraint among ``constraints``
+    (None and analytic ones ask nothing): a learned constraint's zeros far from its data may be
+    spurious, so no transition point is drawn or slid there."""
+    return all(c.near_data(x) for c in constraints if c is not None and hasattr(c, "near_data"))
 
 
 def plan(

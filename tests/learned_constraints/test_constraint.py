@@ -143,6 +143,10 @@ def test_batched_evaluation_is_the_callbacks_and_the_models(compiled, sphere_mod
     np.testing.assert_array_equal(compiled.jacobians(X), jacobians)
     with pytest.raises(lc.DimensionMismatch, match=r"shape \(N, 3\)"):
         compiled.value_and_jacobian(X[:, :2])
+    X[2, 1] = np.nan  # a diverged batch row: NaN out, the other rows as before
+    nan_values, nan_jacobians = compiled.value_and_jacobian(X)
+    assert np.isnan(nan_values[2]).all() and np.isnan(nan_jacobians[2]).all()
+    np.testing.assert_array_equal(np.delete(nan_values, 2, axis=0), np.delete(values, 2, axis=0))
 
 
 @pytest.mark.parametrize("which", ["compiled", "autograd"])
