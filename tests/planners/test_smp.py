@@ -188,3 +188,23 @@ def test_no_returned_point_is_one_its_stage_checker_rejects():
     sphere_points = result.path[result.stage_index == 1]
     assert not result.solved or checker.are_valid(sphere_points).all()
     assert result.solved or result.failed_stage == problem.names_of_stages()[1]
+
+
+class _SphereTaughtOnABand(Sphere):
+    """The unit sphere as a learned constraint would see it: 'near its data' only on a band of
+    azimuths that holds neither of the shortest chain's pairs of junctions (see above)."""
+
+    BAND = (120.0, 160.0)  # degrees
+
+    def near_data(self, x: np.ndarray) -> bool:  # one point (d,), as LearnedConstraint.near_data
+        azimuth = np.degrees(np.arctan2(x[1], x[0]))
+        return bool(self.BAND[0] <= azimuth <= self.BAND[1])
+
+
+def test_transitions_are_drawn_and_slid_only_near_a_learned_constraints_data():
+    problem = get_problem("hourglass")
+    sphere = _SphereTaughtOnABand((0.0, 0.0, 0.0), 1.0)
+    result = plan(problem, SMPOptions(seed=3), [problem.manifolds[0], sphere, problem.manifolds[2]])
+    assert result.solved
+    junctions = np.array([result.path[result.stage_index == i][-1] for i in range(problem.n_stages - 1)])
+    assert all(sphere.near_data(x) for x in junctions), np.degrees(np.arctan2(junctions[:, 1], junctions[:, 0]))
