@@ -14,7 +14,6 @@ import json
 import os
 from pathlib import Path
 
-import numpy as np
 import torch
 
 import learned_constraints
@@ -79,16 +78,12 @@ def _settings_hash(estimator) -> str:
 def _setting_text(value) -> str:
     """A text that stands for a setting JSON cannot hold, the same in every process.
 
-    Kinematic features stand for their names and the SHA-256 of their chain arrays (their default
+    Kinematic features stand for their names and the hashes of their chain arrays (their default
     ``repr`` holds a memory address); anything else for its ``repr``.
     """
     if isinstance(value, KinematicFeatures):
         meta, arrays = value.to_checkpoint()
-        digest = hashlib.sha256()
-        for name in sorted(arrays):
-            digest.update(name.encode())
-            digest.update(np.ascontiguousarray(arrays[name]).tobytes())
-        return json.dumps([meta, digest.hexdigest()], sort_keys=True)
+        return json.dumps([meta, {name: data_hash(array) for name, array in arrays.items()}], sort_keys=True)
     return repr(value)
 
 
