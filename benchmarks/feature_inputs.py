@@ -28,8 +28,7 @@ import learned_constraints as lc
 from benchmarks.results_page import REPO, add_write_options, write_section
 from learned_constraints.evaluation import evaluate_projection
 from learned_constraints.kinematic_features import KinematicFeatures
-from problems.datasets import generate_dataset, ground_truth_for
-from problems.robots import load_model
+from problems.datasets import generate_dataset, ground_truth_for, site_features
 
 sys.path.insert(0, str(REPO / "examples" / "own_robot"))
 import record_demonstrations  # noqa: E402  (the example's own scripts, not a package)
@@ -48,11 +47,9 @@ class _PointingDown:
 
 def _cases(n: int, folder: Path):
     """(name, X, codim, ground truth, features) per dataset."""
-    for name, robot, sites in (("plane", "arm3", ["ee"]), ("orient", "arm6", ["ee"])):
+    for name in ("plane", "orient"):
         X, meta = generate_dataset(name, n, seed=0, progress=False)
-        model = load_model(robot)
-        joints = [model.joint(i).name for i in range(X.shape[1])]
-        yield name, X, int(meta["codim"]), ground_truth_for(meta), KinematicFeatures.from_model(model, joints, sites)
+        yield name, X, int(meta["codim"]), ground_truth_for(meta), site_features(name)
     model = mujoco.MjModel.from_xml_path(str(scene.write_scene(folder)))
     options = record_demonstrations.RecordingOptions(n_samples=n, seed=0)
     X, _ = record_demonstrations.record_demonstrations(model, scene.GRIP_SITE, options)
