@@ -174,6 +174,8 @@ def far_field_points(X: np.ndarray, n_per_sample: int, rng: np.random.Generator)
     lower, upper = X.min(axis=0), X.max(axis=0)
     margin = FAR_FIELD_MARGIN * (upper - lower)
     points = rng.uniform(lower - margin, upper + margin, size=(n_points, n_per_sample, ambient_dim))
+    if not n_per_sample:
+        return points, points.copy()
     offsets = nearest_sample_offsets(cKDTree(X), X, points.reshape(-1, ambient_dim))
     return points, offsets.reshape(points.shape)
 

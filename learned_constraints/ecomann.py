@@ -78,6 +78,10 @@ Transition points of a free stage drawn anywhere on the learned constraint may l
 extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
 Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
 commit history."""
+MAX_VALIDATION_SAMPLES = 1000
+"""At most this many samples (with their copies) are held out to pick the epoch: they are
+evaluated after every epoch, and on a large dataset ``validation_fraction`` of it costs more time
+than selection gains (orient's 3 173 took a third of its training)."""
 MIN_STEPS, MIN_EPOCHS = 1_000, 5
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Chosen
 by measurement (``python -m benchmarks.ecomann_accuracy``); see the commit history."""
@@ -104,14 +108,15 @@ class ECoMaNN(LearnedManifold):
             on large datasets; ``None`` visits every sample.
         batch_size: Samples per mini-batch (each brings its augmented copies).
         learning_rate: Adam step size.
-        validation_fraction: Share of the samples (with their copies) held out to pick the epoch.
+        validation_fraction: Share of the samples (with their copies) held out to pick the epoch,
+            at most :data:`MAX_VALIDATION_SAMPLES` of them.
         patience: Early stopping after this many epochs without improvement; ``None`` never.
         loss_weights: Term weights; ``None``: all 1.
         mining_rounds: After training, at most this many rounds of: project 2000 random box
             points with the model, turn the zeros found far from the data into far-field points,
             train on (a third of the epochs more). Stops as soon as fewer than 1 % of the probes
             end far from the data, so a model without spurious zeros costs one batch of
-            projections. 0 turns mining off.
+            projections. 0 turns mining off; there is none with ``features``.
         refinement_iterations: At most this many float64 Gauss-Newton iterations after training,
             which move the zero set onto the samples while keeping the levels around it (see
             :mod:`~learned_constraints.zero_set_refinement`); 0 leaves the trained network as it is.
@@ -119,7 +124,14 @@ class ECoMaNN(LearnedManifold):
             :class:`~learned_constraints.kinematic_features.KinematicFeatures`, the poses of named
             sites (forward kinematics, stored in the checkpoint). A constraint on a site's pose
             (keep the cup upright) is simple in those, however it twists the joint space. The
-            local PCA, the off-manifold copies and h's units stay in joint space.
+            local PCA, the off-manifold copies and h's units stay in joint space. With features
+            there are no far-field points and no mining: the true constraint holds wherever the
+            sites are posed so, in joint space far beyond the demonstrations (every other arm
+            configuration that holds the cup upright), so a point far from every sample is not off
+            it, and the far-field labels (its distance to the nearest sample) and the mined zeros
+            would teach h wrong values there. Without them plane, orient and handover learn as
+            accurately or more, in a fraction of the time (``python -m benchmarks.ecomann_accuracy``;
+            see the commit history).
         progress: Show a progress bar on stderr.
         seed: Seeds initialisation, augmentation, split and batch order.
 
@@ -263,6 +275,7 @@ class ECoMaNN(LearnedManifold):
             batch_size=self.batch_size,
             learning_rate=self.learning_rate,
             validation_fraction=self.validation_fraction,
+            max_validation_rows=MAX_VALIDATION_SAMPLES,
             patience=self.patience,
             lr_patience=3,
             seed=int(self.seed),
@@ -378,10 +391,10 @@ class ECoMaNN(LearnedManifold):
 
     def _add_network_inputs(self, data: dict[str, torch.Tensor], prefix: str) -> None:
         """With features: ``data[prefix + "_inputs"]`` and its Jacobians at ``data[prefix + "_points"]``
-        (or ``data["points"]``), computed once instead of at every step."""
-        if self.features_ is None:
-            return
+        (or ``data["points"]``), computed once instead of at every step; none for no points."""
         points = data["points" if prefix == "point" else f"{prefix}_points"]
+        if self.features_ is None or not points.numel():
+            return
         with torch.no_grad():
             inputs, jacobians = self._network_inputs(points.reshape(-1, points.shape[-1]).to(torch.float64))
         data[f"{prefix}_inputs"] = inputs.reshape(*points.shape[:-1], -1).to(points.dtype)
@@ -418,7 +431,8 @@ class ECoMaNN(LearnedManifold):
         else:
             n_levels = int(self.n_levels)
         augmented = augment(normalised, aligned, epsilon, n_levels, rng)
-        far_points, far_offsets = far_field_points(normalised, far_points_per_sample(augmented.n_slots), rng)
+        n_far = 0 if self.features_ is not None else far_points_per_sample(augmented.n_slots)
+        far_points, far_offsets = far_field_points(normalised, n_far, rng)
         data = {
             "points": _training_tensor(augmented.points),
             "valid": _training_tensor(augmented.valid),
@@ -439,7 +453,7 @@ class ECoMaNN(LearnedManifold):
 
     def _epoch_options(self, options: TrainingOptions, n_points: int, n_slots: int) -> TrainingOptions:
         """``options`` with the epoch count and the rows an epoch visits (see ``epochs``, ``max_points_per_epoch``)."""
-        n_training = n_points - int(round(self.validation_fraction * n_points))
+        n_training = n_points - min(int(round(self.validation_fraction * n_points)), MAX_VALIDATION_SAMPLES)
         rows_per_epoch = None
         if self.max_points_per_epoch is not None:
             rows_per_epoch = max(1, int(self.max_points_per_epoch) // n_slots)
@@ -489,7 +503,8 @@ class ECoMaNN(LearnedManifold):
         # a zero between two of them is the manifold, not a spurious one.
         spacing = float(np.median(tree.query(normalised, k=2)[0][:, 1]))
         far_radius = max(training_set.reach, NEAR_DATA_SPACINGS * spacing)
-        for _ in range(int(self.mining_rounds)):
+        rounds = 0 if self.features_ is not None else int(self.mining_rounds)  # see features, class docstring
+        for _ in range(rounds):
             if result.interrupted:
                 break
             n_mined = self._mine_spurious_zeros(X, normalised, tree, training_set.data, far_radius, rng)
@@ -787,7 +802,9 @@ def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:
 
 
 def far_points_per_sample(n_slots: int) -> int:
-    """Far-field points per sample: a fifth of all training points (P shell slots per sample)."""
+    """Far-field points per sample: a fifth of all training points (P shell slots per sample).
+
+    None with ``features`` (see ``features`` in :class:`ECoMaNN`)."""
     return max(4, n_slots // 4)
 
 

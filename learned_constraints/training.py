@@ -48,6 +48,8 @@ class TrainingOptions:
         learning_rate: Optimiser step size.
         validation_fraction: Share of the rows held out for model selection, in [0, 1). With 0
             the training loss selects the epoch.
+        max_validation_rows: Hold out at most this many rows (``None``: no cap). On a large
+            dataset a share of the rows is more than selection needs, and is evaluated every epoch.
         patience: Stop after this many epochs without a better validation loss; ``None`` never.
         lr_patience: Halve the learning rate after this many epochs without a better selection
             loss; ``None`` keeps it constant.
@@ -66,6 +68,7 @@ class TrainingOptions:
     batch_size: int = 128
     learning_rate: float = 1e-3
     validation_fraction: float = 0.15
+    max_validation_rows: int | None = None
     patience: int | None = 10
     lr_patience: int | None = None
     average_decay: float | None = None
@@ -86,6 +89,9 @@ class TrainingOptions:
             raise InvalidOption(f"learning_rate must be > 0, got {self.learning_rate!r}.")
         if not 0 <= self.validation_fraction < 1:
             raise InvalidOption(f"validation_fraction must be in [0, 1), got {self.validation_fraction!r}.")
+        cap = self.max_validation_rows
+        if cap is not None and not (isinstance(cap, int) and cap >= 1):
+            raise InvalidOption(f"max_validation_rows must be an integer >= 1 or None, got {cap!r}.")
         if self.patience is not None and not (isinstance(self.patience, int) and self.patience >= 1):
             raise InvalidOption(f"patience must be an integer >= 1 or None, got {self.patience!r}.")
         if self.lr_patience is not None and not (isinstance(self.lr_patience, int) and self.lr_patience >= 1):
@@ -128,15 +134,20 @@ def single_thread() -> Iterator[None]:
         torch.set_num_threads(previous)
 
 
-def split_rows(n_rows: int, validation_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def split_rows(
+    n_rows: int, validation_fraction: float, seed: int, max_validation_rows: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Random disjoint training and validation row indices.
 
     Returns:
-        ``(train (N_train,), validation (N_val,))``; the validation part has at least one row when
+        ``(train (N_train,), validation (N_val,))``; the validation part holds ``validation_fraction``
+        of the rows, at most ``max_validation_rows``, and at least one row when
         ``validation_fraction`` > 0 and at least one row is left for training.
     """
     order = np.random.default_rng(seed).permutation(n_rows)
     n_validation = int(round(validation_fraction * n_rows))
+    if max_validation_rows is not None:
+        n_validation = min(n_validation, max_validation_rows)
     if validation_fraction > 0:
         n_validation = min(max(n_validation, 1), n_rows - 1)
     return np.sort(order[n_validation:]), np.sort(order[:n_validation])
@@ -195,7 +206,9 @@ def train_module(
     minimum = 2 if options.validation_fraction > 0 else 1
     if n_rows < minimum:
         raise InvalidData(f"Training needs at least {minimum} rows; got {n_rows}.")
-    train_rows, validation_rows = split_rows(n_rows, options.validation_fraction, options.seed)
+    train_rows, validation_rows = split_rows(
+        n_rows, options.validation_fraction, options.seed, options.max_validation_rows
+    )
     selection_rows = validation_rows if validation_rows.size else train_rows
     optimizer = torch.optim.Adam(module.parameters(), lr=options.learning_rate)
     scheduler = None

@@ -38,6 +38,14 @@ def test_the_network_reads_the_site_pose(model, features):
     assert model.ambient_dim == 3 and model.codim == 1
 
 
+def test_with_features_there_is_no_far_field_and_no_mining(model):
+    # The fixture asks for a mining round; with features far from the data is not off the constraint.
+    assert model.mined_points_ == []
+    assert all(record["validation_far_field"] == 0 for record in model.history_)
+    assert all(record["validation_far_landing"] == 0 for record in model.history_)
+    assert all(record["validation_norm_level"] > 0 for record in model.history_)
+
+
 def test_the_jacobian_is_the_derivative_of_h(model, plane_data):
     Q = plane_data[:20]
     step = 1e-6

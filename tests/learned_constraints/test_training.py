@@ -51,6 +51,13 @@ def test_training_fits_and_keeps_the_best_epoch():
     assert final == pytest.approx(result.best_loss, rel=1e-12)
 
 
+def test_the_validation_split_is_capped():
+    train_rows, validation_rows = split_rows(10_000, 0.15, 0, max_validation_rows=100)
+    assert len(validation_rows) == 100 and len(train_rows) == 9_900
+    assert not set(train_rows) & set(validation_rows)
+    assert len(split_rows(200, 0.15, 0, max_validation_rows=100)[1]) == 30  # below the cap, the share
+
+
 def test_same_seed_gives_identical_parameters():
     weights = []
     for _ in range(2):
@@ -154,6 +161,7 @@ def test_inconsistent_data_is_refused():
         ({"patience": 0}, "patience must be"),
         ({"lr_patience": 0}, "lr_patience must be"),
         ({"max_rows_per_epoch": 0}, "max_rows_per_epoch must be"),
+        ({"max_validation_rows": 0}, "max_validation_rows must be"),
         ({"average_decay": 1.0}, r"average_decay must be a float in \(0, 1\)"),
         ({"average_decay": 0}, r"average_decay must be a float in \(0, 1\)"),
     ],
