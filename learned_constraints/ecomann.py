@@ -33,7 +33,7 @@ from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
 from .exceptions import DimensionMismatch, InvalidData, InvalidOption
 from .kinematic_features import KinematicFeatures
-from .learned_manifold import LearnedManifold
+from .learned_manifold import EVALUATION_CHUNK, LearnedManifold
 from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
 from .networks import TanhMLP
 from .normal_alignment import align_normal_bases, align_to_feature_directions
@@ -623,6 +623,26 @@ class ECoMaNN(LearnedManifold):
         if getattr(self, "_samples_tree", None) is None:
             self._samples_tree = cKDTree(self.samples_)
         return self._samples_tree
+
+    def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """h and its Jacobian, forward mode through the network: one pass for all l rows of J.
+
+        X: (N, d) -> ((N, l), (N, l, d)). Agrees with the autograd Jacobian of
+        :meth:`LearnedManifold.value_and_jacobian` to rounding, at a fraction of its cost (which
+        takes l backward passes).
+        """
+        X = self._points(X)
+        values, jacobians = [], []
+        with torch.no_grad():
+            for start in range(0, len(X), EVALUATION_CHUNK):
+                chunk = torch.from_numpy(X[start : start + EVALUATION_CHUNK])
+                points = (chunk - torch.from_numpy(self.input_offset_)) / self.input_scale_
+                outputs, output_jacobians = self._network_value_and_jacobian(self.network_, points)
+                values.append(self.output_scale_ * outputs.numpy())
+                jacobians.append((self.output_scale_ / self.input_scale_) * output_jacobians.numpy())
+        if not values:
+            return np.zeros((0, self.codim_)), np.zeros((0, self.codim_, self.ambient_dim_))
+        return np.concatenate(values), np.concatenate(jacobians)
 
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
         if self.features_ is None:

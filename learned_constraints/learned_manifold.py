@@ -21,7 +21,8 @@ from .exceptions import InvalidOption, NotFitted
 from .projection import project_points
 from .validation import check_samples
 
-_CHUNK = 65536
+EVALUATION_CHUNK = 65536
+"""Points evaluated at once by the batched methods (bounds the memory of a large batch)."""
 MIN_DOMAIN_WIDTH = 0.01
 """Narrowest side of the projection box ``domain_``, as a fraction of its widest side."""
 
@@ -74,7 +75,10 @@ class LearnedManifold(BaseEstimator):
         with torch.no_grad():
             return (
                 np.concatenate(
-                    [self._h_torch(torch.from_numpy(X[i : i + _CHUNK])).numpy() for i in range(0, len(X), _CHUNK)]
+                    [
+                        self._h_torch(torch.from_numpy(X[i : i + EVALUATION_CHUNK])).numpy()
+                        for i in range(0, len(X), EVALUATION_CHUNK)
+                    ]
                 )
                 if len(X)
                 else np.zeros((0, self.codim_))
@@ -88,8 +92,8 @@ class LearnedManifold(BaseEstimator):
         """h and its autograd Jacobian in one pass. X: (N, d) -> ((N, l), (N, l, d))."""
         X = self._points(X)
         values, jacobians = [], []
-        for start in range(0, len(X), _CHUNK):
-            Q = torch.from_numpy(X[start : start + _CHUNK]).clone().requires_grad_(True)
+        for start in range(0, len(X), EVALUATION_CHUNK):
+            Q = torch.from_numpy(X[start : start + EVALUATION_CHUNK]).clone().requires_grad_(True)
             H = self._h_torch(Q)
             rows = [
                 torch.autograd.grad(H[:, k].sum(), Q, retain_graph=k + 1 < H.shape[1])[0] for k in range(H.shape[1])

@@ -52,6 +52,14 @@ class StackedConstraint(ob.Constraint):
         parts = [member.value_and_jacobian(X) for member in self.members]
         return np.concatenate([p[0] for p in parts], axis=1), np.concatenate([p[1] for p in parts], axis=1)
 
-    def project_points(self, X: np.ndarray, tol: float = 1e-8, max_iter: int = 100) -> tuple[np.ndarray, np.ndarray]:
-        """Batched projection onto the intersection. X: (N, d) -> (X_projected (N, d), converged (N,))."""
-        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter)
+    def project_points(
+        self,
+        X: np.ndarray,
+        tol: float = 1e-8,
+        max_iter: int = 100,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Batched projection onto the intersection, kept inside ``bounds`` (``(lower (d,), upper (d,))``)
+        if given (see :func:`~learned_constraints.projection.project_points`).
+        X: (N, d) -> (X_projected (N, d), converged (N,))."""
+        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=bounds)

@@ -2,8 +2,8 @@
 
 OMPL's RRT* and RRTConnect grow towards states drawn from a ``GoalSampleableRegion``; this one
 draws from a pool of points sampled in advance on M_i ∩ M_{i+1} (on M_{i+1} alone after a free
-stage): random points in the bounds, projected onto the constraints at once, kept if valid in
-both stages' free space. So every reached goal lies exactly on the manifolds.
+stage): random points in the bounds, projected onto the constraints at once without leaving the
+bounds, kept if valid in both stages' free space. So every reached goal lies exactly on the manifolds.
 """
 
 from __future__ import annotations
@@ -46,8 +46,11 @@ def sample_intersection(
     count = 0
     for _ in range(max_rounds):
         X = rng.uniform(lower, upper, size=(4 * n_samples, len(lower)))
-        X, converged = stack.project_points(X)
-        inside = converged & np.all((X >= lower) & (X <= upper), axis=1)
+        # Kept inside the bounds: a free projection lands most starts beyond a joint limit (handover:
+        # 3 % of a learned round inside, 36 % analytic), a bounded one 90 %. The active set piles
+        # some on a limit; those are dropped, as a free projection rarely ends there.
+        X, converged = stack.project_points(X, bounds=(lower, upper))
+        inside = converged & np.all(((X > lower) & (X < upper)) | (lower == upper), axis=1)
         for x in X[inside]:
             if is_valid(x):
                 found.append(x)

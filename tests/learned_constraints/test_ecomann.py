@@ -12,6 +12,7 @@ import torch
 import learned_constraints as lc
 from learned_constraints import CheckpointError, InvalidData, InvalidOption, NotFitted
 from learned_constraints.ecomann_losses import ECoMaNNLossWeights, mlp_value_and_jacobian
+from learned_constraints.learned_manifold import LearnedManifold
 from learned_constraints.networks import TanhMLP
 from problems.analytic import Sphere
 
@@ -70,6 +71,16 @@ def test_forward_mode_jacobian_matches_autograd(sphere_model):
     reference = torch.autograd.functional.jacobian(lambda q: model.network_(q).sum(0), Q).permute(1, 0, 2)
     torch.testing.assert_close(jacobians, reference, rtol=1e-12, atol=1e-12)
     torch.testing.assert_close(values, model.network_(Q))
+
+
+def test_the_models_jacobian_is_forward_mode_and_equals_autograd(sphere_model):
+    model, X = sphere_model
+    Q = X[:30] * 1.1
+    values, jacobians = model.value_and_jacobian(Q)
+    reference_values, reference = LearnedManifold.value_and_jacobian(model, Q)  # l backward passes
+    np.testing.assert_allclose(values, reference_values, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(jacobians, reference, rtol=1e-10, atol=1e-12)
+    assert type(model).value_and_jacobian is not LearnedManifold.value_and_jacobian
 
 
 def test_forward_mode_jacobian_through_input_jacobians_is_the_chain_rule(sphere_model):

@@ -40,6 +40,16 @@ def test_sampled_intersection_points_satisfy_both():
     assert np.ptp(np.arctan2(points[:, 1], points[:, 0])) > np.pi
 
 
+def test_intersection_samples_are_projected_inside_the_bounds():
+    # The unit sphere pokes out of a cube of half-width 0.6 everywhere but near its diagonals: a
+    # free projection of the cube's points lands most of them outside. One round of 4 x 100 starts.
+    lower, upper = np.full(3, -0.6), np.full(3, 0.6)
+    points = sample_intersection([Sphere()], lower, upper, lambda x: True, 100, np.random.default_rng(0), max_rounds=1)
+    assert points.shape == (100, 3)
+    assert Sphere().error(points).max() < 1e-8
+    assert ((points > lower) & (points < upper)).all()  # none held on a face by the projection
+
+
 def test_validity_filters_intersection_samples():
     rng = np.random.default_rng(0)
     points = sample_intersection(
