@@ -37,7 +37,7 @@ from .learned_manifold import EVALUATION_CHUNK, LearnedManifold
 from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
 from .networks import TanhMLP
 from .normal_alignment import align_normal_bases, align_to_feature_directions
-from .training import TrainingOptions, train_module
+from .training import TrainingOptions, resolve_device, train_module
 from .validation import check_samples
 from .zero_set_refinement import RefinementReport, refine_zero_set
 
@@ -133,6 +133,10 @@ class ECoMaNN(LearnedManifold):
             accurately or more, in a fraction of the time (``python -m benchmarks.ecomann_accuracy``;
             see the commit history).
         progress: Show a progress bar on stderr.
+        device: Where the mini-batch training runs: ``"cpu"``, ``"cuda"`` or ``"auto"`` (a GPU
+            where torch sees one; see :func:`~learned_constraints.training.resolve_device`). The
+            rest of ``fit`` (local PCA, mining, refinement) runs on the CPU, and the fitted model
+            is a float64 CPU network either way: its checkpoint and its planning do not depend on it.
         seed: Seeds initialisation, augmentation, split and batch order.
 
     Attributes (after ``fit``):
@@ -182,6 +186,7 @@ class ECoMaNN(LearnedManifold):
         refinement_iterations: int = 50,
         features: KinematicFeatures | None = None,
         progress: bool = True,
+        device: str = "cpu",
         seed: int = 0,
     ) -> None:
         self.codim = codim
@@ -200,6 +205,7 @@ class ECoMaNN(LearnedManifold):
         self.refinement_iterations = refinement_iterations
         self.features = features
         self.progress = progress
+        self.device = device
         self.seed = seed
 
     @property
@@ -302,11 +308,12 @@ class ECoMaNN(LearnedManifold):
         if ambient_dim < 2:
             raise InvalidData(f"X has d={ambient_dim}; learning a constraint needs d >= 2.")
         training_options = self._check_options(n_points, ambient_dim)
+        device = resolve_device(self.device)
         offset, scale, normalised = _normalise(X)
         self.input_offset_, self.input_scale_ = offset, scale
         sample_features = self._set_features(X)
         rng = np.random.default_rng(self.seed)
-        training_set = self._training_set(normalised, scale, rng, sample_features)
+        training_set = self._training_set(normalised, scale, rng, sample_features).to(device)
         training_options = self._epoch_options(training_options, n_points, training_set.augmented.n_slots)
         hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         generator = torch.Generator().manual_seed(int(self.seed))
@@ -315,7 +322,7 @@ class ECoMaNN(LearnedManifold):
         _randomise_biases(network, generator)
         loss = self._loss_function(network, training_set, normalised)
 
-        result = _train_in_training_dtype(network, loss, training_set.data, training_options)
+        result = _train_in_training_dtype(network, loss, training_set.data, training_options, device)
         self.network_ = network
         self.output_scale_ = float(scale * training_set.epsilon * training_set.n_levels)
         self.ambient_dim_ = ambient_dim
@@ -468,12 +475,12 @@ class ECoMaNN(LearnedManifold):
         """The mini-batch loss of :func:`ecomann_loss` for this network and data."""
         weights = self.loss_weights or ECoMaNNLossWeights()
         tree = cKDTree(normalised)
-        samples = _training_tensor(normalised)
+        samples = _training_tensor(normalised).to(training_set.device)
         normal_bases = training_set.data["normal_bases"]
 
         def nearest_sample(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-            _, index = tree.query(points.numpy(), k=1)
-            index = torch.from_numpy(index)
+            _, index = tree.query(points.cpu().numpy(), k=1)
+            index = torch.from_numpy(index).to(points.device)
             return samples[index], normal_bases[index]
 
         landing = nearest_sample if weights.far_landing > 0 else None
@@ -512,7 +519,7 @@ class ECoMaNN(LearnedManifold):
             if n_mined < MINING_STOP_SHARE * MINING_PROBES:
                 break
             extra = replace(options, epochs=max(1, options.epochs // 3))
-            result = _train_in_training_dtype(network, loss, training_set.data, extra)
+            result = _train_in_training_dtype(network, loss, training_set.data, extra, training_set.device)
             offset_epochs = len(history)
             if result.best_epoch >= 0:
                 best_epoch = offset_epochs + result.best_epoch
@@ -548,12 +555,12 @@ class ECoMaNN(LearnedManifold):
         # One spot per slot: with a slot drawn twice, which write wins would be up to torch.
         _, first = np.unique(rows * n_far + columns, return_index=True)
         spots, offsets, rows, columns = spots[first], offsets[first], rows[first], columns[first]
-        far_points[rows, columns] = torch.from_numpy(spots).to(far_points.dtype)
-        far_offsets[rows, columns] = torch.from_numpy(offsets).to(far_offsets.dtype)
+        far_points[rows, columns] = torch.from_numpy(spots).to(far_points)
+        far_offsets[rows, columns] = torch.from_numpy(offsets).to(far_offsets)
         if self.features_ is not None:
             inputs, jacobians = self._network_inputs(torch.from_numpy(spots))
-            data["far_inputs"][rows, columns] = inputs.to(far_points.dtype)
-            data["far_input_jacobians"][rows, columns] = jacobians.to(far_points.dtype)
+            data["far_inputs"][rows, columns] = inputs.to(far_points)
+            data["far_input_jacobians"][rows, columns] = jacobians.to(far_points)
         return int(count)
 
     # -- the learned constraint ---------------------------------------------------------------
@@ -789,6 +796,16 @@ class _TrainingSet:
     slots: dict[str, torch.Tensor]
 
     @property
+    def device(self) -> torch.device:
+        """Where the tensors are."""
+        return self.data["points"].device
+
+    def to(self, device: torch.device) -> _TrainingSet:
+        """This training set with every tensor on ``device``."""
+        data = {name: tensor.to(device) for name, tensor in self.data.items()}
+        return replace(self, data=data, slots={name: tensor.to(device) for name, tensor in self.slots.items()})
+
+    @property
     def reach(self) -> float:
         """n_levels * epsilon: how far the labelled copies reach, and what one unit of output means."""
         return self.epsilon * self.n_levels
@@ -807,13 +824,14 @@ def _training_tensor(array: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(array)).to(TRAINING_DTYPE)
 
 
-def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: TrainingOptions):
-    """:func:`train_module` with the network in :data:`TRAINING_DTYPE`; it is float64 again after."""
-    network.to(TRAINING_DTYPE)
+def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: TrainingOptions, device: torch.device):
+    """:func:`train_module` with the network in :data:`TRAINING_DTYPE` on ``device``; it is a float64
+    CPU network again after."""
+    network.to(device, TRAINING_DTYPE)
     try:
         return train_module(network, loss, data, options)
     finally:
-        network.to(torch.float64)
+        network.to("cpu", torch.float64)
 
 
 def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:

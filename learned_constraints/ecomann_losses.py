@@ -123,7 +123,7 @@ def gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.
     gram = jacobians @ jacobians.transpose(-1, -2)
     relative_ridge = RIDGE if gram.dtype == torch.float64 else FLOAT32_RIDGE
     ridge = relative_ridge * torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1).clamp_min(_TINY)
-    gram = gram + ridge[:, None, None] * torch.eye(codim, dtype=gram.dtype)
+    gram = gram + ridge[:, None, None] * torch.eye(codim, dtype=gram.dtype, device=gram.device)
     return (jacobians.transpose(-1, -2) @ torch.linalg.solve(gram, outputs[..., None]))[..., 0]
 
 
@@ -199,7 +199,7 @@ def ecomann_loss(
         normal_part = torch.einsum("bpld,bdk->bplk", jacobians, batch["normal_bases"])
         gram = normal_part @ normal_part.transpose(-1, -2)
         trace = torch.diagonal(gram, dim1=-2, dim2=-1).sum(-1) + _TINY
-        identity = torch.eye(codim, dtype=gram.dtype)
+        identity = torch.eye(codim, dtype=gram.dtype, device=gram.device)
         deviation = codim * gram / trace[..., None, None] - identity
         terms["row_space"] = _weighted_mean((deviation**2).sum((-1, -2)) / codim, valid)
     else:

@@ -59,7 +59,8 @@ class TrainingOptions:
             the average spans at most ``AVERAGE_SPAN_SHARE`` of the planned steps (a short run
             would otherwise keep its initial weights in it). ``None`` keeps the iterate.
         seed: Seeds the split and the batch order.
-        progress: Show a tqdm bar (one tick per epoch) on stderr.
+        progress: Show a tqdm bar on stderr: steps done of those planned, the time left, and
+            after each epoch its number, training loss and validation loss.
         description: Label of the progress bar.
     """
 
@@ -121,6 +122,28 @@ class TrainingResult:
     interrupted: bool = False
     stopped_early: bool = False
     seconds: float = 0.0
+
+
+DEVICES = ("cpu", "cuda", "auto")
+"""What ``device=`` accepts: ``"auto"`` is ``"cuda"`` where torch sees a GPU, else ``"cpu"``."""
+
+
+def resolve_device(device: str) -> torch.device:
+    """The torch device that ``device`` (one of :data:`DEVICES`) names on this machine.
+
+    Raises:
+        InvalidOption: ``device`` is not one of :data:`DEVICES`, or is ``"cuda"`` where torch sees no GPU.
+    """
+    if device not in DEVICES:
+        raise InvalidOption(f"device must be one of {', '.join(DEVICES)}; got {device!r}.")
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    if device == "cuda" and not torch.cuda.is_available():
+        raise InvalidOption(
+            "device='cuda' was asked for, but torch sees no CUDA GPU here (a CPU build of torch, or no "
+            "driver). Use device='cpu', or 'auto' to take a GPU only where there is one."
+        )
+    return torch.device(device)
 
 
 @contextlib.contextmanager
@@ -217,16 +240,16 @@ def train_module(
     generator = torch.Generator().manual_seed(options.seed)
     result = TrainingResult()
     average = None
+    rows_per_epoch = min(train_rows.size, options.max_rows_per_epoch or train_rows.size)
+    planned_steps = options.epochs * -(-rows_per_epoch // options.batch_size)
     if options.average_decay is not None:
-        rows_per_epoch = min(train_rows.size, options.max_rows_per_epoch or train_rows.size)
-        planned_steps = options.epochs * -(-rows_per_epoch // options.batch_size)
         decay = max(0.0, min(options.average_decay, 1.0 - 1.0 / (AVERAGE_SPAN_SHARE * planned_steps)))
         average = torch.optim.swa_utils.AveragedModel(
             module, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(decay), use_buffers=True
         )
     best_state = _copy_state(module)
     started = time.perf_counter()
-    bar = tqdm(total=options.epochs, desc=options.description, disable=not options.progress, leave=False)
+    bar = tqdm(total=planned_steps, desc=options.description, unit="step", disable=not options.progress, leave=False)
     try:
         with single_thread():
             for epoch in range(options.epochs):
@@ -249,6 +272,7 @@ def train_module(
                         average.update_parameters(module)
                     running += float(value.detach()) * index.numel()
                     count += index.numel()
+                    bar.update(1)
                 if average is not None:
                     iterate = _copy_state(module)
                     module.load_state_dict(average.module.state_dict())
@@ -263,8 +287,9 @@ def train_module(
                     module.load_state_dict(iterate)
                 if scheduler is not None:
                     scheduler.step(selection)
-                bar.update(1)
-                bar.set_postfix(train=f"{record['train_loss']:.4g}", val=f"{selection:.4g}", best=result.best_epoch)
+                bar.set_postfix(
+                    epoch=f"{epoch + 1}/{options.epochs}", loss=f"{record['train_loss']:.4g}", val=f"{selection:.4g}"
+                )
                 if options.patience is not None and epoch - result.best_epoch >= options.patience:
                     result.stopped_early = True
                     break

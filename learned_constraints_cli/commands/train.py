@@ -18,6 +18,7 @@ from learned_constraints.data_files import read_points
 from learned_constraints.ecomann import ECoMaNN
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
 from learned_constraints.kinematic_features import KinematicFeatures
+from learned_constraints.training import DEVICES
 from learned_constraints.vae import VAE
 
 
@@ -39,6 +40,7 @@ class TrainCommandOptions:
         joints: ``--joints A,B,...``: the robot's joints that the data's columns hold, in order.
         sites: ``--sites S,...``: the sites whose poses the network sees.
         keyframe: ``--keyframe K`` (name or index): where the joints not planned stand.
+        device: ``--device``: where ECoMaNN's training runs (``cpu``, ``cuda`` or ``auto``).
     """
 
     codim: int | None = None
@@ -54,6 +56,7 @@ class TrainCommandOptions:
     joints: tuple[str, ...] | None = None
     sites: tuple[str, ...] | None = None
     keyframe: int | str | None = None
+    device: str = "cpu"
 
     def __post_init__(self) -> None:
         robot_flags = {"--joints": self.joints, "--sites": self.sites, "--keyframe": self.keyframe}
@@ -87,7 +90,7 @@ def build_ecomann(options: TrainCommandOptions):
         )
     if options.beta is not None:
         raise InvalidOption("--beta is the VAE's KL weight; ECoMaNN has no such option.")
-    kwargs = {"codim": options.codim, "seed": options.seed, "progress": options.progress}
+    kwargs = {"codim": options.codim, "seed": options.seed, "progress": options.progress, "device": options.device}
     if options.robot is not None:
         kwargs["features"] = KinematicFeatures.from_mjcf(
             options.robot, options.joints, options.sites, keyframe=options.keyframe
@@ -113,6 +116,8 @@ def build_vae(options: TrainCommandOptions):
         raise InvalidOption("--mining-rounds is an ECoMaNN option; a VAE does not mine spurious zeros.")
     if options.refinement_iterations is not None:
         raise InvalidOption("--refinement-iterations is an ECoMaNN option; a VAE has no zero set to refine.")
+    if options.device != "cpu":
+        raise InvalidOption("--device is an ECoMaNN option for now; the VAE trains on the CPU. Leave it out.")
     if options.latent_dim is None:
         raise InvalidOption("train vae needs --latent-dim M, the manifold's dimension (1 <= M <= d - 1).")
     kwargs = {"hidden_sizes": options.hidden_sizes}
@@ -171,6 +176,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--joints", type=_names, metavar="A,B,...", help="the joints of the data's columns, in order")
     parser.add_argument("--sites", type=_names, metavar="S,...", help="the sites whose poses the network sees")
     parser.add_argument("--keyframe", type=_keyframe, metavar="K", help="keyframe (name or index) of the other joints")
+    parser.add_argument(
+        "--device",
+        choices=DEVICES,
+        default="cpu",
+        help="ECoMaNN: where training runs (default cpu; auto takes a GPU where torch sees one); "
+        "the model file is the same kind either way",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.set_defaults(run=run)
 
@@ -230,6 +242,7 @@ def run(args: argparse.Namespace) -> int:
         joints=args.joints,
         sites=args.sites,
         keyframe=args.keyframe,
+        device=args.device,
     )
     model = MODEL_BUILDERS[args.kind](options)
     check_writable_destination(args.out)  # fail before training, not after it

@@ -51,6 +51,16 @@ def test_training_fits_and_keeps_the_best_epoch():
     assert final == pytest.approx(result.best_loss, rel=1e-12)
 
 
+def test_the_progress_bar_counts_steps_and_shows_the_loss(capsys):
+    model = linear_model()
+    # 170 training rows in batches of 32: 6 steps an epoch, 18 in 3 epochs.
+    train_module(model, mse(model), regression_data(), options(epochs=3, progress=True, patience=None))
+    shown = capsys.readouterr().err
+    assert "18/18" in shown and "step" in shown
+    assert "epoch=3/3" in shown and "loss=" in shown and "val=" in shown
+    assert "<" in shown  # tqdm's elapsed<remaining
+
+
 def test_the_validation_split_is_capped():
     train_rows, validation_rows = split_rows(10_000, 0.15, 0, max_validation_rows=100)
     assert len(validation_rows) == 100 and len(train_rows) == 9_900
