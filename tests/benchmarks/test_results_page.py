@@ -200,3 +200,18 @@ def test_the_accuracy_benchmark_writes_its_table(tmp_path):
         "Measured by `python -m benchmarks.ecomann_accuracy --datasets sphere plane --n 100 --epochs 1 "
         "--mining-rounds 0 --refinement-iterations 0 --probes 50 --write` on " in text
     )
+
+
+def test_the_training_scaling_benchmark_writes_its_table(tmp_path):
+    arguments = ("--cases", "sphere-2000", "clifford-torus", "--scale", "0.05", "--epochs", "1", "--mining-rounds", "0")
+    arguments += ("--refinement-iterations", "0", "--probes", "50")
+    text = _write_in_small_form("benchmarks.training_scaling", *arguments, page=tmp_path / "results.md")
+    assert "## How ECoMaNN's training grows with the data" in text
+    assert "defaults except epochs 1, mining_rounds 0, refinement_iterations 0," in text
+    scores = r"\d+ s \| \d+\.\d s \| 1 \| \d+\.\d % \| .* \|"
+    assert len(_rows(text, r"\| sphere-2000 \| 100 \| 3 \| 1 \| " + scores)) == 1
+    assert len(_rows(text, r"\| clifford-torus \| 150 \| 4 \| \d \| " + scores)) == 1
+    assert (
+        "`python -m benchmarks.training_scaling --cases sphere-2000 clifford-torus --scale 0.05 --epochs 1 "
+        "--mining-rounds 0 --refinement-iterations 0 --probes 50 --write` on " in text
+    )
