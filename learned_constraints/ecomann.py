@@ -81,7 +81,7 @@ commit history."""
 MAX_VALIDATION_SAMPLES = 1000
 """At most this many samples (with their copies) are held out to pick the epoch: they are
 evaluated after every epoch, and on a large dataset ``validation_fraction`` of it costs more time
-than selection gains (orient's 3 173 took a third of its training)."""
+than selection gains (measured on orient; see the commit history)."""
 MIN_STEPS, MIN_EPOCHS = 1_000, 5
 """With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Chosen
 by measurement (``python -m benchmarks.ecomann_accuracy``); see the commit history."""
@@ -842,7 +842,7 @@ def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:
 def far_points_per_sample(n_slots: int) -> int:
     """Far-field points per sample: a fifth of all training points (P shell slots per sample).
 
-    None with ``features`` (see ``features`` in :class:`ECoMaNN`)."""
+    ECoMaNN uses none with ``features`` (see ``features`` in :class:`ECoMaNN`)."""
     return max(4, n_slots // 4)
 
 
