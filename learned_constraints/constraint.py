@@ -208,6 +208,26 @@ class LearnedConstraint(ob.Constraint):
         self._cache_x = np.full(ambient_dim, np.nan)
         self._cache_h = np.zeros(codim)
         self._cache_J = np.zeros((codim, ambient_dim))
+        self._lower = np.full(ambient_dim, -np.inf)
+        self._upper = np.full(ambient_dim, np.inf)
+        self._retry_start = getattr(model, "retry_starts", None)
+
+    def set_bounds(self, lower: npt.ArrayLike, upper: npt.ArrayLike) -> None:
+        """The box of the state space that plans on this constraint, each shape (d,).
+
+        ``project`` then retries a projection that did not converge, or that converged outside the
+        box, from the start the model suggests (its ``retry_starts``: ECoMaNN pulls it towards its
+        nearest training sample), and keeps the retry if it converged inside. OMPL's sampler
+        projects uniform points of the box, most of which a learned h, taught near its data,
+        takes outside it or nowhere; the retries make them samples of the manifold.
+        :func:`constrained_state_space` and the planners call it.
+        """
+        lower, upper = (np.asarray(side, dtype=np.float64) for side in (lower, upper))
+        if lower.shape != (self.ambient_dim,) or upper.shape != (self.ambient_dim,):
+            raise DimensionMismatch(
+                f"Bounds of shapes {lower.shape} and {upper.shape} do not fit this constraint's d={self.ambient_dim}."
+            )
+        self._lower, self._upper = lower.copy(), upper.copy()
 
     @staticmethod
     def _compiled_kernels(model, ambient_dim: int, codim: int):
@@ -255,12 +275,27 @@ class LearnedConstraint(ob.Constraint):
     def _project(self, x) -> bool:
         if not isinstance(x, np.ndarray):  # an OMPL state: OMPL maps it to an array and calls back
             return bool(ob.Constraint.project(self, x))
+        start = x.copy() if self._retry_start is not None else None
+        status = self._project_once(x)
+        if start is None or (status == OK and self._inside(x)):
+            return status == OK
+        first = x.copy()
+        x[:] = self._retry_start(start[None])[0]
+        if self._project_once(x) == OK and self._inside(x):
+            return True
+        x[:] = first
+        return status == OK
+
+    def _project_once(self, x: np.ndarray) -> int:
         status = self._kernels.project(
             x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
         )
         if status > NOT_CONVERGED:
             self._raise(status, x, None)
-        return status == OK
+        return status
+
+    def _inside(self, x: np.ndarray) -> bool:
+        return bool((x >= self._lower).all() and (x <= self._upper).all())
 
     def _raise(self, status: int, x, out) -> None:
         values = np.asarray(x, dtype=np.float64).ravel().tolist()
@@ -393,6 +428,8 @@ def constrained_state_space(
         bounds.setLow(i, float(lower[i]))
         bounds.setHigh(i, float(upper[i]))
     ambient.setBounds(bounds)
+    if isinstance(constraint, LearnedConstraint):
+        constraint.set_bounds(lower, upper)
     if kind == "projected":
         space = ob.ProjectedStateSpace(ambient, constraint)
         return space, ob.ConstrainedSpaceInformation(space)

@@ -593,20 +593,30 @@ class ECoMaNN(LearnedManifold):
             return projected, converged
         starts = self._points(X)
         tree = self._sample_tree()
-        radius = RETRY_REACH_SHARE * self.output_scale_
         landed_distance = tree.query(projected, k=1)[0]
-        retry = np.flatnonzero(~converged | (landed_distance > radius))
+        retry = np.flatnonzero(~converged | (landed_distance > RETRY_REACH_SHARE * self.output_scale_))
         if not retry.size:
             return projected, converged
-        start_distance, nearest = tree.query(starts[retry], k=1)
-        anchors = self.samples_[nearest]
-        shrink = np.minimum(1.0, radius / np.maximum(start_distance, np.finfo(float).tiny))
-        pulled = anchors + shrink[:, None] * (starts[retry] - anchors)
-        again, again_converged = super().project(pulled, tol=tol, max_iter=max_iter, bounds=bounds)
+        again, again_converged = super().project(
+            self.retry_starts(starts[retry]), tol=tol, max_iter=max_iter, bounds=bounds
+        )
         nearer = again_converged & (~converged[retry] | (tree.query(again, k=1)[0] < landed_distance[retry]))
         projected[retry[nearer]] = again[nearer]
         converged[retry[nearer]] = True
         return projected, converged
+
+    def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
+        """Where to project again from when a projection from X (N, d) failed or landed far from the data:
+        each start pulled along the line to its nearest training sample until it is no farther from it
+        than :data:`RETRY_REACH_SHARE` of the augmentation reach (starts that near stay), shape (N, d).
+        X itself for a model saved without its samples."""
+        starts = self._points(X)
+        if self.samples_ is None:
+            return starts
+        distance, nearest = self._sample_tree().query(starts, k=1)
+        anchors = self.samples_[nearest]
+        shrink = np.minimum(1.0, RETRY_REACH_SHARE * self.output_scale_ / np.maximum(distance, np.finfo(float).tiny))
+        return anchors + shrink[:, None] * (starts - anchors)
 
     def near_data(self, X: npt.ArrayLike) -> np.ndarray:
         """Whether each point of X (N, d) lies where the model was taught: no farther from its

@@ -28,7 +28,13 @@ def _box_space(lower: np.ndarray, upper: np.ndarray) -> ob.RealVectorStateSpace:
 def projected_space(
     constraint: ob.Constraint, lower: np.ndarray, upper: np.ndarray, delta: float
 ) -> tuple[ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation]:
-    """A ProjectedStateSpace of ``constraint`` inside the box [lower, upper] (both shape (d,))."""
+    """A ProjectedStateSpace of ``constraint`` inside the box [lower, upper] (both shape (d,)).
+
+    A learned constraint is told the box (its ``set_bounds``), so that its projections retry
+    what lands outside it."""
+    set_bounds = getattr(constraint, "set_bounds", None)
+    if set_bounds is not None:
+        set_bounds(lower, upper)
     space = ob.ProjectedStateSpace(_box_space(lower, upper), constraint)
     space.setDelta(float(delta))
     return space, ob.ConstrainedSpaceInformation(space)
