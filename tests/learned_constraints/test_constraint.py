@@ -340,3 +340,35 @@ def test_documented_snippet_plans_from_a_saved_model(ecomann, tmp_path):
     namespace = {"lc": lc, "np": np, "ob": ob, "og": og}
     exec(textwrap.dedent(block).replace('"sphere.npz"', repr(str(path))), namespace)
     assert namespace["solved"].asString() == "Exact solution"
+
+
+@pytest.fixture(scope="module")
+def cap_model():
+    """ECoMaNN taught only the cap z > 0.3 of the unit sphere: beyond it h is an extrapolation."""
+    x = np.random.default_rng(0).normal(size=(4000, 3))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    return lc.ECoMaNN(codim=1, epochs=3, refinement_iterations=5, progress=False, seed=0).fit(x[x[:, 2] > 0.3])
+
+
+def test_a_projection_that_lands_outside_the_bounds_is_retried_near_the_data(cap_model):
+    lower, upper = np.array([-1.5, -1.5, -0.2]), np.array([1.5, 1.5, 1.5])
+    bounded = lc.LearnedConstraint(cap_model)
+    bounded.set_bounds(lower, upper)
+    for start in ([0.0, 0.0, -2.0], [0.0, 0.0, -0.5], [1.0, 1.0, -1.0]):
+        plain = np.array(start)
+        assert lc.LearnedConstraint(cap_model).project(plain) is True
+        assert plain[2] < lower[2]  # the learned zero set below the data, outside the box
+        x = np.array(start)
+        assert bounded.project(x) is True
+        assert ((x >= lower) & (x <= upper)).all()
+        assert np.linalg.norm(cap_model.h(x[None])) <= bounded.getTolerance()
+        assert abs(np.linalg.norm(x) - 1.0) < 0.05  # on the sphere, near the cap
+
+
+def test_the_state_space_helper_gives_the_constraint_its_bounds(cap_model):
+    constraint = lc.LearnedConstraint(cap_model)
+    lc.constrained_state_space([-1.5, -1.5, -0.2], [1.5, 1.5, 1.5], constraint)
+    x = np.array([0.0, 0.0, -2.0])
+    assert constraint.project(x) is True and x[2] >= -0.2
+    with pytest.raises(lc.DimensionMismatch, match="do not fit this constraint's d=3"):
+        constraint.set_bounds(np.zeros(2), np.ones(2))
