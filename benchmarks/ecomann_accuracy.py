@@ -77,7 +77,7 @@ def _table(rows: list[dict]) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
-        median = "-" if row["median_true_error"] is None else f"{row['median_true_error']:.4f}"
+        median = "-" if row["median_true_error"] is None else f"{row['median_true_error']:.1e}"
         lines.append(
             f"| {row['dataset']} | {row['n_samples']} | {row['ambient_dim']} | {row['codim_true']} "
             f"({row['codim_estimated']}) | {row['input']} | {100 * row['success_fraction']:.1f} % | {median} | "
