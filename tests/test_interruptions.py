@@ -31,13 +31,13 @@ def _default_sigint():
 
 
 def _wait_for_training(log_path, process, timeout=240.0):
-    """Block until the training progress bar shows a finished epoch."""
+    """Block until the training progress bar shows a finished epoch (its losses)."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if process.poll() is not None:
             raise AssertionError(f"training ended early: {log_path.read_text()}")
         text = log_path.read_text(errors="replace")
-        if "it/s" in text or "s/it" in text:
+        if "epoch=" in text:
             return
         time.sleep(0.2)
     raise AssertionError("training never showed progress")
