@@ -30,9 +30,8 @@ CLASS_NAME = "LearnedSphereConstraint"
 GAP_HALF_WIDTH = 0.15  # [rad], the passage through the blocked ring |z| < 0.1
 SPHERE_FIT = 1e-2
 """Largest distance of the planned path from the true unit sphere. The test's ECoMaNN (3000 points,
-20 epochs, no mining rounds, seed 1) projects 20 000 starts at radii 0.6 to 1.4 to within 8.4e-3 of
-the sphere (median 2.0e-3) after about 100 s of one core; with the defaults (about 190 epochs and 8
-mining rounds) training takes ten minutes."""
+6 epochs, no mining rounds, 10 zero-set refinement iterations, seed 1) is a short schedule that
+stays well inside it."""
 
 
 # -- tool chain -----------------------------------------------------------------------------------
@@ -134,7 +133,7 @@ def _sphere_points(n: int, seed: int) -> np.ndarray:
 def sphere_model_path(tmp_path_factory) -> Path:
     """A real ECoMaNN fitted on unit-sphere samples with a short schedule, saved to disk."""
     torch.set_num_threads(1)
-    model = lc.ECoMaNN(refinement_iterations=0, codim=1, epochs=20, mining_rounds=0, progress=False, seed=1)
+    model = lc.ECoMaNN(refinement_iterations=10, codim=1, epochs=6, mining_rounds=0, progress=False, seed=1)
     model.fit(_sphere_points(3000, seed=0))
     path = tmp_path_factory.mktemp("model") / "sphere.npz"
     model.save(path)
