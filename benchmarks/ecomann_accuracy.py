@@ -26,6 +26,7 @@ import time
 import torch
 
 import learned_constraints as lc
+from benchmarks.ecomann_budget import add_budget_arguments, budget_flags, budget_phrase, chosen_budget
 from benchmarks.results_page import add_write_options, write_section
 from learned_constraints.atomic_files import atomic_write
 from learned_constraints.checkpoints import package_versions
@@ -33,8 +34,6 @@ from learned_constraints.evaluation import evaluate_projection
 from problems.datasets import generate_dataset, ground_truth_for, site_features
 
 DEFAULT_DATASETS = ("sphere", "circle", "plane", "orient", "handover")
-BUDGET_OPTIONS = ("epochs", "mining_rounds", "refinement_iterations")
-"""ECoMaNN settings the command line may replace; the others stay the defaults."""
 
 
 def run_one(name: str, seed: int, n: int | None, budget: dict, n_probes: int) -> dict:
@@ -91,15 +90,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--datasets", nargs="+", default=list(DEFAULT_DATASETS))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n", type=int, default=None, help="points per dataset (default: the paper's)")
-    for option in BUDGET_OPTIONS:
-        flag = "--" + option.replace("_", "-")
-        parser.add_argument(flag, type=int, default=None, help=f"ECoMaNN's {option} (default: its default)")
+    add_budget_arguments(parser)
     parser.add_argument("--probes", type=int, default=1000, help="box probes per model (default 1000)")
     parser.add_argument("--json", default=None, metavar="OUT")
     add_write_options(parser)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    budget = {option: getattr(args, option) for option in BUDGET_OPTIONS if getattr(args, option) is not None}
+    budget = chosen_budget(args)
     rows = []
     for name in args.datasets:
         row = run_one(name, args.seed, args.n, budget, args.probes)
@@ -120,10 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         with atomic_write(args.json, "w") as handle:
             json.dump({"seed": args.seed, "versions": package_versions(), "results": rows}, handle, indent=2)
     if args.write:
-        changed = ", ".join(f"{option} {value}" for option, value in budget.items())
         body = (
             "## ECoMaNN's accuracy on the datasets\n\n"
-            f"`lc.ECoMaNN(seed={args.seed})` with its defaults{f' except {changed}' if changed else ''}, one torch "
+            f"`lc.ECoMaNN(seed={args.seed})` with its defaults{budget_phrase(budget)}, one torch "
             "thread; on a robot's dataset the network sees the poses of the dataset's sites. "
             f"{args.probes} probes uniform in the data's box, projected within it; success: converged and "
             "||h_true|| < 0.1; the median true error is over the successes.\n\n" + _table(rows)
@@ -139,7 +135,7 @@ def _command(args: argparse.Namespace, budget: dict) -> str:
         parts.append("--datasets " + " ".join(args.datasets))
     parts += [] if args.seed == 0 else [f"--seed {args.seed}"]
     parts += [] if args.n is None else [f"--n {args.n}"]
-    parts += [f"--{option.replace('_', '-')} {value}" for option, value in budget.items()]
+    parts += budget_flags(budget)
     parts += [] if args.probes == 1000 else [f"--probes {args.probes}"]
     return " ".join([*parts, "--write"])
 

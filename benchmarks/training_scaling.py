@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 import learned_constraints as lc
-from benchmarks.ecomann_accuracy import BUDGET_OPTIONS
+from benchmarks.ecomann_budget import add_budget_arguments, budget_flags, budget_phrase, chosen_budget
 from benchmarks.exact_constraints import Torus
 from benchmarks.results_page import add_write_options, write_section
 from learned_constraints.evaluation import evaluate_projection
@@ -108,24 +108,21 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every N (default 1)")
-    for option in BUDGET_OPTIONS:
-        flag = "--" + option.replace("_", "-")
-        parser.add_argument(flag, type=int, default=None, help=f"ECoMaNN's {option} (default: its default)")
+    add_budget_arguments(parser)
     parser.add_argument("--probes", type=int, default=1000, help="box probes per model (default 1000)")
     add_write_options(parser)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    budget = {option: getattr(args, option) for option in BUDGET_OPTIONS if getattr(args, option) is not None}
+    budget = chosen_budget(args)
     rows = []
     for name in args.cases:
         rows.append(run_case(name, args.scale, budget, args.probes))
         print(_table(rows).splitlines()[-1], flush=True)
     if args.write:
-        changed = ", ".join(f"{option} {value}" for option, value in budget.items())
-        changed = f" except {changed}" if changed else ""
         body = (
             "## How ECoMaNN's training grows with the data\n\n"
-            f"`lc.ECoMaNN(seed=0)` with its defaults{changed}, one torch thread, on uniform samples (seed 0); "
+            f"`lc.ECoMaNN(seed=0)` with its defaults{budget_phrase(budget)}, one torch thread, "
+            "on uniform samples (seed 0); "
             f"{args.probes} probes uniform in the data's box; success: converged and ||h_true|| < 0.1. "
             "The torus and the Clifford torus were not used to choose any default.\n\n" + _table(rows)
         )
@@ -140,7 +137,7 @@ def _command(args: argparse.Namespace, budget: dict) -> str:
         parts.append("--cases " + " ".join(args.cases))
     if args.scale != 1.0:
         parts.append(f"--scale {args.scale:g}")
-    parts += [f"--{option.replace('_', '-')} {value}" for option, value in budget.items()]
+    parts += budget_flags(budget)
     if args.probes != 1000:
         parts.append(f"--probes {args.probes}")
     return " ".join(parts + ["--write"])
