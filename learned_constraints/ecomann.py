@@ -505,13 +505,14 @@ class ECoMaNN(LearnedManifold):
         """
         history, best_epoch = list(result.history), result.best_epoch
         mined = []
+        if not training_set.data["far_points"].shape[1]:  # mined zeros replace far-field points: none with features
+            return history, best_epoch, mined, result.interrupted
         tree = cKDTree(normalised)
         # Sparse samples (a robot's demonstrations in 7 joints) may lie farther apart than the reach:
         # a zero between two of them is the manifold, not a spurious one.
         spacing = float(np.median(tree.query(normalised, k=2)[0][:, 1]))
         far_radius = max(training_set.reach, NEAR_DATA_SPACINGS * spacing)
-        rounds = 0 if self.features_ is not None else int(self.mining_rounds)  # see features, class docstring
-        for _ in range(rounds):
+        for _ in range(int(self.mining_rounds)):
             if result.interrupted:
                 break
             n_mined = self._mine_spurious_zeros(X, normalised, tree, training_set.data, far_radius, rng)
