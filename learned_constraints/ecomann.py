@@ -70,6 +70,12 @@ FEATURE_EPSILON_SHARE = 0.1
 (see :func:`~learned_constraints.local_pca.feature_normal_bases`), so the labelled copies can hug
 the manifold; local PCA's noisy normals need the wide spacing. ``python -m benchmarks.feature_inputs``
 trains with it and measures what the features gain (docs/results.md)."""
+FEATURE_LEVELS = 2
+"""With ``features`` the default n_levels: the labelled copies stay within two of those fine levels
+of the manifold. Copies farther out, labelled by their offset along a straight normal in joint
+space, taught h less accurately on the robot datasets and cost time per step in proportion to
+their number. Chosen by measurement (``python -m benchmarks.ecomann_accuracy``); see the commit
+history."""
 FEATURE_ARRAY_PREFIX = "features_"
 """Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
 NEAR_DATA_SPACINGS = 2.0
@@ -100,7 +106,7 @@ class ECoMaNN(LearnedManifold):
             spread of the data (sqrt of the mean tangent eigenvalue), a tenth of it with
             ``features`` (:data:`FEATURE_EPSILON_SHARE`).
         n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
-            clipped to [2, 9].
+            clipped to [2, 9], or :data:`FEATURE_LEVELS` with ``features``.
         epochs: Maximum training epochs; ``None``: enough for at least 1 000 mini-batch steps,
             and at least 5 epochs (small datasets get more epochs, each of fewer steps).
         max_points_per_epoch: An epoch visits a fresh random subset of the samples holding at
@@ -433,10 +439,12 @@ class ECoMaNN(LearnedManifold):
             epsilon = self.epsilon / scale
         else:
             epsilon = pca.tangent_scale_ * (1.0 if self.features_ is None else FEATURE_EPSILON_SHARE)
-        if self.n_levels is None:
-            n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))
-        else:
+        if self.n_levels is not None:
             n_levels = int(self.n_levels)
+        elif self.features_ is not None:
+            n_levels = FEATURE_LEVELS
+        else:
+            n_levels = int(np.clip(round(AUGMENTATION_REACH / epsilon), MIN_LEVELS, MAX_LEVELS))
         augmented = augment(normalised, aligned, epsilon, n_levels, rng)
         n_far = 0 if self.features_ is not None else far_points_per_sample(augmented.n_slots)
         far_points, far_offsets = far_field_points(normalised, n_far, rng)

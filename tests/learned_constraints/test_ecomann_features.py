@@ -8,6 +8,7 @@ import pytest
 
 import learned_constraints as lc
 from learned_constraints import DimensionMismatch
+from learned_constraints.ecomann import FEATURE_LEVELS
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints_cli.cli import main
 from problems.datasets import generate_dataset
@@ -36,6 +37,11 @@ def test_the_network_reads_the_site_pose(model, features):
     assert model.features_ is features
     assert model.network_.layers[0].in_features == features.n_features == 12
     assert model.ambient_dim == 3 and model.codim == 1
+
+
+def test_with_features_the_copies_keep_to_the_feature_levels(model):
+    assert model.n_levels_ == FEATURE_LEVELS
+    assert model.output_scale_ == pytest.approx(model.epsilon_ * FEATURE_LEVELS)
 
 
 def test_with_features_there_is_no_far_field_and_no_mining(model):
