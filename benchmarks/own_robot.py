@@ -54,7 +54,9 @@ def score(folder: Path, result: dict) -> dict:
     model = mujoco.MjModel.from_xml_path(str(folder / "scene.xml"))
     data = mujoco.MjData(model)
     path, stage_index = np.array(result["path"]), np.array(result["stage_index"])
-    carry = path[stage_index == 1][1:-1]  # without the transition point and the projected goal's step
+    carry = path[stage_index == 1]
+    if len(carry) > 2:
+        carry = carry[1:-1]  # without the transition point and the projected goal's step
     error = record_demonstrations.pointing_down_error(model, scene.GRIP_SITE, carry)
     robot, arm = scene.robot_geoms(model), [model.joint(name).qposadr[0] for name in scene.ARM_JOINTS]
     in_contact = 0

@@ -4,10 +4,11 @@ OMPL calls a constraint about 10^5 times per solve, one point at a time, so the 
 what matters (``benchmarks/constraint_speed.py`` measures it). This module turns the layers of a tanh MLP
 (tanh on the hidden layers, linear output) into a jitted ``evaluate(x, h_out, J_out)`` computing
 h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
-such evaluator into the three kernels a :class:`~learned_constraints.LearnedConstraint` calls:
+such evaluator into the kernels a :class:`~learned_constraints.LearnedConstraint` calls:
 ``function`` and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of
-the preceding ``function`` call), and ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
-call.
+the preceding ``function`` call), ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
+call, and ``evaluate_many`` for batches. A constraint known in closed form on a robot's site poses
+is compiled the same way (:func:`feature_function_kernels`).
 
 How the weights are baked in was chosen by timing one call from Python (numba's dispatch
 included) and the compile time of several variants: one generic kernel with the weights passed as
@@ -101,11 +102,15 @@ class ConstraintKernels:
             halving helps. Where full steps reduce ||h|| (near the manifold) this is OMPL's
             iteration exactly; far from the data, where a learned h flattens out and full steps
             overshoot by orders of magnitude, it still converges instead of diverging.
+        evaluate_many: ``evaluate_many(X (N, d), H_out (N, l), J_out (N, l, d)) -> row``: h and J
+            at every row of X (C-contiguous float64), NaN rows where X has NaN or inf; returns -1,
+            or the first row where the constraint itself gave NaN or inf (later rows unset).
     """
 
     function: Callable
     jacobian: Callable
     project: Callable
+    evaluate_many: Callable
 
 
 def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -189,6 +194,8 @@ out_1d = types.Array(types.float64, 1, "A")
 out_2d = types.Array(types.float64, 2, "A")
 cache_1d = types.Array(types.float64, 1, "C")
 cache_2d = types.Array(types.float64, 2, "C")
+points_in = types.Array(types.float64, 2, "C", readonly=True)
+points_out_3d = types.Array(types.float64, 3, "C")
 
 
 @numba.njit(cache=CACHE)
@@ -289,8 +296,27 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
     for j in range(D):
         x[j] = cache_x[j]
     return OK if norm < squared_tolerance else NOT_CONVERGED
+
+
+@numba.njit([types.int64(points_in, cache_2d, points_out_3d)], cache=CACHE)
+def evaluate_many(X, H, J):
+    x = np.empty(D)
+    for n in range(X.shape[0]):
+        finite = True
+        for i in range(D):
+            x[i] = X[n, i]
+            finite = finite and np.isfinite(x[i])
+        if not finite:
+            H[n, :] = np.nan
+            J[n, :, :] = np.nan
+            continue
+        evaluate(x, H[n], J[n])
+        for r in range(L):
+            if not np.isfinite(H[n, r]):
+                return n
+    return -1
 """
-"""The three callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
+"""The callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
 evaluates unless x is the cached point; the Newton step is
 :func:`~learned_constraints.min_norm_step.min_norm_step`). Written once as source and compiled in a
 namespace that supplies ``evaluate``, ``min_norm_step``, ``RIDGE``, ``D``, ``L`` and ``CACHE``, either in
@@ -322,9 +348,12 @@ def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernel
     namespace = _kernel_globals(evaluator.ambient_dim, evaluator.codim, cache=False)
     namespace["evaluate"] = evaluator.evaluate
     exec(compile(_KERNELS_SOURCE, "<constraint kernels>", "exec"), namespace)
-    return ConstraintKernels(
-        function=namespace["function"], jacobian=namespace["jacobian"], project=namespace["project"]
-    )
+    return _kernels_of(namespace)
+
+
+def _kernels_of(namespace: dict) -> ConstraintKernels:
+    """The kernels that :data:`_KERNELS_SOURCE` defined in ``namespace``."""
+    return ConstraintKernels(**{name: namespace[name] for name in ConstraintKernels.__dataclass_fields__})
 
 
 KERNEL_CACHE_VARIABLE = "LEARNED_CONSTRAINTS_CACHE"
@@ -400,22 +429,15 @@ def jitted_source_digests(functions: Iterable[Dispatcher]) -> dict[str, str]:
     return dict(sorted(digests.items()))
 
 
-def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=None) -> str:
-    """A self-contained module: the weights (as exact hex bytes), ``evaluate`` and the kernels.
+def _module_header(callees: list[Dispatcher]) -> list[str]:
+    """The first lines of a generated kernel module: its imports, and the digests of the code it calls.
 
-    With ``features`` (:class:`~learned_constraints.kinematic_features.KinematicFeatures`), the MLP
-    reads phi(q): the module also holds the kinematic chains, and ``evaluate`` chains the features'
-    Jacobian into the MLP's. The module imports the jitted functions it calls from other modules and
-    holds the digests of their source (:func:`jitted_source_digests`), so that a change to that code
-    gives a new module (and numba compiles it afresh) instead of a stale cached kernel.
+    The module imports the jitted functions it calls from other modules and holds the digests of
+    their source (:func:`jitted_source_digests`), so that a change to that code gives a new module
+    (and numba compiles it afresh) instead of a stale cached kernel.
     """
-    callees = [min_norm_step]
-    if features is not None:
-        from .kinematic_features import evaluate_point  # features given: the module is loaded already
-
-        callees.append(evaluate_point)
-    lines = [
-        '"""Generated by learned_constraints.compiled_mlp: one tanh MLP and its OMPL kernels. Safe to delete."""',
+    return [
+        '"""Generated by learned_constraints.compiled_mlp: one constraint and its OMPL kernels. Safe to delete."""',
         "import numba",
         "import numpy as np",
         "from numba import types",
@@ -425,48 +447,79 @@ def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=Non
         *(f"# {module}: {digest}" for module, digest in jitted_source_digests(callees).items()),
         "",
     ]
+
+
+def _constant_lines(ambient_dim: int, codim: int) -> list[str]:
+    constants = _kernel_globals(ambient_dim, codim, cache=True)
+    return [f"{name} = {value!r}" for name, value in constants.items() if isinstance(value, (int, float, bool))]
+
+
+def _feature_lines(features, outer_call: str) -> list[str]:
+    """The kinematic chains, and ``evaluate`` = ``outer_call`` (h and dh/dphi at phi) chained with dphi/dq."""
+    chain = features.chain_arrays()
+    lines = [_hex_array(name.upper(), array) for name, array in chain.items()]
+    lines += [f"N_FEATURES = {features.n_features}", "", "", "@numba.njit(cache=True)"]
+    source = _FEATURE_EVALUATE_SOURCE.replace("CHAIN", ", ".join(name.upper() for name in chain))
+    return lines + [source.replace("OUTER_CALL", outer_call)]
+
+
+def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=None) -> str:
+    """A self-contained module: the weights (as exact hex bytes), ``evaluate`` and the kernels.
+
+    With ``features`` (:class:`~learned_constraints.kinematic_features.KinematicFeatures`), the MLP
+    reads phi(q): the module also holds the kinematic chains, and ``evaluate`` chains the features'
+    Jacobian into the MLP's (see :func:`_module_header` for what it imports).
+    """
+    callees = [min_norm_step]
+    if features is not None:
+        from .kinematic_features import evaluate_point  # features given: the module is loaded already
+
+        callees.append(evaluate_point)
     ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim
-    constants = _kernel_globals(ambient_dim, layers[-1][0].shape[0], cache=True)
-    lines += [f"{name} = {value!r}" for name, value in constants.items() if isinstance(value, (int, float, bool))]
+    lines = _module_header(callees) + _constant_lines(ambient_dim, layers[-1][0].shape[0])
     for k, (weight, bias) in enumerate(layers):
         lines += [_hex_array(f"W{k}", weight), _hex_array(f"b{k}", bias)]
     if features is None:
         lines += ["", "", "@numba.njit(cache=True)", _mlp_source(layers)]
         return "\n".join(lines) + _KERNELS_SOURCE
-    chain = features.chain_arrays()
-    lines += [_hex_array(name.upper(), array) for name, array in chain.items()]
-    lines += [f"N_FEATURES = {features.n_features}", "", "", "@numba.njit(cache=True)"]
-    lines.append(_mlp_source(layers).replace("def evaluate(", "def mlp_evaluate(", 1))
-    arguments = ", ".join(name.upper() for name in chain)
-    lines += ["", "@numba.njit(cache=True)", _FEATURE_EVALUATE_SOURCE.replace("CHAIN", arguments)]
+    lines += ["", "", "@numba.njit(cache=True)", _mlp_source(layers).replace("def evaluate(", "def mlp_evaluate(", 1)]
+    lines += _feature_lines(features, "mlp_evaluate(phi, h_out, outer_jacobian)")
+    return "\n".join(lines) + _KERNELS_SOURCE
+
+
+def _feature_function_module_source(function: Dispatcher, parameters: np.ndarray, features, codim: int) -> str:
+    """A self-contained module: h(q) = function(phi(q), PARAMETERS), ``evaluate`` and the kernels."""
+    from .kinematic_features import evaluate_point  # features given: the module is loaded already
+
+    lines = _module_header([min_norm_step, evaluate_point, function])
+    lines += _constant_lines(features.ambient_dim, codim) + [_hex_array("PARAMETERS", parameters)]
+    lines += _feature_lines(features, f"{function.py_func.__name__}(phi, PARAMETERS, h_out, outer_jacobian)")
     return "\n".join(lines) + _KERNELS_SOURCE
 
 
 _FEATURE_EVALUATE_SOURCE = """def evaluate(x, h_out, J_out):
     phi = np.empty(N_FEATURES)
     phi_jacobian = np.empty((N_FEATURES, D))
-    mlp_jacobian = np.empty((L, N_FEATURES))
+    outer_jacobian = np.empty((L, N_FEATURES))
     evaluate_point(x, phi, phi_jacobian, CHAIN)
-    mlp_evaluate(phi, h_out, mlp_jacobian)
+    OUTER_CALL
     for r in range(L):
         for j in range(D):
             s = 0.0
             for k in range(N_FEATURES):
-                s += mlp_jacobian[r, k] * phi_jacobian[k, j]
+                s += outer_jacobian[r, k] * phi_jacobian[k, j]
             J_out[r, j] = s
 """
-"""``evaluate`` of an MLP of kinematic features: phi and dphi/dq, the MLP at phi, then J = dMLP/dphi dphi/dq."""
+"""``evaluate`` of a function of kinematic features: phi and dphi/dq, h and dh/dphi at phi
+(``OUTER_CALL``, e.g. the MLP), then J = dh/dphi dphi/dq."""
 
 
-def _cached_mlp_kernels(
-    layers: list[tuple[np.ndarray, np.ndarray]], features=None
-) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    """Import the network's generated module from the cache folder, writing it first if missing.
+def _cached_kernels(source: str) -> tuple[CompiledEvaluator, ConstraintKernels]:
+    """Import a generated kernel module from the cache folder, writing it first if missing.
 
     numba caches the compiled code beside the module, so only the first process that meets a
-    network compiles it. Where the folder cannot be written, compiles in memory instead.
+    constraint compiles it. Where the folder cannot be written, compiles in memory instead.
     """
-    source = _mlp_module_source(layers, features)
     name = "lc_mlp_" + hashlib.sha256(source.encode()).hexdigest()[:32]
     folder = kernel_cache_folder()
     path = folder / f"{name}.py"
@@ -489,7 +542,7 @@ def _cached_mlp_kernels(
             del sys.modules[name]
             raise
     evaluator = CompiledEvaluator(ambient_dim=module.D, codim=module.L, evaluate=module.evaluate)
-    return evaluator, ConstraintKernels(function=module.function, jacobian=module.jacobian, project=module.project)
+    return evaluator, _kernels_of(vars(module))
 
 
 def _module_in_memory(source: str) -> tuple[CompiledEvaluator, ConstraintKernels]:
@@ -498,10 +551,7 @@ def _module_in_memory(source: str) -> tuple[CompiledEvaluator, ConstraintKernels
     exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
                  "<compiled tanh MLP>", "exec"), namespace)  # fmt: skip
     evaluator = CompiledEvaluator(ambient_dim=namespace["D"], codim=namespace["L"], evaluate=namespace["evaluate"])
-    kernels = ConstraintKernels(
-        function=namespace["function"], jacobian=namespace["jacobian"], project=namespace["project"]
-    )
-    return evaluator, kernels
+    return evaluator, _kernels_of(namespace)
 
 
 def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, ConstraintKernels]:
@@ -532,10 +582,30 @@ def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, Const
             )
         for array in features.chain_arrays().values():
             digest.update(array.tobytes())
-    return _remember(("mlp", digest.hexdigest()), lambda: _cached_mlp_kernels(layers, features))
+    return _remember(("mlp", digest.hexdigest()), lambda: _cached_kernels(_mlp_module_source(layers, features)))
 
 
 def evaluator_kernels(evaluate: Callable, ambient_dim: int, codim: int) -> tuple[CompiledEvaluator, ConstraintKernels]:
     """Kernels around a model's own jitted ``evaluate(x, h_out, J_out)``, reused per function."""
     evaluator = CompiledEvaluator(ambient_dim=int(ambient_dim), codim=int(codim), evaluate=evaluate)
     return _remember(("evaluator", id(evaluate)), lambda: (evaluator, compile_constraint_kernels(evaluator)))
+
+
+def feature_function_kernels(
+    function: Dispatcher, parameters: np.ndarray, features, codim: int
+) -> tuple[CompiledEvaluator, ConstraintKernels]:
+    """Compiled evaluator and kernels of h(q) = function(phi(q), parameters), a constraint known in
+    closed form on kinematic features (e.g. an end effector on a plane): the same one-callback
+    kernels as a learned network's, cached across processes alike (see :func:`mlp_kernels`).
+
+    Args:
+        function: A numba-jitted function defined at the top level of a module, called as
+            ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))``; it writes h and
+            dh/dphi in place.
+        parameters: Its constants, shape (p,), frozen into the kernels.
+        features: The :class:`~learned_constraints.kinematic_features.KinematicFeatures` phi.
+        codim: l.
+    """
+    parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1)
+    source = _feature_function_module_source(function, parameters, features, int(codim))
+    return _remember(("feature function", source), lambda: _cached_kernels(source))

@@ -93,6 +93,15 @@ class _AutogradKernels:
             out[:, :] = cache_J
         return status
 
+    def evaluate_many(self, X, H, J) -> int:
+        """h and J at every row, NaN rows for NaN or inf ones, as the compiled ``evaluate_many`` kernel."""
+        finite = np.isfinite(X).all(axis=1)
+        H[~finite], J[~finite] = np.nan, np.nan
+        if finite.any():
+            H[finite], J[finite] = self.model.value_and_jacobian(X[finite])
+        bad = np.flatnonzero(finite & ~np.isfinite(H).all(axis=1))
+        return int(bad[0]) if bad.size else -1
+
     def project(self, x, tolerance, max_iterations, cache_x, cache_h, cache_J) -> int:
         """Newton with step halving, as the compiled ``project`` kernel."""
         status = self._load(x, cache_x, cache_h, cache_J)
@@ -347,12 +356,11 @@ class LearnedConstraint(ob.Constraint):
                 f"Expected points of shape (N, {self.ambient_dim}) for this constraint (d={self.ambient_dim}), "
                 f"got {X.shape}."
             )
-        values = np.full((len(X), self.codim), np.nan)
-        jacobians = np.full((len(X), self.codim, self.ambient_dim), np.nan)
-        for x, value, jacobian in zip(X, values, jacobians):
-            if np.isfinite(x).all():
-                self.function(x, value)
-                self.jacobian(x, jacobian)
+        values = np.empty((len(X), self.codim))
+        jacobians = np.empty((len(X), self.codim, self.ambient_dim))
+        row = self._kernels.evaluate_many(X, values, jacobians)
+        if row >= 0:
+            self._raise(NONFINITE_OUTPUT, X[row], None)
         return values, jacobians
 
     def near_data(self, x: np.ndarray) -> bool:

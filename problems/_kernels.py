@@ -1,45 +1,68 @@
-"""numba kernels for the per-state arithmetic of the robot constraints (OMPL calls them ~1e5 times
-per solve, where numpy's per-call overhead on 2x6 arrays would dominate MuJoCo's own cost).
+"""numba functions of site poses for the robot constraints: h and dh/dphi at kinematic features phi.
 
-The Newton step of their projection is :func:`learned_constraints.min_norm_step.gauss_newton_update`,
-shared with the learned constraints' compiled kernels."""
+Each is ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))`` in the layout of
+:mod:`learned_constraints.kinematic_features` (per site: position, then the rotation row-major, 12
+entries), compiled into one-callback OMPL kernels by
+:func:`learned_constraints.compiled_mlp.feature_function_kernels`.
+"""
 
 from __future__ import annotations
 
 import numba
-import numpy as np
+
+SITE = 12
+"""Features per site: position (3), rotation row-major (9)."""
 
 
 @numba.njit(cache=True)
-def upright_values(xmat: np.ndarray, out: np.ndarray) -> None:
-    """out (2,) = 2 (z_x, z_y) / (1 + z_z), z = third column of the flat row-major site_xmat (9,)."""
-    denominator = 1.0 + xmat[8]
-    if denominator < 1e-9:  # the downward pole (robot_manifolds.POLE)
-        out[0] = 2e9
-        out[1] = 0.0
-        return
-    out[0] = 2.0 * xmat[2] / denominator
-    out[1] = 2.0 * xmat[5] / denominator
+def _upright(phi, site, h_out, dh_dphi, row, pole):
+    """Rows ``row`` and ``row + 1``: 2 (z_x, z_y) / (1 + z_z) of site ``site``'s z-axis
+    (:func:`problems.robot_manifolds.upright_residual`)."""
+    first = SITE * site + 3  # R[i, 2] is phi[first + 3 i + 2]
+    zx, zy, zz = phi[first + 2], phi[first + 5], phi[first + 8]
+    denominator = max(1.0 + zz, pole)
+    if 1.0 + zz < pole:
+        h_out[row], h_out[row + 1] = 2.0 / pole, 0.0
+    else:
+        h_out[row], h_out[row + 1] = 2.0 * zx / denominator, 2.0 * zy / denominator
+    dh_dphi[row, first + 2] = 2.0 / denominator
+    dh_dphi[row, first + 8] = -2.0 * zx / denominator**2
+    dh_dphi[row + 1, first + 5] = 2.0 / denominator
+    dh_dphi[row + 1, first + 8] = -2.0 * zy / denominator**2
 
 
 @numba.njit(cache=True)
-def upright_jacobian(xmat: np.ndarray, jacr: np.ndarray, d: int, out: np.ndarray) -> None:
-    """out (2, d): d(upright_values)/dq from the site's angular Jacobian jacr (3, >= d)."""
-    zx, zy, zz = xmat[2], xmat[5], xmat[8]
-    denominator = max(1.0 + zz, 1e-9)
-    scale = 2.0 / denominator
-    xy = zx * zy / denominator
-    a00, a01, a02 = -scale * xy, scale * (zz + zx * zx / denominator), -scale * zy
-    a10, a11, a12 = -scale * (zz + zy * zy / denominator), scale * xy, scale * zx
-    for i in range(d):
-        wx, wy, wz = jacr[0, i], jacr[1, i], jacr[2, i]
-        out[0, i] = a00 * wx + a01 * wy + a02 * wz
-        out[1, i] = a10 * wx + a11 * wy + a12 * wz
+def on_plane(phi, parameters, h_out, dh_dphi):
+    """h = n . p - c of site 0; parameters (n_x, n_y, n_z, c)."""
+    dh_dphi[:] = 0.0
+    h_out[0] = -parameters[3]
+    for i in range(3):
+        h_out[0] += parameters[i] * phi[i]
+        dh_dphi[0, i] = parameters[i]
 
 
 @numba.njit(cache=True)
-def squared_norm(values: np.ndarray) -> float:
-    total = 0.0
-    for v in values:
-        total += v * v
-    return total
+def upright(phi, parameters, h_out, dh_dphi):
+    """h = upright residual of site 0's z-axis; parameters (pole,)."""
+    dh_dphi[:] = 0.0
+    _upright(phi, 0, h_out, dh_dphi, 0, parameters[0])
+
+
+@numba.njit(cache=True)
+def at_point(phi, parameters, h_out, dh_dphi):
+    """h = p - point of site 0; parameters = point (3,)."""
+    dh_dphi[:] = 0.0
+    for i in range(3):
+        h_out[i] = phi[i] - parameters[i]
+        dh_dphi[i, i] = 1.0
+
+
+@numba.njit(cache=True)
+def handover(phi, parameters, h_out, dh_dphi):
+    """h = [p_0 - p_1, upright residual of site 0's z-axis]; parameters (pole,)."""
+    dh_dphi[:] = 0.0
+    for i in range(3):
+        h_out[i] = phi[i] - phi[SITE + i]
+        dh_dphi[i, i] = 1.0
+        dh_dphi[i, SITE + i] = -1.0
+    _upright(phi, 0, h_out, dh_dphi, 3, parameters[0])

@@ -1,9 +1,10 @@
 """Constraints on a robot's end effector, computed by MuJoCo forward kinematics.
 
 Each equality constraint is an :class:`~problems.analytic.AnalyticManifold` (an
-``ompl.base.Constraint`` with ``function``/``jacobian`` for one state, and batched ``h(X)`` /
-``jacobians(X)``). The Jacobians come from ``mj_jacSite``; ``tests/problems`` checks them against
-finite differences.
+``ompl.base.Constraint`` with ``function``/``jacobian``/``project`` for one state, and batched
+``h(X)`` / ``jacobians(X)``). The batches come from MuJoCo (Jacobians from ``mj_jacSite``); OMPL's
+one-state callbacks from compiled kernels of the same h on the sites' poses. ``tests/problems``
+checks the Jacobians against finite differences and the kernels against MuJoCo.
 
 The constraints (p: position of the site ``ee`` [m], z: its z-axis, a unit vector):
 
@@ -20,13 +21,15 @@ The constraints (p: position of the site ``ee`` [m], z: its z-axis, a unit vecto
 
 from __future__ import annotations
 
-import mujoco
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
-from learned_constraints.exceptions import InvalidOption
-from learned_constraints.min_norm_step import gauss_newton_update
-from learned_constraints.projection import RIDGE, project_points
+from learned_constraints.compiled_mlp import NOT_CONVERGED, OK, ConstraintKernels, feature_function_kernels
+from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
+from learned_constraints.kinematic_features import KinematicFeatures
+from learned_constraints.projection import project_points
 
 from . import _kernels
 from .analytic.base import AnalyticManifold
@@ -61,7 +64,12 @@ class RobotManifold(AnalyticManifold):
     """Base class: h from the poses of the sites of a :class:`Kinematics`.
 
     Subclasses implement ``_values(kin)`` -> (N, l) and ``_jacobians(kin)`` -> (N, l, d) from a
-    :class:`SiteKinematics`; this class evaluates the kinematics for one state (OMPL) or a batch.
+    :class:`SiteKinematics` (batches, by MuJoCo: the ground truth), and ``_feature_function()``,
+    the same h as a numba function of the site poses with its parameters. OMPL's callbacks
+    (``function``, ``jacobian`` and ``project``, Newton in one call) run that function through
+    the compiled kernels of a learned constraint
+    (:func:`~learned_constraints.compiled_mlp.feature_function_kernels`), built on the first call
+    and cached on disk across processes.
 
     Args:
         kinematics: The robot's kinematics, with the sites the subclass reads.
@@ -72,8 +80,10 @@ class RobotManifold(AnalyticManifold):
     def __init__(self, kinematics: Kinematics, codim: int, name: str) -> None:
         super().__init__(kinematics.ambient_dim, codim, name)
         self.kinematics = kinematics
-        self._values_one = np.empty(codim)
-        self._jacobian_one = np.empty((codim, kinematics.ambient_dim))
+        self._kernels: ConstraintKernels | None = None
+        self._cache_x = np.full(kinematics.ambient_dim, np.nan)
+        self._cache_h = np.zeros(codim)
+        self._cache_J = np.zeros((codim, kinematics.ambient_dim))
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         raise NotImplementedError
@@ -81,61 +91,44 @@ class RobotManifold(AnalyticManifold):
     def _jacobians(self, kin: SiteKinematics) -> np.ndarray:
         raise NotImplementedError
 
-    # One state, for OMPL: subclasses override function/jacobian with scalar code on MjData.
-    def _posed(self, x: np.ndarray, jacobians: bool = False) -> mujoco.MjData:
-        """The kinematics' MjData at x (site poses; with ``jacobians`` also cdof for mj_jacSite)."""
-        kinematics = self.kinematics
-        data = kinematics._data
-        data.qpos[: self.ambient_dim] = x
-        mujoco.mj_kinematics(kinematics.model, data)
-        if jacobians:
-            mujoco.mj_comPos(kinematics.model, data)
-        return data
-
-    def _site_jacobian(self, data: mujoco.MjData, site: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """(jacp (3, d), jacr (3, d)) of site number ``site`` of a posed MjData (views, reused)."""
-        kinematics = self.kinematics
-        mujoco.mj_jacSite(kinematics.model, data, kinematics._jacp, kinematics._jacr, int(kinematics.site_ids[site]))
-        d = self.ambient_dim
-        return kinematics._jacp[:, :d], kinematics._jacr[:, :d]
-
-    def _evaluate_one(self, data: mujoco.MjData, values: np.ndarray | None, jacobian: np.ndarray | None) -> None:
-        """Fill h (l,) and/or J (l, d) from a posed MjData (``_posed(x, jacobians=J is not None)``)."""
+    def _feature_function(self) -> tuple[Callable, np.ndarray]:
+        """``(function, parameters)``: h as a function of the sites' poses (see :mod:`problems._kernels`)."""
         raise NotImplementedError
 
+    @property
+    def kernels(self) -> ConstraintKernels:
+        """The compiled OMPL callbacks of this constraint (compiled, or loaded from numba's cache, once)."""
+        if self._kernels is None:
+            model, d = self.kinematics.model, self.ambient_dim
+            joints = [model.joint(j).name for j in range(model.njnt) if model.jnt_qposadr[j] < d]
+            features = KinematicFeatures.from_model(model, joints, self.kinematics.site_names)
+            function, parameters = self._feature_function()
+            self._kernels = feature_function_kernels(function, parameters, features, self.codim)[1]
+        return self._kernels
+
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
-        self._evaluate_one(self._posed(x), out, None)
+        self._check(self.kernels.function(x, out, self._cache_x, self._cache_h, self._cache_J), x)
 
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
-        self._evaluate_one(self._posed(x, jacobians=True), None, out)
+        self._check(self.kernels.jacobian(x, out, self._cache_x, self._cache_h, self._cache_J), x)
 
     def project(self, x: np.ndarray) -> bool:
-        """OMPL's projection, whole in one callback: Newton steps ``x -= J^+ h`` until ||h|| <= tolerance.
+        """OMPL's projection, whole in one callback: Newton steps ``x -= J^+ h`` until ||h|| <= tolerance
+        (OMPL's tolerance and iteration limit; a step that does not reduce ||h|| is halved, see
+        :class:`~learned_constraints.compiled_mlp.ConstraintKernels`)."""
+        status = self.kernels.project(
+            x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
+        )
+        if status > NOT_CONVERGED:
+            self._check(status, x)
+        return status == OK
 
-        Same iteration as OMPL's own (minimum-norm steps, its tolerance and iteration limit), but
-        one C++ -> Python call per projection instead of two per Newton step. Gives up (``False``)
-        at once where no step exists (J = 0, see :func:`~learned_constraints.min_norm_step.min_norm_step`).
-        """
-        tolerance, max_iterations = self.getTolerance(), self.getMaxIterations()
-        squared_tolerance = tolerance * tolerance
-        values, jacobian = self._values_one, self._jacobian_one
-        model, data = self.kinematics.model, self.kinematics._data
-        qpos = data.qpos[: self.ambient_dim]
-        evaluate, kinematics, com_pos = self._evaluate_one, mujoco.mj_kinematics, mujoco.mj_comPos
-        squared_norm, update = _kernels.squared_norm, gauss_newton_update
-        for iteration in range(max_iterations + 1):
-            qpos[:] = x
-            kinematics(model, data)
-            evaluate(data, values, None)
-            if squared_norm(values) <= squared_tolerance:
-                return True
-            if iteration == max_iterations:
-                return False
-            com_pos(model, data)
-            evaluate(data, None, jacobian)
-            if not update(x, values, jacobian, RIDGE):
-                return False
-        return False
+    def _check(self, status: int, x: np.ndarray) -> None:
+        if status != OK:
+            raise InvalidData(
+                f"{self.name}: no value at the state {np.asarray(x).tolist()} (status {status}): a state needs "
+                f"d={self.ambient_dim} finite joint values."
+            )
 
     def h(self, X: npt.ArrayLike) -> np.ndarray:
         return self._values(self.kinematics.evaluate(X, jacobians=False))
@@ -144,8 +137,15 @@ class RobotManifold(AnalyticManifold):
         return self._jacobians(self.kinematics.evaluate(X, jacobians=True))
 
     def value_and_jacobian(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        kin = self.kinematics.evaluate(X, jacobians=True)
-        return self._values(kin), self._jacobians(kin)
+        """X: (N, d) -> (h (N, l), J (N, l, d)) by the compiled kernels, as OMPL sees h (NaN rows for
+        NaN or inf ones): the planners' and the datasets' batched projections make many calls on few
+        points each, where MuJoCo's batches cost most per call. ``h`` and ``jacobians`` are MuJoCo's."""
+        X = np.ascontiguousarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.ambient_dim:
+            raise DimensionMismatch(f"Expected points of shape (N, {self.ambient_dim}) for {self.name}, got {X.shape}.")
+        values, jacobians = np.empty((len(X), self.codim)), np.empty((len(X), self.codim, self.ambient_dim))
+        self.kernels.evaluate_many(X, values, jacobians)
+        return values, jacobians
 
 
 class EndEffectorOnPlane(RobotManifold):
@@ -165,11 +165,8 @@ class EndEffectorOnPlane(RobotManifold):
         self.normal = normal / np.linalg.norm(normal)
         self.offset = float(offset)
 
-    def _evaluate_one(self, data, values, jacobian) -> None:
-        if values is not None:
-            values[0] = float(self.normal @ data.site_xpos[self.kinematics.site_ids[0]]) - self.offset
-        if jacobian is not None:
-            jacobian[0, :] = self.normal @ self._site_jacobian(data)[0]
+    def _feature_function(self) -> tuple[Callable, np.ndarray]:
+        return _kernels.on_plane, np.append(self.normal, self.offset)
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return (kin.positions[:, 0] @ self.normal - self.offset)[:, None]
@@ -184,12 +181,8 @@ class EndEffectorUpright(RobotManifold):
     def __init__(self, kinematics: Kinematics) -> None:
         super().__init__(kinematics, 2, "ee-upright")
 
-    def _evaluate_one(self, data, values, jacobian) -> None:
-        xmat = data.site_xmat[self.kinematics.site_ids[0]]
-        if values is not None:
-            _kernels.upright_values(xmat, values)
-        if jacobian is not None:
-            _kernels.upright_jacobian(xmat, self._site_jacobian(data)[1], self.ambient_dim, jacobian)
+    def _feature_function(self) -> tuple[Callable, np.ndarray]:
+        return _kernels.upright, np.array([POLE])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return upright_residual(kin.rotations[:, 0, :, 2])
@@ -215,11 +208,8 @@ class EndEffectorAtPoint(RobotManifold):
         super().__init__(kinematics, 3, name)
         self.point = point
 
-    def _evaluate_one(self, data, values, jacobian) -> None:
-        if values is not None:
-            values[:] = data.site_xpos[self.kinematics.site_ids[0]] - self.point
-        if jacobian is not None:
-            jacobian[:, :] = self._site_jacobian(data)[0]
+    def _feature_function(self) -> tuple[Callable, np.ndarray]:
+        return _kernels.at_point, self.point
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return kin.positions[:, 0] - self.point
@@ -242,16 +232,8 @@ class Handover(RobotManifold):
             raise InvalidOption("Handover needs a Kinematics of the two sites ('ee', 'tray').")
         super().__init__(kinematics, 5, "handover")
 
-    def _evaluate_one(self, data, values, jacobian) -> None:
-        hand, tray = self.kinematics.site_ids
-        if values is not None:
-            values[:3] = data.site_xpos[hand] - data.site_xpos[tray]
-            _kernels.upright_values(data.site_xmat[hand], values[3:])
-        if jacobian is not None:
-            jacp_tray = self._site_jacobian(data, 1)[0].copy()
-            jacp_hand, jacr_hand = self._site_jacobian(data, 0)
-            jacobian[:3, :] = jacp_hand - jacp_tray
-            _kernels.upright_jacobian(data.site_xmat[hand], jacr_hand, self.ambient_dim, jacobian[3:])
+    def _feature_function(self) -> tuple[Callable, np.ndarray]:
+        return _kernels.handover, np.array([POLE])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         offset = kin.positions[:, 0] - kin.positions[:, 1]

@@ -149,6 +149,16 @@ def test_batched_evaluation_is_the_callbacks_and_the_models(compiled, sphere_mod
     np.testing.assert_array_equal(np.delete(nan_values, 2, axis=0), np.delete(values, 2, axis=0))
 
 
+def test_batched_evaluation_by_autograd_is_the_models(autograd, sphere_model):
+    X = random_points(5)
+    X[3, 0] = np.inf
+    values, jacobians = autograd.value_and_jacobian(X)
+    assert np.isnan(values[3]).all() and np.isnan(jacobians[3]).all()
+    finite = [0, 1, 2, 4]
+    np.testing.assert_allclose(values[finite], sphere_model.h(X[finite]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(jacobians[finite], sphere_model.jacobian(X[finite]), rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("which", ["compiled", "autograd"])
 def test_project_lands_on_the_learned_zero_set(which, compiled, autograd, sphere_model):
     constraint = {"compiled": compiled, "autograd": autograd}[which]

@@ -5,7 +5,7 @@ import numpy as np
 import ompl.base as ob
 import pytest
 
-from learned_constraints.exceptions import InvalidOption
+from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
 from problems.analytic import AnalyticManifold
 from problems.robot_manifolds import (
     EndEffectorAtPoint,
@@ -68,18 +68,36 @@ def test_jacobians_match_finite_differences(arm3, arm6, pair):
         np.testing.assert_allclose(J, _finite_differences(manifold, X), atol=1e-6, err_msg=manifold.name)
 
 
-def test_single_state_ompl_interface_equals_batched(arm3, arm6, pair):
+def test_compiled_callbacks_equal_mujoco(arm3, arm6, pair):
+    # OMPL's one-state callbacks and value_and_jacobian run compiled kernels of the site poses;
+    # h and jacobians are MuJoCo's own kinematics.
     for manifold in _manifolds(arm3, arm6, pair):
         assert isinstance(manifold, (AnalyticManifold, ob.Constraint))
         X = _samples(manifold.kinematics, n=5, seed=3)
+        truth_values, truth_jacobians = manifold.h(X), manifold.jacobians(X)
         values, jacobians = manifold.value_and_jacobian(X)
-        for x, value, jacobian in zip(X, values, jacobians):
+        np.testing.assert_allclose(values, truth_values, atol=1e-10, err_msg=manifold.name)
+        np.testing.assert_allclose(jacobians, truth_jacobians, atol=1e-10, err_msg=manifold.name)
+        for x, value, jacobian in zip(X, truth_values, truth_jacobians):
             out = np.empty(manifold.codim)
             manifold.function(x, out)
-            np.testing.assert_allclose(out, value, atol=1e-12)
+            np.testing.assert_allclose(out, value, atol=1e-10)
             out_jacobian = np.empty((manifold.codim, manifold.ambient_dim), order="F")  # OMPL's layout
             manifold.jacobian(x, out_jacobian)
-            np.testing.assert_allclose(out_jacobian, jacobian, atol=1e-12)
+            np.testing.assert_allclose(out_jacobian, jacobian, atol=1e-10)
+
+
+def test_batched_callbacks_give_nan_rows_for_nan_states(arm3):
+    manifold = EndEffectorOnPlane(arm3, (0.0, 0.0, 1.0), 0.3)
+    X = _samples(arm3, n=3)
+    X[1, 0] = np.nan
+    values, jacobians = manifold.value_and_jacobian(X)
+    assert np.isnan(values[1]).all() and np.isnan(jacobians[1]).all()
+    np.testing.assert_allclose(values[[0, 2]], manifold.h(X[[0, 2]]), atol=1e-10)
+    with pytest.raises(DimensionMismatch, match="shape"):
+        manifold.value_and_jacobian(X[:, :2])
+    with pytest.raises(InvalidData, match="finite"):
+        manifold.function(X[1], np.empty(1))
 
 
 def test_upright_residual_is_zero_only_upward():
