@@ -23,6 +23,7 @@ import ompl.util as ou
 from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 from problems.problem import Problem
 
+from .constraint_stack import StackedConstraint
 from .goal_regions import IntersectionGoal, sample_intersection
 from .ompl_setup import (
     array_to_path,
@@ -285,6 +286,10 @@ class SequentialManifoldPlanner:
         own_goal = problem.stage_goal(index)
         if self._already_there(index, start):
             return [(start[None, :], start[None, :], 0.0)]
+        if own_goal is None:
+            step = self._step_onto_next(index, start)
+            if step is not None:
+                return [step]
         constraint = self.constraints[index]
         si = self._space(index)
         setup = og.SimpleSetup(si)
@@ -341,6 +346,40 @@ class SequentialManifoldPlanner:
         value = np.zeros(int(following.getCoDimension()))
         following.function(start, value)
         return bool(np.linalg.norm(value) <= 1e-6)
+
+    def _step_onto_next(self, index: int, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, float] | None:
+        """Stage ``index`` as one motion from ``start`` to its projection onto M_index ∩ M_index+1, if
+        that lies within one planner range and the motion is valid; else None.
+
+        A start near the intersection is common where the stages' constraints come from different
+        sources: the previous stage ended on its own intersection with a learned manifold's analytic
+        twin, a few thousandths off the learned one. The planner would then search for a path to a
+        pool point, all of them far away, for a motion of a few thousandths.
+        """
+        problem = self.problem
+        constraints = [c for c in self.constraints[index : index + 2] if c is not None]
+        projected, converged = StackedConstraint(constraints).project_points(
+            start[None], bounds=(problem.lower, problem.upper)
+        )
+        target = projected[0]
+        if not converged[0] or not np.linalg.norm(target - start) <= self.planner_range:
+            return None
+        here, there = problem.validity[index](start), problem.validity[index + 1]()
+        valid = _near_every_data(constraints, target) and here.is_valid(target) and there.is_valid(target)
+        self.n_collision_checks += here.n_checks + there.n_checks
+        if not valid:
+            return None
+        si = self._space(index)
+        checker = problem.validity[index](start)
+        si.setStateValidityChecker(checker)
+        si.setup()
+        moves = motion_checker(si, problem.ambient_dim)(start, target)
+        path = array_to_path(si, np.array([start, target]))
+        path.interpolate()
+        points = path_to_array(path, problem.ambient_dim)
+        valid = moves and bool(checker.are_valid(points).all())
+        self.n_collision_checks += checker.n_checks
+        return (np.array([start, target]), points, polyline_length(points)) if valid else None
 
     def _tree_paths(self, si, planner, following: ob.Constraint, d: int) -> list[og.PathGeometric]:
         """Paths from the root to the most promising transition points of an RRT* tree."""
