@@ -21,16 +21,18 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import mujoco
 import numba
 import numpy as np
 import numpy.typing as npt
-import torch
 
 from .exceptions import InvalidData, InvalidOption, unknown_name_error
 from .validation import check_samples
+
+if TYPE_CHECKING:
+    import torch
 
 FIXED, HINGE, SLIDE = 0, 1, 2
 """Step kinds of a chain."""
@@ -192,6 +194,8 @@ class KinematicFeatures:
         Raises:
             InvalidData, DimensionMismatch: ``Q`` is not a floating tensor, has the wrong shape, NaN or inf.
         """
+        import torch  # here: the analytic robot constraints use these chains without torch
+
         if not (isinstance(Q, torch.Tensor) and Q.is_floating_point()):
             raise InvalidData(f"Q must be a floating-point torch.Tensor of shape (N, {self.ambient_dim}).")
         check_samples(Q.detach().to("cpu", torch.float64), ambient_dim=self.ambient_dim, name="Q")

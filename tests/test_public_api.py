@@ -58,8 +58,9 @@ def _modules_after(statement: str) -> set[str]:
         "from learned_constraints_cli.cli import build_parser; build_parser()",
         "from learned_constraints_cli.cli import build_parser; build_parser('plan').parse_args(['plan', 'hourglass'])",
         "from problems import get_problem; from planners import plan; get_problem('hourglass')",
+        "from problems import get_problem; [c.kernels for c in get_problem('arm-plane').stage_constraints()]",
     ],
-    ids=["packages", "cli-parser", "cli-plan-parser", "analytic-problem"],
+    ids=["packages", "cli-parser", "cli-plan-parser", "analytic-problem", "compiled-robot-constraint"],
 )
 def test_analytic_planning_and_the_cli_start_without_torch(statement):
     assert "torch" not in _modules_after(statement)
