@@ -370,6 +370,11 @@ class LearnedConstraint(ob.Constraint):
         near = getattr(self.model, "near_data", None)
         return True if near is None else bool(near(np.asarray(x, dtype=np.float64)[None])[0])
 
+    def toward_data(self, X: np.ndarray) -> np.ndarray:
+        """Starts X (N, d) pulled towards the model's training data (its ``retry_starts``; X itself for
+        a model without), for projections meant to land where the model was taught, shape (N, d)."""
+        return X if self._retry_start is None else self._retry_start(np.asarray(X, dtype=np.float64))
+
     def check_ambient_dim(self, ambient_dim: int) -> None:
         """Raise :class:`DimensionMismatch` unless a state space of dimension ``ambient_dim`` fits."""
         if int(ambient_dim) != self.ambient_dim:

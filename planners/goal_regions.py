@@ -2,8 +2,9 @@
 
 OMPL's RRT* and RRTConnect grow towards states drawn from a ``GoalSampleableRegion``; this one
 draws from a pool of points sampled in advance on M_i ∩ M_{i+1} (on M_{i+1} alone after a free
-stage): random points in the bounds, projected onto the constraints at once without leaving the
-bounds, kept if valid in both stages' free space. So every reached goal lies exactly on the manifolds.
+stage): random points in the bounds (pulled towards a learned constraint's data, where its zeros
+are trusted), projected onto the constraints at once without leaving the bounds, kept if valid in
+both stages' free space. So every reached goal lies exactly on the manifolds.
 """
 
 from __future__ import annotations
@@ -46,6 +47,9 @@ def sample_intersection(
     count = 0
     for _ in range(max_rounds):
         X = rng.uniform(lower, upper, size=(4 * n_samples, len(lower)))
+        for constraint in constraints:  # a learned constraint's zeros count only near its data
+            if hasattr(constraint, "toward_data"):
+                X = constraint.toward_data(X)
         # Kept inside the bounds: a free projection lands most starts beyond a joint limit (handover:
         # 3 % of a learned round inside, 36 % analytic), a bounded one 90 %. The active set piles
         # some on a limit; those are dropped, as a free projection rarely ends there.
