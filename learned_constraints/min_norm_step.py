@@ -2,13 +2,12 @@
 
 ``step = J^T (J J^T + ridge I)^-1 h`` moves x onto h = 0 to first order by the shortest step, with
 the ridge of :data:`learned_constraints.projection.RIDGE`. The compiled constraint kernels
-(:mod:`learned_constraints.compiled_mlp`) and the robot constraints' one-callback projection
-(:mod:`problems.robot_manifolds`) both call it. Kept beside the batched numpy step
+(:mod:`learned_constraints.compiled_mlp`), learned and analytic, call it. Kept beside the batched numpy step
 (:func:`learned_constraints.projection.gauss_newton_step`) because those callers run inside compiled
 code, one point at a time, where numpy's batched solve cannot be called; the torch step
 (:func:`learned_constraints.ecomann_losses.gauss_newton_steps`) is the differentiable one.
 
-Both functions are compiled with ``cache=True`` and take the ridge as an argument: numba freezes a
+It is compiled with ``cache=True`` and take the ridge as an argument: numba freezes a
 global into the compiled code, and its cache of this file would not notice a change of a constant
 defined in another file. For the same reason :mod:`learned_constraints.compiled_mlp` keeps a digest of
 this file's source in the kernels it generates.
@@ -79,26 +78,4 @@ def min_norm_step(values, jacobian, relative_ridge, step, gram, weights):
         for r in range(l):
             s += jacobian[r, j] * weights[r]
         step[j] = s
-    return True
-
-
-@numba.njit(cache=True)
-def gauss_newton_update(x, values, jacobian, relative_ridge):
-    """``x -= J^T (J J^T + relative_ridge ||J||_F^2 I)^-1 h`` in place (:func:`min_norm_step`).
-
-    Args:
-        x: The point, shape (d,), modified in place.
-        values: h at x, shape (l,).
-        jacobian: J at x, shape (l, d).
-        relative_ridge: As in :func:`min_norm_step`.
-
-    Returns:
-        Whether x moved (``False``, x unchanged, where :func:`min_norm_step` has no step).
-    """
-    l, d = jacobian.shape
-    step = np.empty(d)
-    if not min_norm_step(values, jacobian, relative_ridge, step, np.empty((l, l)), np.empty(l)):
-        return False
-    for j in range(d):
-        x[j] -= step[j]
     return True

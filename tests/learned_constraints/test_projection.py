@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learned_constraints.ecomann_losses import gauss_newton_steps
-from learned_constraints.min_norm_step import gauss_newton_update
+from learned_constraints.min_norm_step import min_norm_step
 from learned_constraints.projection import RIDGE, gauss_newton_step, project_points
 from problems.analytic import Sphere, UnitCircle3D
 
@@ -100,8 +100,8 @@ def test_numpy_numba_and_torch_steps_use_the_same_ridge():
     gram = jacobian @ jacobian.T + RIDGE * (jacobian**2).sum() * np.eye(2)
     expected = jacobian.T @ np.linalg.solve(gram, values)
     assert np.linalg.norm(expected) > 10.0  # the ridge, not J, sets the size of this step
-    x = np.zeros(3)
-    assert gauss_newton_update(x, values, jacobian, RIDGE)
+    numba_step = np.empty(3)
+    assert min_norm_step(values, jacobian, RIDGE, numba_step, np.empty((2, 2)), np.empty(2))
     torch_step = gauss_newton_steps(torch.from_numpy(values[None]), torch.from_numpy(jacobian[None]))[0].numpy()
-    for step in (gauss_newton_step(values[None], jacobian[None])[0], -x, torch_step):
+    for step in (gauss_newton_step(values[None], jacobian[None])[0], numba_step, torch_step):
         np.testing.assert_allclose(step, expected, rtol=1e-3)
