@@ -65,19 +65,20 @@ projected again from its start pulled to that distance of its nearest sample, an
 nearer the data is kept (see :meth:`ECoMaNN.project`). The share was chosen by comparing the
 projection success of box probes at several shares (``python -m benchmarks.ecomann_accuracy``
 measures that success); see the commit history."""
-FEATURE_EPSILON_SHARE = 0.45
+FEATURE_EPSILON_SHARE = 0.225
 """With ``features`` the default epsilon is this share of the tangent spread, so that the
 :data:`FEATURE_LEVELS` levels reach 0.9 of it. Their normals are exact (see
 :func:`~learned_constraints.local_pca.feature_normal_bases`), so the labelled copies can hug the
 manifold; local PCA's noisy normals need the wider reach. ``python -m benchmarks.feature_inputs``
 trains with it and measures what the features gain (docs/results.md)."""
-FEATURE_LEVELS = 2
-"""With ``features`` the default n_levels. Two levels reach as far as nine of a fifth the spacing,
-learn h as accurately, and cost a fifth of the time per step (the copies per sample grow with the
-levels). A smaller reach taught h more accurately near the data but less well where OMPL's
-projections start, and the learned handover then planned slower and failed more. Chosen by
-measurement (``python -m benchmarks.ecomann_accuracy``, ``python -m benchmarks.planning``); see the
-commit history."""
+FEATURE_LEVELS = 4
+"""With ``features`` the default n_levels. Four levels reach as far as nine of about half the
+spacing and learn h about as accurately along the learned cup-carry's paths, at less than half the
+copies per sample (the time per step grows with them); two were faster still but left those paths
+farther off the true constraint. A smaller reach taught h more accurately near the data but less
+well where OMPL's projections start, and the learned handover then planned slower and failed more.
+Chosen by measurement (``python -m benchmarks.ecomann_accuracy``, ``python -m benchmarks.planning``);
+see the commit history."""
 FEATURE_ARRAY_PREFIX = "features_"
 """Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
 NEAR_DATA_SPACINGS = 2.0
@@ -105,7 +106,7 @@ class ECoMaNN(LearnedManifold):
         n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
             :func:`~learned_constraints.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
-            spread of the data (sqrt of the mean tangent eigenvalue), 0.45 of it with
+            spread of the data (sqrt of the mean tangent eigenvalue), 0.225 of it with
             ``features`` (:data:`FEATURE_EPSILON_SHARE`).
         n_levels: Augmentation levels; ``None``: ``round(1.0 / epsilon)`` in normalised units,
             clipped to [2, 9], or :data:`FEATURE_LEVELS` with ``features``.
