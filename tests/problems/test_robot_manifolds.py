@@ -70,8 +70,9 @@ def test_jacobians_match_finite_differences(arm3, arm6, pair):
 
 def test_compiled_callbacks_equal_mujoco(arm3, arm6, pair):
     # OMPL's one-state callbacks and value_and_jacobian run compiled kernels of the site poses;
-    # h and jacobians are MuJoCo's own kinematics.
-    for manifold in _manifolds(arm3, arm6, pair):
+    # h and jacobians are MuJoCo's own kinematics. One manifold per kernel function: each instance
+    # compiles a module of its own on a machine that has none cached.
+    for manifold in _manifolds(arm3, arm6, pair)[1:]:
         assert isinstance(manifold, (AnalyticManifold, ob.Constraint))
         X = _samples(manifold.kinematics, n=5, seed=3)
         truth_values, truth_jacobians = manifold.h(X), manifold.jacobians(X)
