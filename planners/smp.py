@@ -364,21 +364,20 @@ class SequentialManifoldPlanner:
         target = projected[0]
         if not converged[0] or not np.linalg.norm(target - start) <= self.planner_range:
             return None
+        # The stage's free space from this start checks the target, the motion and its points.
         here, there = problem.validity[index](start), problem.validity[index + 1]()
         valid = _near_every_data(constraints, target) and here.is_valid(target) and there.is_valid(target)
+        if valid:
+            si = self._space(index)
+            si.setStateValidityChecker(here)
+            si.setup()
+            valid = motion_checker(si, problem.ambient_dim)(start, target)
+        if valid:
+            path = array_to_path(si, np.array([start, target]))
+            path.interpolate()
+            points = path_to_array(path, problem.ambient_dim)
+            valid = bool(here.are_valid(points).all())
         self.n_collision_checks += here.n_checks + there.n_checks
-        if not valid:
-            return None
-        si = self._space(index)
-        checker = problem.validity[index](start)
-        si.setStateValidityChecker(checker)
-        si.setup()
-        moves = motion_checker(si, problem.ambient_dim)(start, target)
-        path = array_to_path(si, np.array([start, target]))
-        path.interpolate()
-        points = path_to_array(path, problem.ambient_dim)
-        valid = moves and bool(checker.are_valid(points).all())
-        self.n_collision_checks += checker.n_checks
         return (np.array([start, target]), points, polyline_length(points)) if valid else None
 
     def _tree_paths(self, si, planner, following: ob.Constraint, d: int) -> list[og.PathGeometric]:
