@@ -149,7 +149,12 @@ def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
-    """Source of ``evaluate(x, h_out, J_out)`` for these layer sizes; weights are globals W0, b0, ..."""
+    """Source of ``evaluate(x, h_out, J_out)`` for these layer sizes; the weights are globals W0, b0,
+    ... and their transposes WT0, ... (see :data:`MLP_FASTMATH`).
+
+    Every loop nest runs its innermost loop along a contiguous row, accumulating into a vector
+    (``z[i] += WT[j, i] * x[j]``) rather than into one sum: independent accumulators that the
+    compiler vectorises, where a single running sum is one chain of dependent additions."""
     n_layers = len(layers)
     codim = layers[-1][0].shape[0]
     lines = ["def evaluate(x, h_out, J_out):"]
@@ -157,34 +162,51 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     for k, (weight, _) in enumerate(layers):
         n_out, n_in = weight.shape
         last = k == n_layers - 1
+        target = "h_out" if last else f"a{k}"
         if not last:
             lines.append(f"    a{k} = np.empty({n_out})")
         lines += [
             f"    for i in range({n_out}):",
-            f"        z = b{k}[i]",
-            f"        for j in range({n_in}):",
-            f"            z += W{k}[i, j] * {previous}[j]",
-            "        h_out[i] = z" if last else f"        a{k}[i] = 1.0 - 2.0 / (np.exp(2.0 * z) + 1.0)",
+            f"        {target}[i] = b{k}[i]",
+            f"    for j in range({n_in}):",
+            f"        v = {previous}[j]",
+            f"        for i in range({n_out}):",
+            f"            {target}[i] += WT{k}[j, i] * v",
         ]
-        previous = f"a{k}"
+        if not last:
+            lines += [f"    for i in range({n_out}):", f"        a{k}[i] = 1.0 - 2.0 / (np.exp(2.0 * a{k}[i]) + 1.0)"]
+        previous = target
     # Reverse mode for all l outputs at once: G = dh/d(input of layer k), shape (l, n_in).
     lines += [f"    G = np.zeros(({codim}, {codim}))", f"    for r in range({codim}):", "        G[r, r] = 1.0"]
     for k in range(n_layers - 1, -1, -1):
         n_out, n_in = layers[k][0].shape
+        target = "J_out" if k == 0 else "H"
         if k > 0:
             lines.append(f"    H = np.empty(({codim}, {n_in}))")
         lines += [
             f"    for r in range({codim}):",
             f"        for j in range({n_in}):",
-            "            s = 0.0",
-            f"            for i in range({n_out}):",
-            f"                s += G[r, i] * W{k}[i, j]",
+            f"            {target}[r, j] = 0.0",
+            f"        for i in range({n_out}):",
+            "            g = G[r, i]",
+            f"            for j in range({n_in}):",
+            f"                {target}[r, j] += g * W{k}[i, j]",
         ]
         if k > 0:
-            lines += [f"            a = a{k - 1}[j]", "            H[r, j] = s * (1.0 - a * a)", "    G = H"]
-        else:
-            lines.append("            J_out[r, j] = s")
+            lines += [
+                f"        for j in range({n_in}):",
+                f"            a = a{k - 1}[j]",
+                "            H[r, j] *= 1.0 - a * a",
+                "    G = H",
+            ]
     return "\n".join(lines) + "\n"
+
+
+MLP_FASTMATH = {"contract"}
+"""numba's ``fastmath`` flags of the MLP's ``evaluate``: multiplies and adds may fuse (FMA), nothing
+else (no reassociation, NaN and inf kept), so h and J agree with the plain loops to float64
+rounding. With the vectorised loops of :func:`_mlp_source` a call costs about 2.4 times less than
+one dot product per output (measured on a 12-64-64-64-2 network; see the commit history)."""
 
 
 _KERNELS_SOURCE = """
@@ -478,11 +500,13 @@ def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=Non
     ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim
     lines = _module_header(callees) + _constant_lines(ambient_dim, layers[-1][0].shape[0])
     for k, (weight, bias) in enumerate(layers):
-        lines += [_hex_array(f"W{k}", weight), _hex_array(f"b{k}", bias)]
+        lines += [_hex_array(f"W{k}", weight), _hex_array(f"WT{k}", weight.T), _hex_array(f"b{k}", bias)]
+    flags = ", ".join(repr(flag) for flag in sorted(MLP_FASTMATH))
+    decorator = f"@numba.njit(cache=True, fastmath={{{flags}}})"
     if features is None:
-        lines += ["", "", "@numba.njit(cache=True)", _mlp_source(layers)]
+        lines += ["", "", decorator, _mlp_source(layers)]
         return "\n".join(lines) + _KERNELS_SOURCE
-    lines += ["", "", "@numba.njit(cache=True)", _mlp_source(layers).replace("def evaluate(", "def mlp_evaluate(", 1)]
+    lines += ["", "", decorator, _mlp_source(layers).replace("def evaluate(", "def mlp_evaluate(", 1)]
     lines += _feature_lines(features, "mlp_evaluate(phi, h_out, outer_jacobian)")
     return "\n".join(lines) + _KERNELS_SOURCE
 
