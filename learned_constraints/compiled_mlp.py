@@ -16,7 +16,8 @@ arrays, a generic kernel with the weights frozen in a closure, per-layer loops w
 recursive per-layer closures, and a fully unrolled kernel with the weights as float literals (see
 the commit history). Per-layer loops with literal sizes cost the least per call, at a moderate
 compile time, so each network gets its own generated source: one loop nest per layer with the
-layer sizes as literals and the weights as frozen constant arrays; tanh is written as
+layer sizes as literals and the weights as frozen constant arrays, each accumulating into a vector
+along contiguous rows (which vectorises); tanh is written as
 ``1 - 2 / (exp(2 z) + 1)`` (cheaper than ``np.tanh`` in numba, the same value to float64 rounding).
 Kernels are compiled once per network and reused (keyed by a hash of the weights). Across
 processes, the network's source (weights included, as exact bytes, and the digests of the code it
@@ -205,8 +206,8 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
 MLP_FASTMATH = {"contract"}
 """numba's ``fastmath`` flags of the MLP's ``evaluate``: multiplies and adds may fuse (FMA), nothing
 else (no reassociation, NaN and inf kept), so h and J agree with the plain loops to float64
-rounding. With the vectorised loops of :func:`_mlp_source` a call costs about 2.4 times less than
-one dot product per output (measured on a 12-64-64-64-2 network; see the commit history)."""
+rounding. Chosen by timing a call against the same loops without it, a running sum per output and
+a BLAS dot per layer (see the commit history)."""
 
 
 _KERNELS_SOURCE = """
