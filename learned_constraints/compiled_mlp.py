@@ -151,7 +151,7 @@ def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
     """Source of ``evaluate(x, h_out, J_out)`` for these layer sizes; the weights are globals W0, b0,
-    ... and their transposes WT0, ... (see :data:`MLP_FASTMATH`).
+    ... and their transposes WT0, ... (the forward pass reads a column of W as a row of WT).
 
     Every loop nest runs its innermost loop along a contiguous row, accumulating into a vector
     (``z[i] += WT[j, i] * x[j]``) rather than into one sum: independent accumulators that the
