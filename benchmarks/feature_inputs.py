@@ -31,18 +31,20 @@ from learned_constraints.kinematic_features import KinematicFeatures
 from problems.datasets import generate_dataset, ground_truth_for, site_features
 
 sys.path.insert(0, str(REPO / "examples" / "own_robot"))
-import record_demonstrations  # noqa: E402  (the example's own scripts, not a package)
+import ground_truth  # noqa: E402  (the example's own scripts, not a package)
+import record_demonstrations  # noqa: E402
 import scene  # noqa: E402
 
 
 class _PointingDown:
-    """The Panda example's true constraint, ||z(q) - (0, 0, -1)||, as a ground truth for evaluation."""
+    """The Panda example's true constraint as a ground truth for evaluation: per configuration, the
+    height error [m] and the tilt [rad] of the gripper (``ground_truth.true_errors``), shape (N, 2)."""
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = model
 
     def h(self, Q: np.ndarray) -> np.ndarray:
-        return record_demonstrations.pointing_down_error(self.model, scene.GRIP_SITE, Q)[:, None]
+        return np.column_stack(ground_truth.true_errors(self.model, Q))
 
 
 def _cases(n: int, folder: Path):
@@ -54,7 +56,7 @@ def _cases(n: int, folder: Path):
     options = record_demonstrations.RecordingOptions(n_samples=n, seed=0)
     X, _ = record_demonstrations.record_demonstrations(model, scene.GRIP_SITE, options)
     features = KinematicFeatures.from_model(model, scene.ARM_JOINTS, [scene.GRIP_SITE], keyframe=scene.HOME_KEY)
-    yield "Panda pointing down (examples/own_robot)", X, 2, _PointingDown(model), features
+    yield "Panda pointing down (examples/own_robot)", X, 3, _PointingDown(model), features
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -3,7 +3,8 @@
 Runs what the README's "Plan with your own robot" runs, through the command line, in a scratch
 folder: write the Panda scene, record demonstrations, train ECoMaNN on the gripper site's pose,
 plan ``task.toml`` for several seeds. Then scores each plan with what only this script knows:
-the true constraint (gripper pointing down) at every point of the constrained stage, MuJoCo's
+the true constraint (gripper pointing down at a fixed height, ``examples/own_robot/ground_truth.py``:
+the height and the tilt errors) at every point of the constrained stage, MuJoCo's
 own contacts at every point, and the largest step between consecutive points.
 
     python -m benchmarks.own_robot [--n 5000] [--epochs E] [--seeds 5] [--write]
@@ -36,7 +37,7 @@ EXAMPLE = REPO / "examples" / "own_robot"
 FIGURE = Path("figures") / "own-robot.png"
 """The picture of the first seed's plan, relative to the results page's folder (docs/)."""
 sys.path.insert(0, str(EXAMPLE))
-import record_demonstrations  # noqa: E402  (the example's own scripts, not a package)
+import ground_truth  # noqa: E402  (the example's own scripts, not a package)
 import scene  # noqa: E402
 
 
@@ -57,7 +58,7 @@ def score(folder: Path, result: dict) -> dict:
     carry = path[stage_index == 1]
     if len(carry) > 2:
         carry = carry[1:-1]  # without the transition point and the projected goal's step
-    error = record_demonstrations.pointing_down_error(model, scene.GRIP_SITE, carry)
+    position_error, angle_error = ground_truth.true_errors(model, carry)
     robot, arm = scene.robot_geoms(model), [model.joint(name).qposadr[0] for name in scene.ARM_JOINTS]
     in_contact = 0
     for q in path:
@@ -67,8 +68,10 @@ def score(folder: Path, result: dict) -> dict:
         mujoco.mj_collision(model, data)
         in_contact += scene.count_robot_contacts(data, robot) > 0
     return {
-        "max_true_error": float(error.max()),
-        "median_true_error": float(np.median(error)),
+        "max_position_error": float(position_error.max()),
+        "median_position_error": float(np.median(position_error)),
+        "max_angle_error": float(angle_error.max()),
+        "median_angle_error": float(np.median(angle_error)),
         "points_in_contact": int(in_contact),
         "largest_step": float(np.linalg.norm(np.diff(path, axis=0), axis=1).max()),
     }
@@ -100,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             folder,
         )
         train = [*cli, "train", "ecomann", "--data", "demonstrations.npy", "--out", "pointing_down.npz", "--quiet"]
-        train += ["--codim", "2", "--robot", "scene.xml", "--joints", ",".join(scene.ARM_JOINTS)]
+        train += ["--codim", "3", "--robot", "scene.xml", "--joints", ",".join(scene.ARM_JOINTS)]
         train += ["--sites", scene.GRIP_SITE, "--keyframe", "home"]
         for option, value in _training_options(args).items():
             train += [option, str(value)]
@@ -160,22 +163,26 @@ def _table(rows: list[dict], args: argparse.Namespace, record_s: float, train_s:
     lines = [
         "## Plan with your own robot (examples/own_robot)",
         "",
-        f'The Franka Panda, {args.n} demonstrations of "gripper pointing down" recorded in {record_s:.1f} s, '
+        f'The Franka Panda, {args.n} demonstrations of "gripper pointing down at {ground_truth.HEIGHT:g} m" '
+        f"(uniform, exact: `record_demonstrations.py`) recorded in {record_s:.1f} s, "
         f"ECoMaNN on the gripper site's pose trained in {train_s:.1f} s ({', '.join(training)}), `plan task.toml "
-        f"--project-endpoints{time_cap}` per seed. True error: ||z(q) - (0, 0, -1)|| of the gripper axis at every "
-        "point of the pointing-down stage; contacts: path points where MuJoCo reports a contact of the robot.",
+        f"--project-endpoints{time_cap}` per seed. True errors at every point of the constrained stage: height, "
+        "|p_z - z0| [mm], and tilt, the angle between the gripper axis and straight down [deg]; contacts: path "
+        "points where MuJoCo reports a contact of the robot.",
         "",
-        "| seed | solved | plan time | wall time | length | max true error | median true error | points in contact "
-        "| largest step |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| seed | solved | plan time | wall time | length | max height error | median height error "
+        "| max tilt | median tilt | points in contact | largest step |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         if not row["solved"]:
-            lines.append(f"| {row['seed']} | no | {row['time_s']:.1f} s | {row['wall_s']:.1f} s | | | | | |")
+            lines.append(f"| {row['seed']} | no | {row['time_s']:.1f} s | {row['wall_s']:.1f} s | | | | | | | |")
             continue
         lines.append(
             f"| {row['seed']} | yes | {row['time_s']:.1f} s | {row['wall_s']:.1f} s | {row['path_length']:.2f} | "
-            f"{row['max_true_error']:.4f} | {row['median_true_error']:.4f} | {row['points_in_contact']} | "
+            f"{row['max_position_error'] * 1e3:.2f} mm | {row['median_position_error'] * 1e3:.2f} mm | "
+            f"{np.degrees(row['max_angle_error']):.2f} deg | {np.degrees(row['median_angle_error']):.2f} deg | "
+            f"{row['points_in_contact']} | "
             f"{row['largest_step']:.3f} |"
         )
     if solved:

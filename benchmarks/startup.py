@@ -1,20 +1,29 @@
 """Start-up time of the command line and the planning packages, each in a fresh interpreter.
 
-Run: ``python -m benchmarks.startup [--repeats 5] [--write]``. For each case prints the median wall
-time of a fresh ``python -c`` that does it (interpreter start included) and whether torch was
-imported; ``--write`` also puts the table into ``docs/results.md``. The analytic cases should stay
-far below torch's own import time.
+Run: ``python -m benchmarks.startup [--repeats 5] [--kernels] [--write]``. For each case prints the
+median wall time of a fresh ``python -c`` that does it (interpreter start included) and whether torch
+was imported; ``--write`` also puts the table into ``docs/results.md``. The analytic cases should stay
+far below torch's own import time, and so should the planning load path of a learned model
+(``lc.load_for_planning`` and its ``LearnedConstraint``, with the model's compiled kernels in the
+cache, and on the model's first use, with an empty cache), which the estimator's ``lc.load`` is
+timed against. The model is a small ECoMaNN trained here first. ``--kernels`` adds a table of the
+time to build one network's compiled kernels against its size, cold (an empty kernel cache: numba
+compiles) and warm (the next process: numba loads them).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 from benchmarks.results_page import add_write_options, write_section
+from learned_constraints.compiled_mlp import KERNEL_CACHE_VARIABLE
 
 CASES = {
     "python itself": "pass",
@@ -31,30 +40,121 @@ CASES = {
 }
 
 
-def time_case(code: str, repeats: int) -> tuple[float, bool]:
-    """Median seconds of a fresh interpreter running ``code``, and whether it imported torch."""
+MODEL_CASES = {
+    "lc.load_for_planning(model) + LearnedConstraint, warm kernel cache": (
+        "import learned_constraints as lc\nlc.LearnedConstraint(lc.load_for_planning(MODEL))",
+        False,
+    ),
+    "lc.load_for_planning(model) + LearnedConstraint, cold kernel cache (first use)": (
+        "import learned_constraints as lc\nlc.LearnedConstraint(lc.load_for_planning(MODEL))",
+        True,
+    ),
+    "lc.load(model) + LearnedConstraint (the estimator), warm kernel cache": (
+        "import learned_constraints as lc\nlc.LearnedConstraint(lc.load(MODEL))",
+        False,
+    ),
+}
+"""Cases with a saved model (``MODEL``): the code, and whether each run starts with an empty kernel cache."""
+
+TRAIN_MODEL = """
+import sys
+import numpy as np
+import learned_constraints as lc
+points = np.random.default_rng(0).standard_normal((300, 3))
+points /= np.linalg.norm(points, axis=1, keepdims=True)
+lc.ECoMaNN(epochs=1, mining_rounds=0, refinement_iterations=0, progress=False, seed=0).fit(points).save(sys.argv[1])
+"""
+"""A small ECoMaNN of the unit sphere (the authors' widths, 3-36-24-18-10-1), saved to ``argv[1]``."""
+
+MODEL_NOTE = "a small ECoMaNN of the unit sphere (3-36-24-18-10-1)"
+
+KERNEL_SIZES = ((), (32, 32), (64, 64, 64))
+"""Hidden widths of the networks of ``--kernels`` (d = 7, l = 2: a 7-joint arm's two constraints)."""
+
+BUILD_KERNELS = """
+import sys
+import time
+import numpy as np
+from learned_constraints import compiled_mlp
+sizes = [int(size) for size in sys.argv[1].split(",") if size]
+widths = [7, *sizes, 2]
+rng = np.random.default_rng(0)
+layers = [(rng.standard_normal((n_out, n_in)) / np.sqrt(n_in), rng.standard_normal(n_out))
+          for n_in, n_out in zip(widths[:-1], widths[1:])]
+started = time.perf_counter()
+compiled_mlp.mlp_kernels(layers)
+print(time.perf_counter() - started)
+"""
+"""Prints the seconds ``mlp_kernels`` takes for a random network of the hidden widths ``argv[1]``."""
+
+
+def time_case(
+    code: str, repeats: int, environment: dict | None = None, fresh_cache: bool = False
+) -> tuple[float, bool]:
+    """Median seconds of a fresh interpreter running ``code``, and whether it imported torch.
+
+    With ``fresh_cache`` every run gets an empty kernel cache folder of its own."""
     probe = f"{code}\nimport sys\nsys.stderr.write(str('torch' in sys.modules))"
     seconds = []
     for _ in range(repeats):
-        started = time.perf_counter()
-        done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-        seconds.append(time.perf_counter() - started)
+        with tempfile.TemporaryDirectory() as empty:
+            env = dict(os.environ if environment is None else environment)
+            if fresh_cache:
+                env[KERNEL_CACHE_VARIABLE] = empty
+            started = time.perf_counter()
+            done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, env=env)
+            seconds.append(time.perf_counter() - started)
     return statistics.median(seconds), done.stderr.strip().endswith("True")
+
+
+def kernel_build_seconds(sizes: tuple[int, ...], environment: dict) -> float:
+    """Seconds to build the kernels of a network of hidden widths ``sizes`` in a fresh interpreter."""
+    argument = ",".join(str(size) for size in sizes)
+    done = subprocess.run(
+        [sys.executable, "-c", BUILD_KERNELS, argument], capture_output=True, text=True, check=True, env=environment
+    )
+    return float(done.stdout.split()[-1])
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
     add_write_options(parser)
+    parser.add_argument("--kernels", action="store_true", help="also time building compiled kernels by network size")
     args = parser.parse_args(argv)
     rows = ["| case | median wall time | torch imported |", "|---|---|---|"]
-    for name, code in CASES.items():
-        seconds, imported_torch = time_case(code, args.repeats)
-        print(f"{name:62s} {seconds:6.2f} s   torch imported: {imported_torch}", flush=True)
-        rows.append(f"| {name} | {seconds:.2f} s | {'yes' if imported_torch else 'no'} |")
+    with tempfile.TemporaryDirectory() as folder:
+        environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(Path(folder) / "kernels")}
+        model = Path(folder) / "sphere.npz"
+        subprocess.run([sys.executable, "-c", TRAIN_MODEL, str(model)], check=True, env=environment)
+        cases = {name: (code, False) for name, code in CASES.items()}
+        cases |= {name: (code.replace("MODEL", repr(str(model))), cold) for name, (code, cold) in MODEL_CASES.items()}
+        time_case(cases[next(iter(MODEL_CASES))][0], 1, environment)  # the model's kernels, into the cache
+        for name, (code, cold) in cases.items():
+            seconds, imported_torch = time_case(code, args.repeats, environment, fresh_cache=cold)
+            print(f"{name:80s} {seconds:6.2f} s   torch imported: {imported_torch}", flush=True)
+            rows.append(f"| {name} | {seconds:.2f} s | {'yes' if imported_torch else 'no'} |")
+        kernel_rows = []
+        if args.kernels:
+            kernel_rows = ["| hidden widths (d = 7, l = 2) | cold: numba compiles | warm: the next process |"]
+            kernel_rows.append("|---|---|---|")
+            for sizes in KERNEL_SIZES:
+                with tempfile.TemporaryDirectory() as cache:
+                    env = {**os.environ, KERNEL_CACHE_VARIABLE: cache}
+                    cold, warm = kernel_build_seconds(sizes, env), kernel_build_seconds(sizes, env)
+                label = f"({', '.join(str(size) for size in sizes)})"
+                print(f"kernels of hidden widths {label:14s} cold {cold:6.2f} s   warm {warm:6.2f} s", flush=True)
+                kernel_rows.append(f"| {label} | {cold:.2f} s | {warm:.2f} s |")
     if args.write:
-        body = f"## Start-up\n\nFresh interpreters, median of {args.repeats}.\n\n" + "\n".join(rows)
-        write_section("startup", f"python -m benchmarks.startup --repeats {args.repeats} --write", body, args.page)
+        body = f"## Start-up\n\nFresh interpreters, median of {args.repeats}; the model: {MODEL_NOTE}.\n\n"
+        body += "\n".join(rows)
+        if kernel_rows:
+            body += (
+                "\n\nBuilding one network's compiled kernels (`compiled_mlp.mlp_kernels`), in a fresh interpreter:\n\n"
+            )
+            body += "\n".join(kernel_rows)
+        command = f"python -m benchmarks.startup --repeats {args.repeats}{' --kernels' if args.kernels else ''} --write"
+        write_section("startup", command, body, args.page)
     return 0
 
 

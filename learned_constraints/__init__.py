@@ -6,8 +6,12 @@ Typical use::
     model = lc.ECoMaNN(seed=0).fit(X)          # X: on-manifold points, shape (N, d)
     constraint = lc.LearnedConstraint(model)   # an ompl.base.Constraint
 
-The models import torch, which takes seconds; they are imported on first use (PEP 562), so that
-the analytic planners, the command line's ``--help`` and the exceptions below start without it.
+    planning_model = lc.load_for_planning("model.npz")  # the same constraint, read without torch
+
+The models import torch, which takes seconds, and the compiled constraints numba; they are imported
+on first use (PEP 562), so that the analytic planners, the command line's ``--help`` and the
+exceptions below start without them. ``lc.load`` rebuilds the estimator (torch and scikit-learn);
+``lc.load_for_planning`` reads the same file with numpy and numba only, for planning.
 """
 
 from importlib import import_module
@@ -23,27 +27,30 @@ from .exceptions import (
     UnknownName,
 )
 
-_TORCH_NAMES = {
+_LAZY_NAMES = {
     "ECoMaNN": "ecomann",
     "LearnedConstraint": "constraint",
     "LearnedManifold": "learned_manifold",
     "VAE": "vae",
     "constrained_state_space": "constraint",
     "load": "checkpoints",
+    "load_for_planning": "planning_model",
 }
-"""Public names that need torch, and the module of this package that defines each."""
+"""Public names imported on first use (they need torch, or numba), and the module of this package
+that defines each."""
 
 if TYPE_CHECKING:
     from .checkpoints import load
     from .constraint import LearnedConstraint, constrained_state_space
     from .ecomann import ECoMaNN
     from .learned_manifold import LearnedManifold
+    from .planning_model import load_for_planning
     from .vae import VAE
 
 
 def __getattr__(name: str):
-    if name in _TORCH_NAMES:
-        value = getattr(import_module(f".{_TORCH_NAMES[name]}", __name__), name)
+    if name in _LAZY_NAMES:
+        value = getattr(import_module(f".{_LAZY_NAMES[name]}", __name__), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -67,4 +74,5 @@ __all__ = [
     "VAE",
     "constrained_state_space",
     "load",
+    "load_for_planning",
 ]

@@ -244,6 +244,18 @@ def load(x, cache_x, cache_h, cache_J):
     return OK
 
 
+@numba.njit(cache=CACHE)
+def copy_point(from_x, from_h, from_J, to_x, to_h, to_J):
+    # Element loops, not slice assignments: numba compiles a slice assignment's broadcasting for
+    # seconds (it was most of the kernels' compile time), a loop in no time.
+    for j in range(D):
+        to_x[j] = from_x[j]
+    for r in range(L):
+        to_h[r] = from_h[r]
+        for j in range(D):
+            to_J[r, j] = from_J[r, j]
+
+
 @numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
 def function(x, out, cache_x, cache_h, cache_J):
     if x.shape[0] != D or out.shape[0] != L:
@@ -291,9 +303,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
         iteration += 1
         if not min_norm_step(cache_h, cache_J, RIDGE, step, gram, weights):
             break
-        previous_x[:] = cache_x
-        previous_h[:] = cache_h
-        previous_J[:, :] = cache_J
+        copy_point(cache_x, cache_h, cache_J, previous_x, previous_h, previous_J)
         step_size = 1.0
         accepted = False
         for _ in range(MAX_HALVINGS + 1):
@@ -311,9 +321,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
                     break
             step_size *= 0.5
         if not accepted:  # no step reduces ||h||: stop at the last point, cache consistent
-            cache_x[:] = previous_x
-            cache_h[:] = previous_h
-            cache_J[:, :] = previous_J
+            copy_point(previous_x, previous_h, previous_J, cache_x, cache_h, cache_J)
             break
         norm = trial_norm
     for j in range(D):
@@ -330,8 +338,10 @@ def evaluate_many(X, H, J):
             x[i] = X[n, i]
             finite = finite and np.isfinite(x[i])
         if not finite:
-            H[n, :] = np.nan
-            J[n, :, :] = np.nan
+            for r in range(L):
+                H[n, r] = np.nan
+                for i in range(D):
+                    J[n, r, i] = np.nan
             continue
         evaluate(x, H[n], J[n])
         for r in range(L):

@@ -168,7 +168,9 @@ class LearnedConstraint(ob.Constraint):
       ``python -m benchmarks.constraint_speed`` measures both paths).
 
     Args:
-        model: A fitted model with ``ambient_dim``, ``codim`` and ``value_and_jacobian(X)``.
+        model: A fitted model with ``ambient_dim``, ``codim`` and ``value_and_jacobian(X)``: the
+            estimator (``lc.ECoMaNN``, ``lc.VAE``, ``lc.load(path)``), or the same model read for
+            planning without torch (``lc.load_for_planning(path)``), which gives the same kernels.
         evaluation: ``"compiled"`` or ``"autograd"``.
         tolerance: OMPL's projection tolerance on ||h|| [units of h].
         max_iterations: OMPL's Newton iteration limit.
@@ -220,6 +222,7 @@ class LearnedConstraint(ob.Constraint):
         self._lower = np.full(ambient_dim, -np.inf)
         self._upper = np.full(ambient_dim, np.inf)
         self._retry_start = getattr(model, "retry_starts", None)
+        self._coverage = None
 
     def set_bounds(self, lower: npt.ArrayLike, upper: npt.ArrayLike) -> None:
         """The box of the state space that plans on this constraint, each shape (d,).
@@ -374,6 +377,30 @@ class LearnedConstraint(ob.Constraint):
         """Starts X (N, d) pulled towards the model's training data (its ``retry_starts``; X itself for
         a model without), for projections meant to land where the model was taught, shape (N, d)."""
         return X if self._retry_start is None else self._retry_start(np.asarray(X, dtype=np.float64))
+
+    def distance_to_data(self, x: npt.ArrayLike) -> tuple[float, float] | None:
+        """How far x (d,) lies from the model's training samples, in joint space: ``(distance to the
+        nearest sample, extrapolation radius)``, the radius being the widest gap inside the data
+        (:attr:`~learned_constraints.data_coverage.DataCoverage.extrapolation_radius`); beyond it h
+        is an extrapolation. ``None`` for a model without stored samples (``samples_``)."""
+        if self._coverage is None:
+            coverage = getattr(self.model, "coverage", None)
+            samples = getattr(self.model, "samples_", None)
+            if coverage is None and samples is not None and len(samples) >= 2:
+                from .data_coverage import DataCoverage
+
+                coverage = DataCoverage(samples)
+            if coverage is None:
+                return None
+            self._coverage = coverage
+        point = np.asarray(x, dtype=np.float64).reshape(1, self.ambient_dim)
+        return float(self._coverage.distance(point)[0]), self._coverage.extrapolation_radius
+
+    @property
+    def model_file(self) -> str | None:
+        """The file the model was read from (``lc.load_for_planning``), or ``None``."""
+        path = getattr(self.model, "path", None)
+        return None if path is None else str(path)
 
     def check_ambient_dim(self, ambient_dim: int) -> None:
         """Raise :class:`DimensionMismatch` unless a state space of dimension ``ambient_dim`` fits."""

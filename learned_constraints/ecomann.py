@@ -28,6 +28,7 @@ import numpy.typing as npt
 import torch
 from scipy.spatial import cKDTree
 
+from .affine_constraint import AffineFit, fit_affine_constraint
 from .augmentation import AugmentedData, augment, far_field_points, nearest_sample_offsets
 from .data_files import data_hash
 from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
@@ -38,7 +39,7 @@ from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_norma
 from .networks import TanhMLP
 from .normal_alignment import align_normal_bases, align_to_feature_directions
 from .training import TrainingOptions, resolve_device, train_module
-from .validation import check_samples
+from .validation import check_demonstration_labels, check_samples
 from .zero_set_refinement import RefinementReport, refine_zero_set
 
 AUGMENTATION_REACH = 1.0
@@ -101,8 +102,9 @@ class ECoMaNN(LearnedManifold):
 
     Args:
         codim: l, the number of constraints; ``None`` estimates it from local PCA.
-        hidden_sizes: Widths of the tanh hidden layers; ``None``: the authors' (36, 24, 18, 10)
-            for d <= 3, (64, 64, 64) for d > 3 (see :func:`default_hidden_sizes`).
+        hidden_sizes: Widths of the tanh hidden layers; ``()``: none, an affine h of the inputs
+            (see :meth:`fit`); ``None``: (64, 64, 64) with ``features`` for d > 3, else the authors'
+            (36, 24, 18, 10) (see :func:`default_hidden_sizes`).
         n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
             :func:`~learned_constraints.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
@@ -171,6 +173,13 @@ class ECoMaNN(LearnedManifold):
         training_seconds_: Wall time of ``fit`` [s].
         interrupted_: Training was stopped by Ctrl-C (the best epoch so far is kept).
         data_hash_: SHA-256 of the training samples.
+        demonstration_names_: The demonstrations fitted on, in order (empty without ``demonstrations``).
+        n_demonstrations_: Their number (1 without ``demonstrations``).
+        set_aside_: The samples set aside as off the constraint, shape (N,) bool (only the affine
+            fit sets samples aside).
+        affine_fit_: The affine fit tried (an :class:`~learned_constraints.affine_constraint.AffineFit`:
+            whether it was accepted and why not), ``None`` if none was tried.
+        n_features_in_: d (scikit-learn's name).
         samples_: The training samples, shape (N, d) [data units]; ``project`` retries landings
             far from them. ``None`` for a model saved before checkpoints stored them.
     """
@@ -249,17 +258,20 @@ class ECoMaNN(LearnedManifold):
     # -- fitting ----------------------------------------------------------------------------
     def _hidden_sizes_for(self, ambient_dim: int):
         """``hidden_sizes``, or the default widths for d = ``ambient_dim`` when it is ``None``."""
-        return default_hidden_sizes(ambient_dim) if self.hidden_sizes is None else self.hidden_sizes
+        if self.hidden_sizes is not None:
+            return self.hidden_sizes
+        return default_hidden_sizes(ambient_dim, self.features is not None)
 
     def _check_options(self, n_points: int, ambient_dim: int) -> TrainingOptions:
         check_codim(self._requested_codim, ambient_dim)
         try:
             sizes = list(self._hidden_sizes_for(ambient_dim))
         except TypeError:  # not a sequence, e.g. a bare int
-            sizes = []
-        if not sizes or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
+            sizes = None
+        if sizes is None or not all(isinstance(size, (int, np.integer)) and size >= 1 for size in sizes):
             raise InvalidOption(
-                f"hidden_sizes must be a non-empty sequence of integers >= 1, got {self.hidden_sizes!r}."
+                f"hidden_sizes must be a sequence of integers >= 1 (empty: an affine h), or None; "
+                f"got {self.hidden_sizes!r}."
             )
         if self.epsilon is not None and not (
             isinstance(self.epsilon, (int, float)) and np.isfinite(self.epsilon) and self.epsilon > 0
@@ -298,17 +310,27 @@ class ECoMaNN(LearnedManifold):
             description="ECoMaNN",
         )
 
-    def fit(self, X: npt.ArrayLike) -> ECoMaNN:
-        """Learn h from on-manifold samples.
+    def fit(self, X: npt.ArrayLike, y: None = None, demonstrations: npt.ArrayLike | None = None) -> ECoMaNN:
+        """Learn h from samples of the manifold: recorded demonstrations, noisy or exact.
+
+        With ``hidden_sizes=()`` h is an affine function of the network's inputs (the site-pose
+        features, or q), fitted by :func:`~learned_constraints.affine_constraint.fit_affine_constraint`
+        with the points off the constraint set aside, and accepted only if held-out whole
+        demonstrations satisfy it as well as the fitted ones. Otherwise the network is trained as
+        described in the module docstring.
 
         Args:
             X: Samples on the manifold, shape (N, d), d >= 2.
+            y: Ignored (scikit-learn's signature).
+            demonstrations: The demonstration each sample came from, shape (N,) (str or int), or
+                ``None`` (one demonstration). Held-out checks hold out whole demonstrations.
 
         Returns:
             self.
 
         Raises:
-            InvalidData: X not 2-D, NaN/inf, d < 2, all points equal, or fewer than K + 1 points.
+            InvalidData: X not 2-D, NaN/inf, d < 2, all points equal, fewer than K + 1 points, a
+                demonstration of one sample, or l cannot be told from the data (pass ``codim``).
             InvalidOption: An option out of range (e.g. codim >= d or < 1).
         """
         started = time.perf_counter()
@@ -316,13 +338,28 @@ class ECoMaNN(LearnedManifold):
         n_points, ambient_dim = X.shape
         if ambient_dim < 2:
             raise InvalidData(f"X has d={ambient_dim}; learning a constraint needs d >= 2.")
+        groups, names = check_demonstration_labels(demonstrations, n_points)
+        self.demonstration_names_ = names if demonstrations is not None else ()
+        self.n_demonstrations_ = len(names)
+        self.n_features_in_ = ambient_dim
         training_options = self._check_options(n_points, ambient_dim)
         device = resolve_device(self.device)
         offset, scale, normalised = _normalise(X)
         self.input_offset_, self.input_scale_ = offset, scale
         sample_features = self._set_features(X)
+        self.set_aside_ = np.zeros(n_points, dtype=bool)
+        self.affine_fit_ = None
+        if self.hidden_sizes is not None and tuple(self.hidden_sizes) == ():
+            inputs, input_jacobians = _inputs_and_jacobians(X, sample_features)
+            affine = fit_affine_constraint(inputs, input_jacobians, groups, self._requested_codim)
+            if affine.accepted and self._requested_codim is None:
+                affine = _check_affine_dimension(affine, normalised, groups, self.n_neighbors)
+            self.affine_fit_ = affine
+            if not affine.accepted:
+                raise InvalidData(f"No affine constraint fits the data: {affine.reason}. Use hidden_sizes=None.")
+            return self._fit_affine(X, affine, sample_features, started)
         rng = np.random.default_rng(self.seed)
-        training_set = self._training_set(normalised, scale, rng, sample_features).to(device)
+        training_set = self._training_set(normalised, scale, rng, sample_features, groups).to(device)
         training_options = self._epoch_options(training_options, n_points, training_set.augmented.n_slots)
         hidden_sizes = list(self._hidden_sizes_for(ambient_dim))
         generator = torch.Generator().manual_seed(int(self.seed))
@@ -363,6 +400,47 @@ class ECoMaNN(LearnedManifold):
         self.samples_ = X.copy()
         self._samples_tree = None
         self.n_samples_ = n_points
+        self.training_seconds_ = time.perf_counter() - started
+        return self
+
+    def _fit_affine(
+        self, X: np.ndarray, affine: AffineFit, sample_features: tuple[np.ndarray, np.ndarray] | None, started: float
+    ) -> ECoMaNN:
+        """Finish ``fit`` with the affine h of ``affine``: a network without hidden layers.
+
+        The samples set aside are not part of the model's data (``samples_``, the projection box)."""
+        inliers = X[~affine.set_aside]
+        n_inputs = X.shape[1] if sample_features is None else sample_features[0].shape[1]
+        input_offset, input_scale = self.input_offset_, self.input_scale_
+        if sample_features is not None:
+            input_offset, input_scale = self.feature_offset_, self.feature_scale_
+        # h = A (phi - mu) = output_scale * (W (phi - offset) / scale + b), with output_scale the data's spread.
+        self.output_scale_ = float(self.input_scale_)
+        network = TanhMLP(n_inputs, [], affine.codim)
+        with torch.no_grad():
+            layer = network.layers[0]
+            layer.weight.copy_(torch.from_numpy(affine.matrix * input_scale / self.output_scale_))
+            layer.bias.copy_(torch.from_numpy(affine.matrix @ (input_offset - affine.offset) / self.output_scale_))
+        self.network_ = network
+        self.ambient_dim_ = X.shape[1]
+        self.codim_ = affine.codim
+        self.set_aside_ = affine.set_aside.copy()
+        self._set_domain(inliers)
+        self.hidden_sizes_ = ()
+        self.mined_points_ = []
+        self.refinement_ = None
+        self.n_neighbors_ = 0
+        self.codim_scores_ = affine.rank_values
+        self.epsilon_ = 0.0
+        self.n_levels_ = 0
+        self.augmentation_kept_fraction_ = 1.0
+        self.history_ = []
+        self.best_epoch_ = -1
+        self.interrupted_ = False
+        self.data_hash_ = data_hash(inliers)
+        self.samples_ = inliers.copy()
+        self._samples_tree = None
+        self.n_samples_ = len(inliers)
         self.training_seconds_ = time.perf_counter() - started
         return self
 
@@ -422,12 +500,20 @@ class ECoMaNN(LearnedManifold):
         scale: float,
         rng: np.random.Generator,
         sample_features: tuple[np.ndarray, np.ndarray] | None = None,
+        groups: np.ndarray | None = None,
     ) -> _TrainingSet:
         """Local PCA, aligned normal frames, the augmented copies and the far field, as tensors.
 
         ``sample_features``: the features and their Jacobians at the samples (see :meth:`_set_features`).
+        ``groups``: each sample's demonstration, shape (N,) int.
+
+        Raises:
+            InvalidData: ``codim`` is None, but the neighbourhoods of local PCA lie along single
+                demonstrations, so their spectra show a stroke's dimension, not the manifold's.
         """
         pca = LocalPCA(n_neighbors=self.n_neighbors, codim=self._requested_codim).fit(normalised)
+        if self._requested_codim is None and groups is not None:
+            _check_codim_is_told(pca, groups)
         if sample_features is None:
             aligned, _ = align_normal_bases(
                 pca.normal_bases_, pca.neighbor_indices_, pca.neighbor_distances_, normalised
@@ -590,8 +676,10 @@ class ECoMaNN(LearnedManifold):
         (``output_scale_``) from every training sample, or a projection that did not converge,
         lies where h is an extrapolation: that point is projected again from its start pulled
         along the line to its nearest sample until it is at that distance, and the landing
-        nearer the data is kept (see :data:`RETRY_REACH_SHARE`). A model saved
-        without its samples projects without the retry.
+        nearer the data is kept (see :data:`RETRY_REACH_SHARE`). An affine h's landing that leaves a
+        direction the demonstrations keep constant (:meth:`leaves_constants`) is retried the same way,
+        and counts as not converged if the retry does not mend it. A model saved without its samples
+        projects without the retry.
 
         Args:
             X: Start points, shape (N, d).
@@ -606,13 +694,16 @@ class ECoMaNN(LearnedManifold):
         starts = self._points(X)
         tree = self._sample_tree()
         landed_distance = tree.query(projected, k=1)[0]
-        retry = np.flatnonzero(~converged | (landed_distance > RETRY_REACH_SHARE * self.output_scale_))
+        far = (landed_distance > RETRY_REACH_SHARE * self.output_scale_) | self.leaves_constants(projected)
+        retry = np.flatnonzero(~converged | far)
         if not retry.size:
             return projected, converged
         again, again_converged = super().project(
             self.retry_starts(starts[retry]), tol=tol, max_iter=max_iter, bounds=bounds
         )
         nearer = again_converged & (~converged[retry] | (tree.query(again, k=1)[0] < landed_distance[retry]))
+        nearer &= ~self.leaves_constants(again)
+        converged[retry[self.leaves_constants(projected[retry]) & ~nearer]] = False
         projected[retry[nearer]] = again[nearer]
         converged[retry[nearer]] = True
         return projected, converged
@@ -645,7 +736,17 @@ class ECoMaNN(LearnedManifold):
         if getattr(self, "_spacing_tree", None) is not tree:
             self._near_radius = NEAR_DATA_SPACINGS * float(np.median(tree.query(self.samples_, k=2)[0][:, 1]))
             self._spacing_tree = tree
-        return tree.query(points, k=1)[0] <= self._near_radius
+        return (tree.query(points, k=1)[0] <= self._near_radius) & ~self.leaves_constants(points)
+
+    def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
+        """Whether each point of X (N, d) leaves a direction that the demonstrations keep constant, where
+        an affine h vanishes away from the manifold (see
+        :meth:`~learned_constraints.affine_constraint.AffineFit.off_constraint`); all ``False`` for a network."""
+        points = self._points(X)
+        if self.hidden_sizes_ != () or self.affine_fit_ is None:
+            return np.zeros(len(points), dtype=bool)
+        inputs = points if self.features_ is None else self.features_.value_and_jacobian(points)[0]
+        return self.affine_fit_.off_constraint(inputs)
 
     def _sample_tree(self) -> cKDTree:
         """KD-tree of ``samples_``, built once per model."""
@@ -722,6 +823,9 @@ class ECoMaNN(LearnedManifold):
             "interrupted": self.interrupted_,
             "training_seconds": self.training_seconds_,
             "history": self.history_,
+            "demonstration_names": list(self.demonstration_names_),
+            "n_set_aside": int(self.set_aside_.sum()),
+            "affine_fit": None if self.affine_fit_ is None else self.affine_fit_.to_json(),
             **self._features_meta(),
         }
 
@@ -738,6 +842,7 @@ class ECoMaNN(LearnedManifold):
             arrays.update({FEATURE_ARRAY_PREFIX + k: v for k, v in self.features_.to_checkpoint()[1].items()})
         if self.samples_ is not None:
             arrays["samples"] = self.samples_
+        arrays["set_aside"] = self.set_aside_
         for index, (weight, bias) in enumerate(self.network_.numpy_weights()):
             arrays[f"layer{index}_weight"] = weight
             arrays[f"layer{index}_bias"] = bias
@@ -750,7 +855,8 @@ class ECoMaNN(LearnedManifold):
         params.pop("optimizer", None)
         if params.get("hidden_sizes") is not None:
             params["hidden_sizes"] = tuple(params["hidden_sizes"])
-        hidden_sizes = tuple(meta.get("network_hidden_sizes") or params["hidden_sizes"])
+        stored_sizes = meta.get("network_hidden_sizes")
+        hidden_sizes = tuple(params["hidden_sizes"] if stored_sizes is None else stored_sizes)
         if params.get("loss_weights") is not None:
             weights = {name: value for name, value in params["loss_weights"].items() if name != "far_step"}
             params["loss_weights"] = ECoMaNNLossWeights(**weights)
@@ -803,6 +909,11 @@ class ECoMaNN(LearnedManifold):
         model.interrupted_ = bool(meta.get("interrupted", False))
         model.training_seconds_ = float(meta["training_seconds"])
         model.history_ = list(meta.get("history") or [])
+        model.demonstration_names_ = tuple(meta.get("demonstration_names") or ())
+        model.n_demonstrations_ = max(1, len(model.demonstration_names_))
+        model.set_aside_ = np.asarray(arrays.get("set_aside", np.zeros(model.n_samples_, dtype=bool)), dtype=bool)
+        model.affine_fit_ = None if meta.get("affine_fit") is None else AffineFit.from_json(meta["affine_fit"])
+        model.n_features_in_ = ambient_dim
         return model
 
 
@@ -856,9 +967,15 @@ def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: Traini
         network.to("cpu", torch.float64)
 
 
-def default_hidden_sizes(ambient_dim: int) -> tuple[int, ...]:
-    """Hidden widths for d = ``ambient_dim``: the authors' for d <= 3, wider for more joints."""
-    return AUTHORS_HIDDEN_SIZES if ambient_dim <= 3 else WIDE_HIDDEN_SIZES
+def default_hidden_sizes(ambient_dim: int, features: bool = False) -> tuple[int, ...]:
+    """Hidden widths for d = ``ambient_dim``: wider for more than 3 joints seen through ``features``
+    (site poses), else the authors'.
+
+    On plain coordinates the authors' widths learn as accurately for any d, and the zero-set refinement
+    moves all of their weights, where it moves only the last layer of the wide network: on a held-out
+    3-sphere in R^4 (unit quaternions) the wide network's median true error was 100 times the authors'
+    (see the commit history)."""
+    return WIDE_HIDDEN_SIZES if features and ambient_dim > 3 else AUTHORS_HIDDEN_SIZES
 
 
 def far_points_per_sample(n_slots: int) -> int:
@@ -879,3 +996,53 @@ def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:
     with torch.no_grad():
         for layer in network.layers[:-1]:
             layer.bias.uniform_(-1.0, 1.0, generator=generator)
+
+
+SAME_STROKE_SHARE = 0.8
+"""With more than one demonstration, local PCA is not trusted to count the constraints when more than
+this share of the samples' neighbours come from their own demonstration: the neighbourhoods then
+span a stroke, a curve, whatever the manifold's dimension."""
+
+
+def _check_codim_is_told(pca: LocalPCA, groups: np.ndarray) -> None:
+    """Raise if local PCA's estimate of l rests on neighbourhoods along single demonstrations."""
+    if len(np.unique(groups)) < 2:
+        return
+    same = float(np.mean(groups[pca.neighbor_indices_] == groups[:, None]))
+    if same > SAME_STROKE_SHARE:
+        scores = ", ".join(f"l={len(pca.gap_scores_) - m}: {score:.2f}" for m, score in enumerate(pca.gap_scores_))
+        raise InvalidData(
+            f"The data cannot tell the number of constraints l: {same:.0%} of the samples' nearest neighbours lie "
+            f"on their own demonstration, so local PCA sees single strokes (it would guess l={pca.codim_}; log-gap "
+            f"scores {scores}). Pass codim (--codim L), or record demonstrations that cross each other more."
+        )
+
+
+def _check_affine_dimension(
+    affine: AffineFit, normalised: np.ndarray, groups: np.ndarray, n_neighbors: int | None
+) -> AffineFit:
+    """``affine``, or it rejected where local PCA shows the samples on a manifold of more constraints
+    (a circle in a plane: the plane is affine, the circle is not). Local PCA is trusted for that
+    only where its neighbourhoods do not lie along single demonstrations (see :data:`SAME_STROKE_SHARE`)."""
+    inliers = ~affine.set_aside
+    pca = LocalPCA(n_neighbors=n_neighbors).fit(normalised[inliers])
+    kept_groups = groups[inliers]
+    if len(np.unique(kept_groups)) > 1:
+        if np.mean(kept_groups[pca.neighbor_indices_] == kept_groups[:, None]) > SAME_STROKE_SHARE:
+            return affine
+    if pca.codim_ <= affine.codim:
+        return affine
+    reason = (
+        f"the affine constraint makes l={affine.codim}, but local PCA sees the samples on a manifold of "
+        f"l={pca.codim_} constraints"
+    )
+    return replace(affine, accepted=False, reason=reason)
+
+
+def _inputs_and_jacobians(
+    X: np.ndarray, sample_features: tuple[np.ndarray, np.ndarray] | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """What the network sees at the samples X (N, d) and its q-Jacobian: the features, or q and I."""
+    if sample_features is not None:
+        return sample_features
+    return X, np.broadcast_to(np.eye(X.shape[1]), (len(X), X.shape[1], X.shape[1]))

@@ -94,6 +94,9 @@ def mlp_value_and_jacobian(
     """
     layers = list(network.layers)
     first = layers[0]
+    if len(layers) == 1:  # affine: h = W x + b
+        jacobian = first.weight if input_jacobians is None else first.weight @ input_jacobians
+        return first(inputs), jacobian.expand(len(inputs), *jacobian.shape[-2:])
     hidden = torch.tanh(first(inputs))
     # tangents[k] = d hidden / d x_k, shape (d, M, width): every layer is one large matrix product.
     if input_jacobians is None:

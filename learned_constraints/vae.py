@@ -27,7 +27,7 @@ from .learned_manifold import LearnedManifold
 from .networks import TanhMLP
 from .training import TrainingOptions, train_module
 from .vae_compiled import build_vae_evaluator
-from .validation import check_samples
+from .validation import check_demonstration_labels, check_samples
 
 PAPER_BETA = 0.25
 """The paper's KL weight (with its fixed decoder variance)."""
@@ -384,11 +384,14 @@ class VAE(LearnedManifold):
 
         return loss
 
-    def fit(self, X: npt.ArrayLike) -> VAE:
+    def fit(self, X: npt.ArrayLike, y: None = None, demonstrations: npt.ArrayLike | None = None) -> VAE:
         """Learn the VAE from on-manifold points.
 
         Args:
             X: Samples, shape (N, d), N >= 10.
+            y: Ignored (scikit-learn's signature).
+            demonstrations: The demonstration each sample came from, shape (N,) (str or int), or
+                ``None``; recorded as ``demonstration_names_``.
 
         Returns:
             self.
@@ -407,6 +410,10 @@ class VAE(LearnedManifold):
         X = check_samples(X, min_samples=10)
         if (X == X[0]).all():
             raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
+        _, names = check_demonstration_labels(demonstrations, len(X))
+        self.demonstration_names_ = names if demonstrations is not None else ()
+        self.n_demonstrations_ = len(names)
+        self.n_features_in_ = X.shape[1]
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
         if self.latent_prior == "mixture":
@@ -677,6 +684,7 @@ class VAE(LearnedManifold):
             "best_epoch": int(self.best_epoch_),
             "best_validation_loss": float(self.best_validation_loss_),
             "data_hash": self.data_hash_,
+            "demonstration_names": list(getattr(self, "demonstration_names_", ())),
         }
 
     def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
@@ -737,4 +745,7 @@ class VAE(LearnedManifold):
         model.best_epoch_ = int(meta["best_epoch"])
         model.best_validation_loss_ = float(meta["best_validation_loss"])
         model.data_hash_ = meta["data_hash"]
+        model.demonstration_names_ = tuple(meta.get("demonstration_names") or ())
+        model.n_demonstrations_ = max(1, len(model.demonstration_names_))
+        model.n_features_in_ = int(meta["ambient_dim"])
         return model

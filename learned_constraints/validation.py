@@ -83,3 +83,41 @@ def check_state(x: npt.ArrayLike, ambient_dim: int, name: str = "x") -> np.ndarr
     if not np.isfinite(x).all():
         raise InvalidData(f"{name} contains NaN or inf: {x.tolist()}.")
     return x
+
+
+def check_demonstration_labels(labels: npt.ArrayLike | None, n_points: int) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Validate which demonstration each sample came from.
+
+    Args:
+        labels: One label per sample (str or int), shape (N,), or ``None``: all samples are one
+            demonstration.
+        n_points: N.
+
+    Returns:
+        ``(groups (N,) int, names)``: each sample's demonstration as an index into ``names``, the
+        demonstrations' names in the order they first appear.
+
+    Raises:
+        InvalidData: ``labels`` not of shape (N,), or a demonstration of a single sample.
+    """
+    if labels is None:
+        return np.zeros(n_points, dtype=np.int64), ("all",)
+    labels = np.asarray(labels)
+    if labels.shape != (n_points,):
+        raise InvalidData(
+            f"demonstrations must give one label per sample, shape ({n_points},); got shape {labels.shape}."
+        )
+    text = labels.astype(str)
+    unique, first, groups = np.unique(text, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # names in order of first appearance
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    groups = rank[groups]
+    counts = np.bincount(groups, minlength=len(unique))
+    if (counts < 2).any():
+        single = unique[order][counts < 2][0]
+        raise InvalidData(
+            f"Demonstration '{single}' has a single sample; a demonstration needs at least 2. "
+            "Remove it or merge it with another."
+        )
+    return groups.astype(np.int64), tuple(str(name) for name in unique[order])

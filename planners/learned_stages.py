@@ -15,21 +15,22 @@ def constraints_with_model(problem: Problem, model) -> list[ob.Constraint]:
 
     Args:
         problem: The task.
-        model: A fitted learned model (``lc.ECoMaNN``, ``lc.VAE``, ...) or a path to one.
+        model: A fitted learned model (``lc.ECoMaNN``, ``lc.VAE``, ...) or a path to one, read with
+            :func:`~learned_constraints.planning_model.load_for_planning` (no torch).
 
     Raises:
         DimensionMismatch: The model's d or l differs from the learnable stage's manifold.
         InvalidOption: The problem has no learnable stage (a task file names each stage's constraint).
     """
-    from learned_constraints.checkpoints import load
     from learned_constraints.constraint import LearnedConstraint
+    from learned_constraints.planning_model import load_for_planning
 
     if problem.learnable is None:
         raise InvalidOption(
             f"Problem '{problem.name}' has no stage a model can replace: its stages name their own constraints."
         )
     if isinstance(model, (str, os.PathLike)):
-        model = load(model)
+        model = load_for_planning(model)
     target = problem.manifolds[problem.learnable]
     if model.ambient_dim != problem.ambient_dim:
         raise DimensionMismatch(

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import ompl.base as ob
@@ -87,6 +87,8 @@ class PlanResult:
         n_collision_checks: Validity checks made, goal sampling included.
         hit_time_cap: A solve was cut by the time cap (then the plan may vary between runs).
         max_model_violation: Largest ||h|| of each stage's own planning constraint along its part.
+        warnings: One line per start or goal that lies far from a learned constraint's training
+            samples, where that constraint is an extrapolation (see :func:`extrapolation_warnings`).
     """
 
     solved: bool
@@ -100,6 +102,7 @@ class PlanResult:
     n_collision_checks: int = 0
     hit_time_cap: bool = False
     max_model_violation: float = float("nan")
+    warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """JSON-ready form (what ``plan --json`` prints)."""
@@ -116,6 +119,7 @@ class PlanResult:
             "path": self.path.tolist(),
             "stage_index": self.stage_index.tolist(),
             "hit_time_cap": bool(self.hit_time_cap),
+            "warnings": list(self.warnings),
         }
 
 
@@ -185,6 +189,37 @@ def _check_on_constraint(label: str, point: np.ndarray, constraint: ob.Constrain
             f"onto it first (model.project), or let the planner do it (SMPOptions(project_endpoints=True), "
             "--project-endpoints)."
         )
+
+
+def extrapolation_warnings(problem: Problem, constraints: Sequence[ob.Constraint | None]) -> list[str]:
+    """A line for each start or goal (the task's, and each stage's own goal) that lies farther from the
+    training samples of its stage's learned constraint than that constraint's extrapolation radius.
+
+    The distance is measured in joint space to the nearest training sample; the radius is the
+    widest gap inside the samples themselves (the longest edge of their minimum spanning tree,
+    :attr:`~learned_constraints.data_coverage.DataCoverage.extrapolation_radius`), so that a point
+    amid the demonstrations, between two recorded strokes, is not reported and one outside them by
+    more than that gap is. Constraints without samples (analytic ones, models saved without them)
+    report nothing.
+    """
+    names = problem.names_of_stages()
+    last = problem.n_stages - 1
+    endpoints = [("start", problem.start, 0), ("goal", problem.goal, last)]
+    endpoints += [(f"goal of stage '{names[i]}'", problem.stage_goal(i), i) for i in range(last)]
+    lines = []
+    for label, point, index in endpoints:
+        constraint = constraints[index]
+        if point is None or not hasattr(constraint, "distance_to_data"):
+            continue
+        measured = constraint.distance_to_data(point)
+        if measured is not None and measured[0] > measured[1]:
+            distance, radius = measured
+            lines.append(
+                f"The {label} lies {distance:.3g} from the nearest demonstration of stage '{names[index]}' "
+                f"(joint space), beyond the widest gap inside the demonstrations ({radius:.3g}): the learned "
+                "constraint is an extrapolation there. Record demonstrations that reach it, or move it towards them."
+            )
+    return lines
 
 
 def _largest_violation(constraint: ob.Constraint, points: np.ndarray) -> float:
@@ -263,6 +298,7 @@ class SequentialManifoldPlanner:
         self.options = options or SMPOptions()
         self.constraints = list(problem.stage_constraints() if constraints is None else constraints)
         _check_inputs(problem, self.constraints, self.options.project_endpoints)
+        self.warnings = extrapolation_warnings(problem, self.constraints)
         extent = float(np.max(problem.upper - problem.lower))
         self.planner_range = self.options.planner_range or 0.05 * extent
         self.rng = np.random.default_rng(self.options.seed)
@@ -568,6 +604,7 @@ class SequentialManifoldPlanner:
             failed,
             self.n_collision_checks,
             self.hit_time_cap,
+            warnings=list(self.warnings),
         )
 
     def _success(self, best: _Candidate, stages: list[StageResult], elapsed: float) -> PlanResult:
@@ -603,6 +640,7 @@ class SequentialManifoldPlanner:
             stage_index=stage_index,
             n_collision_checks=self.n_collision_checks,
             hit_time_cap=self.hit_time_cap,
+            warnings=list(self.warnings),
         )
 
 

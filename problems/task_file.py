@@ -24,6 +24,9 @@ Paths are relative to the task file's folder. Every mistake (a missing or misspe
 type, an unknown joint or body, an endpoint of the wrong length, outside the joint limits or in
 collision, a model of another dimension, a missing file) raises one of the project's errors with a
 message that says what to change.
+
+The stages' models are read with :func:`~learned_constraints.planning_model.load_for_planning`
+(numpy and numba, no torch); each stage's ``LearnedConstraint.model.path`` is its model file.
 """
 
 from __future__ import annotations
@@ -36,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from learned_constraints.checkpoints import load
 from learned_constraints.constraint import LearnedConstraint
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
+from learned_constraints.planning_model import load_for_planning
 
 from .problem import Problem
 from .user_robot import Attachment, UserRobot
@@ -192,7 +195,7 @@ def _stage_constraint(value: Any, folder: Path, ambient_dim: int, label: str) ->
     path = folder / value
     if not path.is_file():
         raise InvalidOption(f"The constraint of {label} names the model file '{path}', which does not exist.")
-    model = load(path)
+    model = load_for_planning(path)  # numpy and numba only: planning needs no torch
     if model.ambient_dim != ambient_dim:
         raise DimensionMismatch(
             f"The model '{path}' of {label} was trained with d={model.ambient_dim}, but the robot has "

@@ -111,7 +111,34 @@ def files(tmp_path_factory):
     duplicated = np.repeat(_sphere_points(40, 5), 2, axis=0)
     np.save(root / "duplicated.npy", duplicated)
     paths["duplicated"] = root / "duplicated.npy"
+    _demonstration_files(root, paths)
     return paths
+
+
+def _demonstration_files(root, paths):
+    """Bad sets of recorded demonstrations: folders of .npy/.csv files, .npz archives, id-column .csv."""
+    for name, arrays in {
+        "demos_ragged": {"a.npy": _sphere_points(20, 1, d=7), "b.npy": _sphere_points(20, 2, d=6)},
+        "demos_nan": {
+            "a.npy": _sphere_points(20, 1),
+            "b.npy": np.where(np.arange(20)[:, None] == 5, np.nan, _sphere_points(20, 2)),
+        },
+        "demos_empty": {},
+    }.items():
+        folder = root / name
+        folder.mkdir()
+        for file, array in arrays.items():
+            np.save(folder / file, array)
+        paths[name] = folder
+    (root / "demos_no_arrays").mkdir()
+    (root / "demos_no_arrays" / "notes.txt").write_text("recorded on Tuesday\n")
+    paths["demos_no_arrays"] = root / "demos_no_arrays"
+    np.savez(root / "demos_one_point.npz", a=_sphere_points(20, 1), tap=_sphere_points(1, 2))
+    paths["demos_one_point"] = root / "demos_one_point.npz"
+    np.savez(root / "demos_object.npz", a=_sphere_points(20, 1), b=np.array([_Exploit(str(root / SIDE_EFFECT))]))
+    paths["demos_object"] = root / "demos_object.npz"
+    (root / "demos_ids.csv").write_text("demonstration,q0,q1,q2\na,0,0,1\na,0,1,0\nb,1,0,0\nb,0,0,inf\n")
+    paths["demos_ids_inf"] = root / "demos_ids.csv"
 
 
 @pytest.fixture(scope="module")
@@ -220,10 +247,10 @@ CLI_CASES = [
         ["train", "ecomann", "--data", "@truncated", "--out", "@new:m.npz"],
         r"Cannot read data file .*corrupt or truncated",
     ),
-    (
+    (  # an .npz without q is a set of demonstrations: here one of 3 points
         "train",
         ["train", "ecomann", "--data", "@foreign", "--out", "@new:m.npz"],
-        r"has no array 'q'; it is not a dataset",
+        r"3 points.*needs at least",
     ),
     ("train", ["train", "ecomann", "--data", "@text_npy", "--out", "@new:m.npz"], r"Cannot read data file"),
     ("train", ["train", "ecomann", "--data", "@pickle_npy", "--out", "@new:m.npz"], r"Cannot read data file"),
@@ -271,7 +298,39 @@ CLI_CASES = [
     (
         "train",
         ["train", "ecomann", "--data", "@model", "--out", "@new:m.npz"],
-        r"has no array 'q'; it is not a dataset",
+        r"is a learned-constraints model, not data",
+    ),
+    # train: recorded demonstrations
+    (
+        "train",
+        ["train", "ecomann", "--data", "@demos_ragged", "--out", "@new:m.npz"],
+        r"Demonstration 'b\.npy' in .* has 6 columns, the others 7",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@demos_nan", "--out", "@new:m.npz"],
+        r"Demonstration 'b\.npy' in .* NaN or inf in 1 row\(s\) \(first: row 5\)",
+    ),
+    ("train", ["train", "ecomann", "--data", "@demos_empty", "--out", "@new:m.npz"], r"Folder .* is empty"),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@demos_no_arrays", "--out", "@new:m.npz"],
+        r"Folder .* has no \.npy or \.csv files \(it holds notes\.txt\)",
+    ),
+    (
+        "train",
+        ["train", "vae", "--data", "@demos_one_point", "--out", "@new:m.npz", "--latent-dim", "2"],
+        r"Demonstration 'tap' in .* has 1 point\(s\); a demonstration is a sequence of at least 2",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@demos_object", "--out", "@new:m.npz"],
+        r"Demonstration 'b' in .* is an object array, which is never loaded",
+    ),
+    (
+        "train",
+        ["train", "ecomann", "--data", "@demos_ids_inf", "--out", "@new:m.npz"],
+        r"NaN or inf in 1 row\(s\) \(first: line 5, demonstration 'b'\)",
     ),
     ("train", ["train", "vae", "--data", "@nan", "--out", "@new:m.npz", "--latent-dim", "2"], r"NaN or inf"),
     ("train", ["train", "vae", "--data", "@one_d", "--out", "@new:m.npz", "--latent-dim", "2"], r"must be 2-D"),
@@ -514,6 +573,7 @@ OVERWRITE_CASES = [
     ("dataset", ["dataset", "sphere", "--out", "{out}", "--n", "0"]),
     ("dataset", ["dataset", "nav", "--out", "{out}", "--n", "-1"]),
     ("train", ["train", "ecomann", "--data", "@nan", "--out", "{out}", "--quiet"]),
+    ("train", ["train", "ecomann", "--data", "@demos_ragged", "--out", "{out}", "--quiet"]),
     (
         "train",
         [
@@ -612,12 +672,12 @@ ECOMANN_CASES = [
     ({"epochs": -2}, GOOD, InvalidOption, r"epochs"),
     ({"seed": "zero"}, GOOD, InvalidOption, r"seed must be an integer"),
     ({"seed": 1.5}, GOOD, InvalidOption, r"seed must be an integer"),
-    ({"hidden_sizes": ()}, GOOD, InvalidOption, r"hidden_sizes must be a non-empty"),
+    ({"hidden_sizes": ()}, GOOD, InvalidData, r"No affine constraint fits the data: .*no clear split"),
     ({"hidden_sizes": (8, 0)}, GOOD, InvalidOption, r"hidden_sizes"),
     ({"epsilon": -0.1}, GOOD, InvalidOption, r"epsilon must be > 0 and finite, or None; got -0\.1"),
     ({"epsilon": float("inf")}, GOOD, InvalidOption, r"epsilon must be > 0 and finite, or None; got inf"),
-    ({"hidden_sizes": 5}, GOOD, InvalidOption, r"hidden_sizes must be a non-empty sequence of integers >= 1, got 5"),
-    ({"hidden_sizes": (8.5,)}, GOOD, InvalidOption, r"hidden_sizes must be a non-empty sequence"),
+    ({"hidden_sizes": 5}, GOOD, InvalidOption, r"hidden_sizes must be a sequence of integers >= 1 .*got 5"),
+    ({"hidden_sizes": (8.5,)}, GOOD, InvalidOption, r"hidden_sizes must be a sequence of integers >= 1"),
     ({"n_neighbors": 10.5}, GOOD, InvalidOption, r"n_neighbors must be an integer >= 2, got 10\.5"),
     ({"batch_size": 2.5}, GOOD, InvalidOption, r"batch_size must be an integer >= 1, got 2\.5"),
     ({"learning_rate": float("nan")}, GOOD, InvalidOption, r"learning_rate must be > 0, got nan"),

@@ -1,6 +1,7 @@
 """`learned-constraints train` and `evaluate`: outputs, JSON, bad input exits 2, files untouched."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -104,6 +105,30 @@ def test_training_on_a_csv_with_a_given_codim(tmp_path, capsys):
         == 0
     )
     assert "learned l=2" in capsys.readouterr().out
+
+
+def test_training_on_a_folder_of_demonstrations_says_how_many_it_learned_from(tmp_path, capsys):
+    folder = tmp_path / "demos"
+    folder.mkdir()
+    rng = np.random.default_rng(2)
+    for i in range(4):  # four strokes along random arcs of the unit sphere, 60 configurations each
+        start, end = rng.normal(size=3), rng.normal(size=3)
+        stroke = start + np.linspace(0, 1, 60)[:, None] * (end - start)
+        stroke /= np.linalg.norm(stroke, axis=1, keepdims=True)
+        if i % 2:
+            np.save(folder / f"stroke{i}.npy", stroke)
+        else:
+            np.savetxt(folder / f"stroke{i}.csv", stroke, delimiter=",", header="q0,q1,q2", comments="")
+    out = tmp_path / "model.npz"
+    capsys.readouterr()
+    argv = ["train", "ecomann", "--data", str(folder), "--out", str(out), "--codim", "1", "--epochs", "1"]
+    assert main([*argv, "--refinement-iterations", "0", "--mining-rounds", "0", "--quiet"]) == 0
+    assert out.is_file()
+    lines = capsys.readouterr().out.splitlines()
+    assert "learned l=1" in lines[0] and "from 240 points" in lines[0]
+    assert re.fullmatch(
+        r"Learned from 240 points of 4 demonstrations \(set aside \d+ points? as off the constraint\)", lines[1]
+    )
 
 
 def test_hidden_widths_and_beta_reach_the_models(sphere_dataset, tmp_path):

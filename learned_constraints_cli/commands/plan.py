@@ -68,10 +68,20 @@ def run(args: argparse.Namespace) -> int:
         check_writable_destination(args.plot)
     constraints = None if args.constraint == "analytic" else constraints_with_model(problem, args.constraint)
     result = plan(problem, options, constraints)
+    for warning in result.warnings:
+        sys.stderr.write(f"warning: {warning}\n")
     if args.plot:
         _plot(problem, result, constraints, args.plot)
     if args.json:
-        payload = {"problem": problem.name, "constraint": args.constraint, "seed": args.seed, **result.to_dict()}
+        labels = _constraint_labels(problem, constraints, args.constraint, is_task)
+        payload = {
+            "problem": problem.name,
+            "constraint": labels if is_task else args.constraint,
+            "seed": args.seed,
+            **result.to_dict(),
+        }
+        for stage, label in zip(payload["stages"], labels):
+            stage["constraint"] = label
         sys.stdout.write(json.dumps(payload) + "\n")
     elif result.solved:
         sys.stdout.write(
@@ -86,6 +96,22 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(f"{problem.name}: no plan found; stage '{result.failed_stage}' found no path.\n")
     return 0 if result.solved else 1
+
+
+def _constraint_labels(problem, constraints, constraint_option: str, is_task: bool) -> list[str]:
+    """What each stage planned on: ``"none"`` (free motion), its model file, or ``"analytic"``."""
+    planned = constraints if constraints is not None else problem.stage_constraints()
+    labels = []
+    for index, constraint in enumerate(planned):
+        if constraint is None:
+            labels.append("none")
+        elif is_task:
+            labels.append(getattr(constraint, "model_file", None) or "learned")
+        elif constraints is not None and index == problem.learnable:
+            labels.append(constraint_option)
+        else:
+            labels.append("analytic")
+    return labels
 
 
 def _violations(result) -> str:

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from learned_constraints.atomic_files import check_writable_destination
-from learned_constraints.data_files import read_points
+from learned_constraints.data_files import read_demonstrations
 from learned_constraints.ecomann import ECoMaNN
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
 from learned_constraints.kinematic_features import KinematicFeatures
@@ -134,11 +134,17 @@ MODEL_BUILDERS: dict[str, Callable[[TrainCommandOptions], object]] = {"ecomann":
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``train`` sub-parser's description, arguments and ``run``."""
     parser.description = (
-        "Fit a learned constraint to the points in FILE and write the model to MODEL "
+        "Fit a learned constraint to the points or recorded demonstrations in FILE and write the model to MODEL "
         "(atomically: a failed or interrupted run leaves an existing MODEL as it was)."
     )
     parser.add_argument("kind", help="model kind: " + ", ".join(sorted(MODEL_BUILDERS)))
-    parser.add_argument("--data", required=True, metavar="FILE", help="dataset .npz, (N, d) .npy, or .csv")
+    parser.add_argument(
+        "--data",
+        required=True,
+        metavar="FILE",
+        help="dataset .npz, (N, d) .npy or .csv, or demonstrations: an .npz of one (T_i, d) array each, a folder "
+        "of .npy/.csv files (one each), or a .csv whose first column (headed 'demonstration') names them",
+    )
     parser.add_argument("--out", required=True, metavar="MODEL", help="model file to write")
     parser.add_argument(
         "--codim", type=int, default=None, metavar="L", help="number of constraints l (default: estimated)"
@@ -246,8 +252,11 @@ def run(args: argparse.Namespace) -> int:
     )
     model = MODEL_BUILDERS[args.kind](options)
     check_writable_destination(args.out)  # fail before training, not after it
-    X, _ = read_points(args.data)
-    model.fit(X)
+    demonstrations = read_demonstrations(args.data)
+    X = demonstrations.points
+    # One demonstration (a dataset, an .npy, a plain .csv) is no grouping: the model is fitted as before.
+    labels = demonstrations.labels if demonstrations.n_demonstrations > 1 else None
+    model.fit(X, demonstrations=labels)
     if getattr(model, "interrupted_", False):
         return _save_interrupted(model, Path(args.out))
     model.save(args.out)
@@ -256,4 +265,21 @@ def run(args: argparse.Namespace) -> int:
         f"{args.kind}: learned l={model.codim} constraint(s) in d={model.ambient_dim} from {X.shape[0]} points "
         f"in {seconds:.1f} s; wrote {args.out}\n"
     )
+    sys.stdout.write(_demonstrations_line(model, demonstrations.n_demonstrations, X.shape[0]) + "\n")
     return 0
+
+
+def _demonstrations_line(model, n_demonstrations: int, n_points: int) -> str:
+    """``Learned from N points of K demonstrations (set aside S points as off the constraint)``.
+
+    The counts are the model's (``n_demonstrations_``, ``set_aside_``: a bool mask, shape (N,)) where
+    it records them; the set-aside part is left out for a model that sets nothing aside (the VAE).
+    """
+    if getattr(model, "n_demonstrations_", None) is not None:
+        n_demonstrations = model.n_demonstrations_
+    line = f"Learned from {n_points} points of {n_demonstrations} demonstration{'' if n_demonstrations == 1 else 's'}"
+    set_aside = getattr(model, "set_aside_", None)
+    if set_aside is not None:
+        n_set_aside = int(set_aside.sum())
+        line += f" (set aside {n_set_aside} point{'' if n_set_aside == 1 else 's'} as off the constraint)"
+    return line

@@ -149,15 +149,14 @@ def test_the_own_robot_benchmark_writes_its_table_and_picture(tmp_path, monkeypa
     arguments += ("--hidden", "8", "--seeds", "1", "--plan-time", "1")
     text = _write_in_small_form("benchmarks.own_robot", *arguments, page=tmp_path / "results.md")
     assert "## Plan with your own robot (examples/own_robot)" in text
-    assert 'The Franka Panda, 100 demonstrations of "gripper pointing down" recorded in ' in text
+    assert 'The Franka Panda, 100 demonstrations of "gripper pointing down at 0.5 m" (uniform, exact: ' in text
     assert "(1 epochs, 0 mining rounds, 0 refinement iterations, hidden widths 8), `plan task.toml " in text
     assert "--project-endpoints --time 1` per seed." in text
-    assert "| seed | solved | plan time | wall time | length | max true error | median true error |" in text
+    assert "| seed | solved | plan time | wall time | length | max height error | median height error |" in text
     # A model this small may not solve: seed 0 has a row either way, with the scores only if solved.
-    unsolved = _rows(text, r"\| 0 \| no \| \d+\.\d s \| \d+\.\d s \| \| \| \| \| \|")
-    solved = _rows(
-        text, r"\| 0 \| yes \| \d+\.\d s \| \d+\.\d s \| \d+\.\d\d \| \d\.\d{4} \| \d\.\d{4} \| \d+ \| \d\.\d{3} \|"
-    )
+    unsolved = _rows(text, r"\| 0 \| no \| \d+\.\d s \| \d+\.\d s \| \| \| \| \| \| \| \|")
+    errors = r"\d+\.\d\d mm \| \d+\.\d\d mm \| \d+\.\d\d deg \| \d+\.\d\d deg"
+    solved = _rows(text, rf"\| 0 \| yes \| \d+\.\d s \| \d+\.\d s \| \d+\.\d\d \| {errors} \| \d+ \| \d\.\d{{3}} \|")
     assert len(unsolved) + len(solved) == 1
     assert ("1 of 1 solved; median plan time " in text) == bool(solved)
     assert (

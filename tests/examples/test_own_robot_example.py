@@ -2,7 +2,8 @@
 
 A real robot no one here wrote (the Franka Panda of gymnasium-robotics: meshes, includes), a
 cluttered scene with a cup resting on a shelf, demonstrations as a plain .npy, training and
-planning through the CLI only. The ground truth (gripper pointing down) is known to this test alone.
+planning through the CLI only. The ground truth (gripper pointing down at a fixed height,
+examples/own_robot/ground_truth.py) is known to this test alone.
 """
 
 import json
@@ -18,7 +19,7 @@ import pytest
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "own_robot"
 sys.path.insert(0, str(EXAMPLE))
 scene = pytest.importorskip("scene")
-record_demonstrations = pytest.importorskip("record_demonstrations")
+ground_truth = pytest.importorskip("ground_truth")
 
 
 def run(*command: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -36,7 +37,7 @@ def planned(tmp_path_factory):
     run(*record, cwd=folder)
     joints = ",".join(scene.ARM_JOINTS)
     cli = ["-m", "learned_constraints"]
-    run(*cli, "train", "ecomann", "--data", "demos.npy", "--out", "pointing_down.npz", "--codim", "2", "--quiet",
+    run(*cli, "train", "ecomann", "--data", "demos.npy", "--out", "pointing_down.npz", "--codim", "3", "--quiet",
         "--robot", "scene.xml", "--joints", joints, "--sites", scene.GRIP_SITE, "--keyframe", "home",
         "--epochs", "3", "--mining-rounds", "1", "--refinement-iterations", "3", cwd=folder)  # fmt: skip
     # RRTConnect keeps the test short; the README's default RRT* is measured by benchmarks/own_robot.py.
@@ -45,7 +46,7 @@ def planned(tmp_path_factory):
     return folder, json.loads(plan.stdout)
 
 
-def test_the_task_is_planned_reach_then_pointing_down(planned):
+def test_the_task_is_planned_reach_then_pointing_down_at_the_height(planned):
     folder, result = planned
     assert result["solved"]
     assert [stage["name"] for stage in result["stages"]] == ["reach", "carry pointing down"]
@@ -54,12 +55,16 @@ def test_the_task_is_planned_reach_then_pointing_down(planned):
     path, stage_index = np.array(result["path"]), np.array(result["stage_index"])
     assert np.linalg.norm(np.diff(path, axis=0), axis=1).max() <= 0.1
     model = mujoco.MjModel.from_xml_path(str(folder / "scene.xml"))
-    error = record_demonstrations.pointing_down_error(model, scene.GRIP_SITE, path)
-    assert error[0] > 0.5 and error[-1] < 1e-6  # it starts tilted and ends pointing down
-    assert np.median(error[stage_index == 1]) < np.median(error[stage_index == 0])
-    # This small model (2000 demonstrations, 3 epochs) keeps within 2e-2 of the true constraint; the
-    # README's setting, 1e-2 over five seeds, is measured by benchmarks/own_robot.py.
-    assert error[stage_index == 1][1:-1].max() < 2e-2
+    position_error, angle_error = ground_truth.true_errors(model, path)
+    assert angle_error[0] > 0.5 and position_error[0] > 0.1  # it starts tilted, 14 cm above the height
+    assert angle_error[-1] < 1e-6 and position_error[-1] < 1e-6  # and ends on the true constraint
+    for error in (position_error, angle_error):
+        assert np.median(error[stage_index == 1]) < np.median(error[stage_index == 0])
+    # This small model (2000 demonstrations, 3 epochs) keeps within 2 cm and 2e-2 rad of the truth; the
+    # README's setting is measured by benchmarks/own_robot.py.
+    carry = stage_index == 1
+    assert position_error[carry][1:-1].max() < 2e-2
+    assert angle_error[carry][1:-1].max() < 2e-2
     assert (folder / "plan.png").stat().st_size > 20_000
 
 

@@ -323,14 +323,10 @@ def test_works_inside_a_stacked_constraint(compiled, sphere_model):
     assert abs(x[2]) < 1e-4 and abs(sphere_model.h(x[None])[0, 0]) < 1e-4
 
 
-def sphere_points(n, seed):
-    points = np.random.default_rng(seed).standard_normal((n, 3))
-    return points / np.linalg.norm(points, axis=1, keepdims=True)
-
-
 @pytest.fixture(scope="module")
-def ecomann():
-    return lc.ECoMaNN(refinement_iterations=0, epochs=3, progress=False, seed=0).fit(sphere_points(2000, seed=0))
+def ecomann(shared_model):
+    """ECoMaNN(refinement_iterations=0, epochs=3, seed=0) on 2000 unit-sphere points (tests/conftest.py)."""
+    return shared_model("sphere_ecomann")
 
 
 def test_ecomann_compiled_equals_autograd_and_projects(ecomann):
@@ -353,11 +349,9 @@ def test_documented_snippet_plans_from_a_saved_model(ecomann, tmp_path):
 
 
 @pytest.fixture(scope="module")
-def cap_model():
-    """ECoMaNN taught only the cap z > 0.3 of the unit sphere: beyond it h is an extrapolation."""
-    x = np.random.default_rng(0).normal(size=(4000, 3))
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    return lc.ECoMaNN(codim=1, epochs=3, refinement_iterations=5, progress=False, seed=0).fit(x[x[:, 2] > 0.3])
+def cap_model(shared_model):
+    """ECoMaNN taught only the cap z > 0.3 of the unit sphere: beyond it h is an extrapolation (tests/conftest.py)."""
+    return shared_model("cap_ecomann")
 
 
 def test_a_projection_that_lands_outside_the_bounds_is_retried_near_the_data(cap_model):

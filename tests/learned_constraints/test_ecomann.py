@@ -376,7 +376,7 @@ def test_codim_before_fit_is_the_requested_value():
         (np.ones((40, 3)), {}, InvalidData, "All points of X are equal"),
         (sphere_points(50), {"codim": 3}, InvalidOption, "1 <= l <= d-1 = 2"),
         (sphere_points(50), {"codim": 0}, InvalidOption, "out of range"),
-        (sphere_points(50), {"hidden_sizes": ()}, InvalidOption, "hidden_sizes"),
+        (sphere_points(50), {"hidden_sizes": (0,)}, InvalidOption, "hidden_sizes"),
         (sphere_points(50), {"epsilon": -1.0}, InvalidOption, "epsilon must be > 0"),
         (sphere_points(50), {"epochs": 0}, InvalidOption, "epochs must be"),
         (sphere_points(50), {"loss_weights": {"norm_level": 1}}, InvalidOption, "ECoMaNNLossWeights"),

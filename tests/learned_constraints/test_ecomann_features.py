@@ -28,8 +28,16 @@ def features():
 
 @pytest.fixture(scope="module")
 def model(plane_data, features):
+    # The network path (with hidden_sizes=None the plane, affine in the site pose, gets an affine h).
     return lc.ECoMaNN(
-        refinement_iterations=0, codim=1, epochs=3, mining_rounds=1, progress=False, seed=0, features=features
+        hidden_sizes=(36, 24, 18, 10),
+        refinement_iterations=0,
+        codim=1,
+        epochs=3,
+        mining_rounds=1,
+        progress=False,
+        seed=0,
+        features=features,
     ).fit(plane_data)
 
 
@@ -85,9 +93,7 @@ def test_a_checkpoint_keeps_the_features(model, plane_data, tmp_path):
 
 
 def test_the_same_seed_gives_the_same_model(model, plane_data, features):
-    again = lc.ECoMaNN(
-        refinement_iterations=0, codim=1, epochs=3, mining_rounds=1, progress=False, seed=0, features=features
-    ).fit(plane_data)
+    again = lc.ECoMaNN(**model.get_params()).fit(plane_data)
     np.testing.assert_array_equal(again.h(plane_data), model.h(plane_data))
 
 

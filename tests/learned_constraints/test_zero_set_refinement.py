@@ -23,11 +23,10 @@ def sphere_points(n, seed):
 
 
 @pytest.fixture(scope="module")
-def models():
+def models(shared_model):
     """The same short training without and with the default refinement."""
-    X = sphere_points(2000, seed=0)
-    trained = lc.ECoMaNN(epochs=3, refinement_iterations=0, progress=False, seed=0).fit(X)
-    refined = lc.ECoMaNN(epochs=3, progress=False, seed=0).fit(X)
+    trained = shared_model("sphere_ecomann")  # ECoMaNN(epochs=3, refinement_iterations=0, seed=0), tests/conftest.py
+    refined = lc.ECoMaNN(epochs=3, progress=False, seed=0).fit(sphere_points(2000, seed=0))
     return trained, refined
 
 

@@ -11,12 +11,9 @@ LOWER, UPPER = np.array([-1.5, -1.5, -0.2]), np.array([1.5, 1.5, 1.5])
 
 
 @pytest.fixture(scope="module")
-def cap():
-    """A learned constraint taught only the cap z > 0.3 of the unit sphere."""
-    x = np.random.default_rng(0).normal(size=(4000, 3))
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    model = lc.ECoMaNN(codim=1, epochs=3, refinement_iterations=5, progress=False, seed=0).fit(x[x[:, 2] > 0.3])
-    return lc.LearnedConstraint(model)
+def cap(shared_model):
+    """A learned constraint taught only the cap z > 0.3 of the unit sphere (the model: tests/conftest.py)."""
+    return lc.LearnedConstraint(shared_model("cap_ecomann"))
 
 
 def _usable_share(constraint, starts):

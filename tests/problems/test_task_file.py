@@ -1,6 +1,7 @@
 """Task files: a user's MJCF, a free stage then a learned one, through the Python API and the CLI."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +12,7 @@ import pytest
 
 import learned_constraints as lc
 from learned_constraints import DimensionMismatch, InvalidData, InvalidOption, UnknownName
-from planners import SMPOptions, plan
+from planners import SequentialManifoldPlanner, SMPOptions, plan
 from problems import load_task
 
 ELBOW = 0.6  # the learned stage keeps the elbow at this angle (a plane in joint space)
@@ -116,7 +117,45 @@ def test_the_cli_plans_a_task_file_and_draws_it(folder):
     assert result["solved"] and result["max_violation"] is None
     assert 0 <= result["max_model_violation"] < 1e-3
     assert [stage["name"] for stage in result["stages"]] == ["reach", "hold the elbow"]
+    model_file = str(folder / "elbow.npz")
+    assert result["constraint"] == ["none", model_file]
+    assert [stage["constraint"] for stage in result["stages"]] == ["none", model_file]
+    assert result["warnings"] == [] and "warning" not in completed.stderr
     assert png.stat().st_size > 10_000
+
+
+_PLAN_WITHOUT_TORCH = """
+import sys
+from planners import SequentialManifoldPlanner, SMPOptions, plan
+from problems import load_task
+
+result = plan(load_task(sys.argv[1]), SMPOptions(seed=1, project_endpoints=True))
+print(result.solved, "torch" in sys.modules, "sklearn" in sys.modules)
+"""
+
+
+def test_a_task_file_plans_without_torch_or_sklearn(folder):
+    done = subprocess.run(
+        [sys.executable, "-c", _PLAN_WITHOUT_TORCH, str(write_task(folder))], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1].split() == ["True", "False", "False"]
+
+
+def test_a_goal_far_from_the_demonstrations_is_reported(folder):
+    """The demonstrations cover the elbow plane at 0.6 (yaw, shoulder over their ranges): a goal with
+    the elbow at 1.6 is 1.0 from all of them, far beyond the widest gap inside them."""
+    problem = load_task(write_task(folder))
+    inside = SequentialManifoldPlanner(problem, SMPOptions(project_endpoints=True))
+    assert inside.warnings == []
+    far_goal = problem.with_endpoints(goal=[1.2, 0.3, 1.6])
+    outside = SequentialManifoldPlanner(far_goal, SMPOptions(project_endpoints=True))
+    assert len(outside.warnings) == 1
+    assert re.match(
+        r"The goal lies 1(\.0+)? from the nearest demonstration of stage 'hold the elbow' \(joint space\), beyond "
+        r"the widest gap inside the demonstrations \(0\.\d+\)",
+        outside.warnings[0],
+    ), outside.warnings[0]
 
 
 def test_a_stage_with_its_own_goal(folder):

@@ -1,0 +1,397 @@
+"""A saved model read for planning: its weights, evaluated with numpy and numba, without torch.
+
+``lc.load(path)`` rebuilds the estimator (an ``lc.ECoMaNN`` or ``lc.VAE``, torch and scikit-learn
+included: seconds of imports) for training, evaluating or inspecting it. Planning needs none of
+that: :func:`load_for_planning` reads the same checkpoint into a frozen :class:`PlanningECoMaNN` or
+:class:`PlanningVAE`, which ``lc.LearnedConstraint`` accepts as it accepts the estimator and which
+gives the same numbers (``h``, ``jacobian``, ``value_and_jacobian``, ``project``, ``near_data``,
+``retry_starts``, ``mlp_layers``; see ``tests/learned_constraints/test_planning_model.py``)::
+
+    model = lc.load_for_planning("upright.npz")      # numpy + numba only
+    constraint = lc.LearnedConstraint(model)          # the same compiled kernels as lc.load's
+
+The reader mirrors each estimator's ``_checkpoint_arrays``/``_from_checkpoint`` and the constants
+its planning methods use; a test holds them to the estimators' own.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .checkpoints import MODEL_KINDS, read_checkpoint
+from .data_coverage import DataCoverage
+from .data_files import data_hash
+from .exceptions import CheckpointError, InvalidOption
+from .projection import project_points
+from .validation import check_samples
+
+Layers = list[tuple[np.ndarray, np.ndarray]]
+
+# Mirrors of the estimators' constants (tests/learned_constraints/test_planning_model.py holds them equal).
+ECOMANN_RETRY_REACH_SHARE = 0.5
+"""``learned_constraints.ecomann.RETRY_REACH_SHARE``."""
+ECOMANN_NEAR_DATA_SPACINGS = 2.0
+"""``learned_constraints.ecomann.NEAR_DATA_SPACINGS``."""
+ECOMANN_FEATURE_ARRAY_PREFIX = "features_"
+"""``learned_constraints.ecomann.FEATURE_ARRAY_PREFIX``."""
+VAE_EVALUATOR_CONSTANTS = {
+    "damping": 1e-10,  # vae.GRAM_DAMPING
+    "max_step": 1.0,  # vae.MAX_LATENT_STEP
+    "tolerance": 1e-11,  # vae.FOOT_TOLERANCE
+    "halvings": 8,  # vae.FOOT_HALVINGS
+    "small_step": 1e-6,  # vae.FOOT_SMALL_STEP
+}
+"""The constants ``VAE.compiled_evaluator`` passes to ``build_vae_evaluator`` (besides the radius,
+``vae.latent_radius(m) = sqrt(m) + 4``)."""
+
+
+def load_for_planning(path: str | os.PathLike) -> PlanningECoMaNN | PlanningVAE:
+    """The model saved at ``path``, read for planning: numpy and numba only, never torch.
+
+    Never executes code from the file (see :func:`~learned_constraints.checkpoints.read_checkpoint`).
+
+    Raises:
+        CheckpointError: The file is missing, corrupt, not ours, or of a kind this version cannot read.
+    """
+    meta, arrays = read_checkpoint(path)
+    kind = meta.get("kind")
+    readers = {"ecomann": PlanningECoMaNN, "vae": PlanningVAE}
+    if kind not in readers:
+        raise CheckpointError(
+            f"'{path}' holds a model of kind {kind!r}, which this version cannot load "
+            f"(known: {', '.join(sorted(MODEL_KINDS))})."
+        )
+    try:
+        return readers[kind].from_checkpoint(meta, arrays, Path(path))
+    except (KeyError, ValueError, TypeError, IndexError) as error:
+        detail = " ".join(str(error).split())
+        raise CheckpointError(f"Model file '{path}' is incomplete or corrupt: {detail}.") from None
+
+
+def _domain(meta: dict, ambient_dim: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The projection box of ``LearnedManifold._read_domain``; ``None`` for a checkpoint without one."""
+    if "domain" not in meta:
+        return None
+    lower = np.asarray(meta["domain"]["lower"], dtype=np.float64)
+    upper = np.asarray(meta["domain"]["upper"], dtype=np.float64)
+    if lower.shape != (ambient_dim,) or upper.shape != lower.shape or not (lower <= upper).all():
+        raise ValueError(f"domain bounds of shapes {lower.shape}, {upper.shape} do not fit d = {ambient_dim}")
+    return lower, upper
+
+
+def _numbered_layers(arrays: dict[str, np.ndarray], name: str) -> Layers:
+    """``[(arrays[name(0, "weight")], arrays[name(0, "bias")]), ...]`` for as many layers as there are."""
+    layers, index = [], 0
+    while name.format(index=index, part="weight") in arrays:
+        weight = np.asarray(arrays[name.format(index=index, part="weight")], dtype=np.float64)
+        bias = np.asarray(arrays[name.format(index=index, part="bias")], dtype=np.float64)
+        if (
+            weight.ndim != 2
+            or bias.shape != (weight.shape[0],)
+            or (layers and layers[-1][0].shape[0] != weight.shape[1])
+        ):
+            raise ValueError(f"layer {index} has a weight of shape {weight.shape} and a bias of shape {bias.shape}")
+        layers.append((weight, bias))
+        index += 1
+    if not layers:
+        raise ValueError(f"no network layers ({name.format(index=0, part='weight')})")
+    return layers
+
+
+@dataclass(frozen=True, eq=False)
+class _PlanningModel:
+    """What every model read for planning has: d, l, the source file, the box and the projection."""
+
+    ambient_dim: int
+    codim: int
+    path: Path | None
+    domain_: tuple[np.ndarray, np.ndarray] | None
+
+    def _points(self, X: npt.ArrayLike) -> np.ndarray:
+        return check_samples(X, ambient_dim=self.ambient_dim)
+
+    def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """h and dh/dq. X: (N, d) -> ((N, l), (N, l, d))."""
+        raise NotImplementedError
+
+    def h(self, X: npt.ArrayLike) -> np.ndarray:
+        """The learned constraint. X: shape (N, d) -> shape (N, l)."""
+        return self.value_and_jacobian(X)[0]
+
+    def jacobian(self, X: npt.ArrayLike) -> np.ndarray:
+        """dh/dq. X: shape (N, d) -> shape (N, l, d)."""
+        return self.value_and_jacobian(X)[1]
+
+    def project(
+        self,
+        X: npt.ArrayLike,
+        tol: float = 1e-5,
+        max_iter: int = 200,
+        bounds: str | tuple[npt.ArrayLike, npt.ArrayLike] | None = "data",
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Newton onto h = 0, as the estimator's ``project`` (same arguments, same box).
+
+        Returns:
+            ``(X_projected (N, d), converged (N,) bool)``.
+        """
+        if not (np.isfinite(tol) and tol > 0):
+            raise InvalidOption(f"tol must be a finite number > 0, got {tol!r}.")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+            raise InvalidOption(f"max_iter must be an integer >= 0, got {max_iter!r}.")
+        X = self._points(X)
+        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=self._box(bounds))
+
+    def _box(self, bounds) -> tuple[np.ndarray, np.ndarray] | None:
+        if isinstance(bounds, str):
+            if bounds != "data":
+                raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.")
+            return self.domain_
+        if bounds is None:
+            return None
+        lower, upper = (np.asarray(side, dtype=np.float64) for side in bounds)
+        d = self.ambient_dim
+        if lower.shape != (d,) or upper.shape != (d,) or np.isnan(lower).any() or (lower > upper).any():
+            raise InvalidOption(f"bounds must be two arrays of shape ({d},) with lower <= upper.")
+        return lower, upper
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(d={self.ambient_dim}, l={self.codim}, path={str(self.path)!r})"
+
+
+@dataclass(frozen=True, eq=False)
+class PlanningECoMaNN(_PlanningModel):
+    """A saved ECoMaNN for planning: h(q) = output_scale * MLP((q - offset) / scale), or of the
+    normalised site-pose features phi(q) (``features_``), as ``lc.ECoMaNN`` evaluates it.
+
+    Attributes:
+        ambient_dim, codim: d and l.
+        path: The model file.
+        domain_: The training data's box ``(lower (d,), upper (d,))``, or ``None``.
+        layers: The network as saved, ``[(W (out, in), b (out,)), ...]`` (normalised units).
+        input_offset_, input_scale_, output_scale_: The normalisation (see ``lc.ECoMaNN``).
+        features_: The :class:`~learned_constraints.kinematic_features.KinematicFeatures`, or ``None``.
+        feature_offset_, feature_scale_: Their normalisation (``None`` without features).
+        samples_: The training samples, shape (N, d), or ``None`` for a model saved without them.
+        coverage: Distances to ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`),
+            or ``None``.
+        affine_fit_: The :class:`~learned_constraints.affine_constraint.AffineFit` ECoMaNN tried,
+            or ``None``.
+    """
+
+    layers: Layers = ()
+    input_offset_: np.ndarray | None = None
+    input_scale_: float = 1.0
+    output_scale_: float = 1.0
+    features_: Any = None
+    feature_offset_: np.ndarray | None = None
+    feature_scale_: float | None = None
+    samples_: np.ndarray | None = None
+    coverage: DataCoverage | None = None
+    affine_fit_: Any = None
+
+    @classmethod
+    def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray], path: Path | None = None) -> PlanningECoMaNN:
+        """Mirror of ``ECoMaNN._from_checkpoint`` for what planning uses."""
+        ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
+        layers = _numbered_layers(arrays, "layer{index}_{part}")
+        features = feature_offset = feature_scale = None
+        if meta.get("features") is not None:
+            from .kinematic_features import KinematicFeatures  # mujoco: only for models on site poses
+
+            prefix = ECOMANN_FEATURE_ARRAY_PREFIX
+            feature_arrays = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
+            features = KinematicFeatures.from_checkpoint(meta["features"], feature_arrays)
+            feature_offset = np.asarray(arrays["feature_offset"], dtype=np.float64)
+            feature_scale = float(meta["feature_scale"])
+            if feature_offset.shape != (features.n_features,):
+                raise ValueError(f"feature_offset has shape {feature_offset.shape}, expected ({features.n_features},)")
+        n_inputs = ambient_dim if features is None else features.n_features
+        if layers[0][0].shape[1] != n_inputs or layers[-1][0].shape[0] != codim:
+            raise ValueError(f"the network maps {layers[0][0].shape[1]} inputs to {layers[-1][0].shape[0]} outputs")
+        offset = np.asarray(arrays["input_offset"], dtype=np.float64)
+        if offset.shape != (ambient_dim,):
+            raise ValueError(f"input_offset has shape {offset.shape}, expected ({ambient_dim},)")
+        samples = None
+        if "samples" in arrays:
+            samples = np.asarray(arrays["samples"], dtype=np.float64)
+            if data_hash(samples) != str(meta["data_hash"]):
+                raise ValueError("the stored training samples do not match the data hash")
+        affine_fit = None
+        if meta.get("affine_fit") is not None:
+            from .affine_constraint import AffineFit
+
+            affine_fit = AffineFit.from_json(meta["affine_fit"])
+        return cls(
+            affine_fit_=affine_fit,
+            ambient_dim=ambient_dim,
+            codim=codim,
+            path=path,
+            domain_=_domain(meta, ambient_dim),
+            layers=layers,
+            input_offset_=offset,
+            input_scale_=float(meta["normalisation"]["scale"]),
+            output_scale_=float(meta["normalisation"]["output_scale"]),
+            features_=features,
+            feature_offset_=feature_offset,
+            feature_scale_=feature_scale,
+            samples_=samples,
+            coverage=None if samples is None else DataCoverage(samples),
+        )
+
+    def mlp_layers(self) -> Layers:
+        """The network with the normalisation folded in, as ``ECoMaNN.mlp_layers`` (float64 copies)."""
+        layers = [(weight.copy(), bias.copy()) for weight, bias in self.layers]
+        offset, scale = self.input_offset_, self.input_scale_
+        if self.features_ is not None:
+            offset, scale = self.feature_offset_, self.feature_scale_
+        first_weight, first_bias = layers[0]
+        layers[0] = (first_weight / scale, first_bias - first_weight @ offset / scale)
+        last_weight, last_bias = layers[-1]
+        layers[-1] = (last_weight * self.output_scale_, last_bias * self.output_scale_)
+        return layers
+
+    def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """h and dh/dq, forward mode as ``ECoMaNN.value_and_jacobian``. X: (N, d) -> ((N, l), (N, l, d))."""
+        X = self._points(X)
+        points = (X - self.input_offset_) / self.input_scale_
+        if self.features_ is None:
+            inputs, tangents = (
+                points,
+                np.broadcast_to(np.eye(self.ambient_dim), (len(X), self.ambient_dim, self.ambient_dim)),
+            )
+        else:
+            q = self.input_offset_ + self.input_scale_ * points
+            features, feature_jacobians = self.features_.value_and_jacobian(q)
+            inputs = (features - self.feature_offset_) / self.feature_scale_
+            tangents = feature_jacobians * (self.input_scale_ / self.feature_scale_)
+        # tangents: d(layer input)/dx, (N, width, d), carried through the layers.
+        hidden = inputs
+        for weight, bias in self.layers[:-1]:
+            hidden = np.tanh(hidden @ weight.T + bias)
+            tangents = (weight @ tangents) * (1.0 - hidden**2)[:, :, None]
+        weight, bias = self.layers[-1]
+        values, jacobians = hidden @ weight.T + bias, weight @ tangents
+        return self.output_scale_ * values, (self.output_scale_ / self.input_scale_) * jacobians
+
+    def project(
+        self,
+        X: npt.ArrayLike,
+        tol: float = 1e-5,
+        max_iter: int = 200,
+        bounds: str | tuple[npt.ArrayLike, npt.ArrayLike] | None = "data",
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``ECoMaNN.project``: Gauss-Newton, then the far or failed landings again from :meth:`retry_starts`,
+        keeping the landing nearer the data. Returns ``(X_projected (N, d), converged (N,) bool)``."""
+        projected, converged = super().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
+        if self.coverage is None or not len(projected):
+            return projected, converged
+        starts = self._points(X)
+        landed_distance = self.coverage.distance(projected)
+        retry = np.flatnonzero(~converged | (landed_distance > ECOMANN_RETRY_REACH_SHARE * self.output_scale_))
+        if not retry.size:
+            return projected, converged
+        again, again_converged = super().project(
+            self.retry_starts(starts[retry]), tol=tol, max_iter=max_iter, bounds=bounds
+        )
+        nearer = again_converged & (~converged[retry] | (self.coverage.distance(again) < landed_distance[retry]))
+        projected[retry[nearer]] = again[nearer]
+        converged[retry[nearer]] = True
+        return projected, converged
+
+    def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
+        """``ECoMaNN.retry_starts``: each start (N, d) pulled along the line to its nearest training sample
+        to :data:`ECOMANN_RETRY_REACH_SHARE` of the augmentation reach; X itself without samples."""
+        starts = self._points(X)
+        if self.coverage is None:
+            return starts
+        distance, nearest = self.coverage.nearest(starts)
+        anchors = self.samples_[nearest]
+        shrink = np.minimum(
+            1.0, ECOMANN_RETRY_REACH_SHARE * self.output_scale_ / np.maximum(distance, np.finfo(float).tiny)
+        )
+        return anchors + shrink[:, None] * (starts - anchors)
+
+    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
+        """``ECoMaNN.near_data``: within :data:`ECOMANN_NEAR_DATA_SPACINGS` median sample spacings of a
+        training sample and not :meth:`leaving_constants`, shape (N,) bool; all ``True`` without samples."""
+        points = self._points(X)
+        if self.coverage is None:
+            return np.ones(len(points), dtype=bool)
+        near = self.coverage.distance(points) <= ECOMANN_NEAR_DATA_SPACINGS * self.coverage.median_spacing
+        return near & ~self.leaves_constants(points)
+
+    def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
+        """``ECoMaNN.leaves_constants``: whether each point of X (N, d) leaves a direction the demonstrations
+        keep constant (an affine h only; all ``False`` for a network), shape (N,) bool."""
+        points = self._points(X)
+        if len(self.layers) != 1 or self.affine_fit_ is None:
+            return np.zeros(len(points), dtype=bool)
+        inputs = points if self.features_ is None else self.features_.value_and_jacobian(points)[0]
+        return self.affine_fit_.off_constraint(inputs)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanningVAE(_PlanningModel):
+    """A saved VAE for planning: its constraint (normal-space residual to the decoded foot point) by
+    the numba evaluator ``VAE.compiled_evaluator`` builds, from the same weights.
+
+    Attributes:
+        ambient_dim, codim, path, domain_: As :class:`PlanningECoMaNN`'s.
+        evaluator_arguments: The keyword arguments of
+            :func:`~learned_constraints.vae_compiled.build_vae_evaluator`.
+    """
+
+    evaluator_arguments: dict | None = None
+
+    @classmethod
+    def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray], path: Path | None = None) -> PlanningVAE:
+        """Mirror of ``VAE._from_checkpoint`` and ``VAE.compiled_evaluator``."""
+        d, m, codim = int(meta["ambient_dim"]), int(meta["latent_dim"]), int(meta["codim"])
+        if codim != d - m:
+            raise ValueError(f"codim {codim} != ambient_dim {d} - latent_dim {m}")
+        if codim == 0:
+            raise InvalidOption(
+                f"This VAE has latent_dim = d = {d}: it generates a full-dimensional region, not a manifold, "
+                "so it has no equality constraint to plan on. Refit with latent_dim < d."
+            )
+        arguments = {
+            "encoder": _numbered_layers(arrays, "encoder/{index}/{part}"),
+            "decoder": _numbered_layers(arrays, "decoder/{index}/{part}"),
+            "mean": np.asarray(arrays["mean"], dtype=np.float64),
+            "scale": np.asarray(arrays["scale"], dtype=np.float64),
+            "latent_dim": m,
+            "refinement_steps": int(meta["refinement_steps"]),
+            "reference_normals": np.asarray(arrays["reference_normals"], dtype=np.float64),
+            "radius": float(np.sqrt(m) + 4.0),
+            **VAE_EVALUATOR_CONSTANTS,
+        }
+        model = cls(ambient_dim=d, codim=codim, path=path, domain_=_domain(meta, d), evaluator_arguments=arguments)
+        object.__setattr__(model, "_evaluator", None)
+        return model
+
+    def compiled_evaluator(self):
+        """The numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` of ``VAE.compiled_evaluator``, built once."""
+        if self._evaluator is None:
+            from .vae_compiled import build_vae_evaluator
+
+            object.__setattr__(self, "_evaluator", build_vae_evaluator(**self.evaluator_arguments))
+        return self._evaluator
+
+    def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """h and dh/dq by the compiled evaluator, point by point. X: (N, d) -> ((N, l), (N, l, d))."""
+        X = np.ascontiguousarray(self._points(X))
+        evaluate = self.compiled_evaluator()
+        values = np.empty((len(X), self.codim))
+        jacobians = np.empty((len(X), self.codim, self.ambient_dim))
+        for row in range(len(X)):
+            evaluate(X[row], values[row], jacobians[row])
+        return values, jacobians
+
+
+__all__ = ["PlanningECoMaNN", "PlanningVAE", "load_for_planning"]
