@@ -6,9 +6,9 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup demo test clean
+.PHONY: setup cpp-deps demo test clean
 
-setup: $(STAMP)
+setup: $(STAMP) cpp-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -18,10 +18,23 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,example]'
 	touch $(STAMP)
 
+# What tests/test_cpp_export.py compiles with: g++, OMPL and Eigen (scripts/install_cpp_deps.sh) and
+# CMake. As root (CI: a fresh Debian machine) they are installed with apt-get, and a failure stops
+# here; otherwise a note says that the tests needing them skip. The tests themselves never install.
+APT_INSTALL := DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends
+
+cpp-deps:
+	@if [ "$$(id -u)" -eq 0 ]; then \
+		sh scripts/install_cpp_deps.sh && { command -v cmake >/dev/null || $(APT_INSTALL) cmake \
+			|| { apt-get update && $(APT_INSTALL) cmake; }; }; \
+	elif ! sh scripts/install_cpp_deps.sh 2>/dev/null || ! command -v cmake >/dev/null; then \
+		echo "make: not root: install g++ libompl-dev libeigen3-dev cmake, or the C++ export tests skip"; \
+	fi
+
 demo: $(STAMP)
 	$(PY) -m learned_constraints_cli.demo --out demo
 
-test: $(STAMP)
+test: setup
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q -n auto --dist loadfile

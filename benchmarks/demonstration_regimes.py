@@ -4,8 +4,8 @@ On the Franka Panda of ``examples/own_robot`` (7 joints, meshes, shelves), with 
 ``examples/own_robot/ground_truth.py`` (gripper pointing down at a fixed height, l = 3), for each
 data regime: record the demonstrations (uniform: ``record_demonstrations.py``, drawn and projected
 onto the truth; strokes: ``record_strokes.py``, a simulated operator tracked by mink's differential
-IK, which never sees the truth), train ECoMaNN's affine h (``hidden_sizes=()``) on the gripper site's pose with
-l left to estimate, and plan ``task.toml`` (``--project-endpoints``) for several seeds. The truth only
+IK, which never sees the truth), train ECoMaNN at its defaults on the gripper site's pose with l left to
+estimate, and plan ``task.toml`` (``--project-endpoints``) for several seeds. The truth only
 scores: the l estimated, the projection success of probes 0.03 rad (per joint, Gaussian) off the
 true constraint, and every plan's largest true error along its constrained stage, against the
 demonstrations' own median and worst error (over the points recorded on the constraint).
@@ -105,7 +105,7 @@ def measure(regime: Regime, seeds: int, folder: Path) -> dict:
     demo_position, demo_angle = ground_truth.true_errors(model, X[on_constraint])
     features = KinematicFeatures.from_mjcf(folder / "scene.xml", scene.ARM_JOINTS, [scene.GRIP_SITE], keyframe="home")
     started = time.perf_counter()
-    learned = lc.ECoMaNN(hidden_sizes=(), features=features, progress=False).fit(X, demonstrations=labels)
+    learned = lc.ECoMaNN(features=features, progress=False).fit(X, demonstrations=labels)
     train_s = time.perf_counter() - started
     learned.save(folder / "pointing_down.npz")
     starts = probes(model)
@@ -190,8 +190,9 @@ def _table(rows: list[dict], seeds: int) -> str:
         "configurations drawn and projected onto the truth; strokes: `record_strokes.py`'s simulated operator "
         f"(mink differential IK), 10 strokes of 200 points or 40 of 100. Noise: encoder {JOINT_NOISE:g} rad per "
         f"joint, and in strokes the hand {HAND_POSITION_NOISE * 1e3:g} mm / {HAND_ANGLE_NOISE:g} rad; outliers: "
-        "5 % of the points lower or lift the tool (off the constraint). ECoMaNN's affine h (`hidden_sizes=()`) "
-        "on the gripper site's pose, l estimated. Projection: 300 starts 0.03 rad off the truth, share converged "
+        "5 % of the points lower or lift the tool (off the constraint). ECoMaNN at its defaults "
+        "on the gripper site's pose (h: the affine one or the network, as it chose), l estimated. "
+        "Projection: 300 starts 0.03 rad off the truth, share converged "
         "and the "
         f"median true error of the landings. Plans: `task.toml` with `--project-endpoints`, {seeds} seeds, the "
         "largest true error over every point of every plan's constrained stage; demonstrations: median / worst "

@@ -103,8 +103,9 @@ class ECoMaNN(LearnedManifold):
     Args:
         codim: l, the number of constraints; ``None`` estimates it from local PCA.
         hidden_sizes: Widths of the tanh hidden layers; ``()``: none, an affine h of the inputs
-            (see :meth:`fit`); ``None``: (64, 64, 64) with ``features`` for d > 3, else the authors'
-            (36, 24, 18, 10) (see :func:`default_hidden_sizes`).
+            (see :meth:`fit`); ``None``: the affine h where it explains the data, else (64, 64, 64)
+            with ``features`` for d > 3, and the authors' (36, 24, 18, 10) otherwise (see
+            :func:`default_hidden_sizes`).
         n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
             :func:`~learned_constraints.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
@@ -313,10 +314,11 @@ class ECoMaNN(LearnedManifold):
     def fit(self, X: npt.ArrayLike, y: None = None, demonstrations: npt.ArrayLike | None = None) -> ECoMaNN:
         """Learn h from samples of the manifold: recorded demonstrations, noisy or exact.
 
-        With ``hidden_sizes=()`` h is an affine function of the network's inputs (the site-pose
-        features, or q), fitted by :func:`~learned_constraints.affine_constraint.fit_affine_constraint`
-        with the points off the constraint set aside, and accepted only if held-out whole
-        demonstrations satisfy it as well as the fitted ones. Otherwise the network is trained as
+        With ``hidden_sizes=None`` (the default) the simplest h that explains the data is tried
+        first: an affine function of the network's inputs (the site-pose features, or q), fitted by
+        :func:`~learned_constraints.affine_constraint.fit_affine_constraint` with the points off the
+        constraint set aside, and kept only if held-out whole demonstrations satisfy it as well as
+        the fitted ones (``hidden_sizes=()`` asks for it alone). Otherwise the network is trained as
         described in the module docstring.
 
         Args:
@@ -349,15 +351,16 @@ class ECoMaNN(LearnedManifold):
         sample_features = self._set_features(X)
         self.set_aside_ = np.zeros(n_points, dtype=bool)
         self.affine_fit_ = None
-        if self.hidden_sizes is not None and tuple(self.hidden_sizes) == ():
+        if self.hidden_sizes is None or tuple(self.hidden_sizes) == ():
             inputs, input_jacobians = _inputs_and_jacobians(X, sample_features)
             affine = fit_affine_constraint(inputs, input_jacobians, groups, self._requested_codim)
             if affine.accepted and self._requested_codim is None:
                 affine = _check_affine_dimension(affine, normalised, groups, self.n_neighbors)
             self.affine_fit_ = affine
-            if not affine.accepted:
+            if affine.accepted:
+                return self._fit_affine(X, affine, sample_features, started)
+            if self.hidden_sizes is not None:
                 raise InvalidData(f"No affine constraint fits the data: {affine.reason}. Use hidden_sizes=None.")
-            return self._fit_affine(X, affine, sample_features, started)
         rng = np.random.default_rng(self.seed)
         training_set = self._training_set(normalised, scale, rng, sample_features, groups).to(device)
         training_options = self._epoch_options(training_options, n_points, training_set.augmented.n_slots)

@@ -2,8 +2,9 @@
 
 The exported header is compiled against the system OMPL (Debian's libompl-dev) into
 tests/cpp/plan_sphere.cpp, which evaluates the constraint and plans on a learned sphere; the
-results are compared with the Python model. ``scripts/install_cpp_deps.sh`` installs the compiler,
-OMPL and Eigen when they are missing and we are root; otherwise those tests are skipped.
+results are compared with the Python model. ``make setup`` (``scripts/install_cpp_deps.sh``) installs
+the compiler, OMPL, Eigen and CMake as root; the tests never install. Without them those tests are
+skipped, except in CI (``CI`` set), where they fail.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from learned_constraints_cli.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 CPP_DIR = REPO / "tests" / "cpp"
-INSTALL_SCRIPT = REPO / "scripts" / "install_cpp_deps.sh"
 CLASS_NAME = "LearnedSphereConstraint"
 GAP_HALF_WIDTH = 0.15  # [rad], the passage through the blocked ring |z| < 0.1
 SPHERE_FIT = 1e-2
@@ -45,18 +45,20 @@ def _find_toolchain() -> tuple[str, list[str]] | None:
     return compiler, [f"-I{ompl_include}", "-I/usr/include/eigen3"]
 
 
+def _missing(tool: str) -> None:
+    """Skip for want of ``tool``; in CI, where ``make setup`` installs it, fail instead."""
+    reason = f"{tool} is not installed; `make setup` as root (scripts/install_cpp_deps.sh) installs it"
+    if os.environ.get("CI"):
+        pytest.fail(f"CI must have what the C++ export tests need: {reason}")
+    pytest.skip(reason)
+
+
 @pytest.fixture(scope="module")
 def toolchain() -> tuple[str, list[str]]:
-    """(compiler, include flags); installs g++/OMPL/Eigen when missing and root, else skips."""
+    """(compiler, include flags); skips (fails in CI) without g++, OMPL and Eigen headers."""
     found = _find_toolchain()
-    if found is None and hasattr(os, "geteuid") and os.geteuid() == 0 and shutil.which("apt-get"):
-        subprocess.run(["sh", str(INSTALL_SCRIPT)], check=False, stdout=subprocess.DEVNULL, timeout=900)
-        found = _find_toolchain()
     if found is None:
-        pytest.skip(
-            "no C++ compiler with OMPL and Eigen headers (/usr/include/ompl-*/, /usr/include/eigen3/) and not "
-            "root to install them; run scripts/install_cpp_deps.sh as root"
-        )
+        _missing("a C++ compiler with OMPL and Eigen headers (/usr/include/ompl-*/, /usr/include/eigen3/)")
     return found
 
 
@@ -268,7 +270,7 @@ def test_cpp_planner_finds_a_path_on_the_learned_sphere(plan_sphere, sphere_mode
 
 def test_readme_example_builds_with_cmake_and_plans(readme_build, plan_sphere, sphere_model):
     if readme_build is None:
-        pytest.skip("cmake is not installed; the README's CMake snippet cannot be built")
+        _missing("cmake (to build the README's CMake snippet)")
     program = _finish(readme_build)
     result = subprocess.run([str(program)], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr

@@ -194,7 +194,9 @@ def test_the_accuracy_benchmark_writes_its_table(tmp_path):
     assert "with its defaults except epochs 1, mining_rounds 0, refinement_iterations 0, one torch thread" in text
     scores = r"\d+\.\d % \| .* \| \d+ s \| 1 \|"
     assert len(_rows(text, r"\| sphere \| 100 \| 3 \| 1 \(\d\) \| coordinates \| " + scores)) == 1
-    assert len(_rows(text, r"\| plane \| 100 \| 3 \| 1 \(\d\) \| site poses \(ee\) \| " + scores)) == 1
+    # The plane is affine in the site's position: ECoMaNN's affine h, trained in no epochs.
+    affine = r"100\.0 % \| .* \| \d+ s \| 0 \|"
+    assert len(_rows(text, r"\| plane \| 100 \| 3 \| 1 \(\d\) \| site poses \(ee\) \| " + affine)) == 1
     assert (
         "Measured by `python -m benchmarks.ecomann_accuracy --datasets sphere plane --n 100 --epochs 1 "
         "--mining-rounds 0 --refinement-iterations 0 --probes 50 --write` on " in text

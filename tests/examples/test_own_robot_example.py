@@ -60,11 +60,13 @@ def test_the_task_is_planned_reach_then_pointing_down_at_the_height(planned):
     assert angle_error[-1] < 1e-6 and position_error[-1] < 1e-6  # and ends on the true constraint
     for error in (position_error, angle_error):
         assert np.median(error[stage_index == 1]) < np.median(error[stage_index == 0])
-    # This small model (2000 demonstrations, 3 epochs) keeps within 2 cm and 2e-2 rad of the truth; the
-    # README's setting is measured by benchmarks/own_robot.py.
-    carry = stage_index == 1
-    assert position_error[carry][1:-1].max() < 2e-2
-    assert angle_error[carry][1:-1].max() < 2e-2
+    # The constraint is affine in the gripper's pose, and ECoMaNN learns it so: within a fraction of a
+    # millimetre and of a degree of the truth (benchmarks/demonstration_regimes.py measures it).
+    carry = np.flatnonzero(stage_index == 1)
+    if len(carry) > 2:
+        carry = carry[1:-1]  # without the transition point and the projected goal's step
+    assert position_error[carry].max() < 1e-3
+    assert angle_error[carry].max() < 5e-3
     assert (folder / "plan.png").stat().st_size > 20_000
 
 

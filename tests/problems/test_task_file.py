@@ -94,10 +94,12 @@ def test_a_free_stage_then_a_learned_one(folder):
     np.testing.assert_allclose(result.path[-1], GOAL)
     assert np.isnan(result.max_violation)  # no ground truth
     held = result.path[result.stage_index == 1]
-    assert len(held) > 2
-    # The learned stage keeps its constraint (the model's and, within the model's error, the truth).
-    assert result.max_model_violation < 1e-3
-    assert np.abs(held[1:-1, 2] - ELBOW).max() < 3e-2  # this small model misses the plane by about 1e-2
+    assert len(held) >= 2
+    # The learned stage keeps its constraint: the demonstrations hold the elbow joint at 0.6, so the
+    # learned h is affine in q (ECoMaNN's first try), as exact as the planner's tolerance.
+    assert load_task(write_task(folder)).stage_constraints()[1].model.codim == 1
+    assert result.max_model_violation < 1e-4
+    assert np.abs(held[:, 2] - ELBOW).max() < 1e-4
     # The free stage moves the elbow off zero to reach the plane; every step is short.
     assert np.linalg.norm(np.diff(result.path, axis=0), axis=1).max() <= 0.1
     checker = problem.validity[1]()
