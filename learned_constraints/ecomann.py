@@ -38,6 +38,7 @@ from .learned_manifold import EVALUATION_CHUNK, LearnedManifold
 from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
 from .networks import TanhMLP
 from .normal_alignment import align_normal_bases, align_to_feature_directions
+from .planning_model import FEATURE_ARRAY_PREFIX, NEAR_DATA_SPACINGS, PlanningECoMaNN
 from .training import TrainingOptions, resolve_device, train_module
 from .validation import check_demonstration_labels, check_samples
 from .zero_set_refinement import RefinementReport, refine_zero_set
@@ -60,12 +61,6 @@ MINING_PROBES = 2000
 """Box probes projected per mining round."""
 MINING_STOP_SHARE = 0.01
 """Mining stops once fewer than this share of the probes converge far from the data."""
-RETRY_REACH_SHARE = 0.5
-"""A projection that lands farther than this share of the augmentation reach from every sample is
-projected again from its start pulled to that distance of its nearest sample, and the landing
-nearer the data is kept (see :meth:`ECoMaNN.project`). The share was chosen by comparing the
-projection success of box probes at several shares (``python -m benchmarks.ecomann_accuracy``
-measures that success); see the commit history."""
 FEATURE_EPSILON_SHARE = 0.225
 """With ``features`` the default epsilon is this share of the tangent spread, so that the
 :data:`FEATURE_LEVELS` levels reach 0.9 of it. Their normals are exact (see
@@ -80,14 +75,6 @@ farther off the true constraint. A smaller reach taught h more accurately near t
 well where OMPL's projections start, and the learned handover then planned slower and failed more.
 Chosen by measurement (``python -m benchmarks.ecomann_accuracy``, ``python -m benchmarks.planning``);
 see the commit history."""
-FEATURE_ARRAY_PREFIX = "features_"
-"""Checkpoint arrays of the kinematic features (see ``features``) carry this prefix."""
-NEAR_DATA_SPACINGS = 2.0
-""":meth:`ECoMaNN.near_data`'s radius, in median nearest-neighbour spacings of the samples.
-Transition points of a free stage drawn anywhere on the learned constraint may lie where h is an
-extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
-Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
-commit history."""
 MAX_VALIDATION_SAMPLES = 1000
 """At most this many samples (with their copies) are held out to pick the epoch: they are
 evaluated after every epoch, and on a large dataset ``validation_fraction`` of it costs more time
@@ -401,7 +388,7 @@ class ECoMaNN(LearnedManifold):
         self.interrupted_ = interrupted
         self.data_hash_ = data_hash(X)
         self.samples_ = X.copy()
-        self._samples_tree = None
+        self._planning = None
         self.n_samples_ = n_points
         self.training_seconds_ = time.perf_counter() - started
         return self
@@ -442,7 +429,7 @@ class ECoMaNN(LearnedManifold):
         self.interrupted_ = False
         self.data_hash_ = data_hash(inliers)
         self.samples_ = inliers.copy()
-        self._samples_tree = None
+        self._planning = None
         self.n_samples_ = len(inliers)
         self.training_seconds_ = time.perf_counter() - started
         return self
@@ -672,17 +659,9 @@ class ECoMaNN(LearnedManifold):
         max_iter: int = 200,
         bounds: str | tuple[npt.ArrayLike, npt.ArrayLike] | None = "data",
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Project points onto the learned manifold, keeping to where the data taught h.
-
-        First the Gauss-Newton projection of :meth:`LearnedManifold.project` (same arguments,
-        same box). A landing farther than :data:`RETRY_REACH_SHARE` of the augmentation reach
-        (``output_scale_``) from every training sample, or a projection that did not converge,
-        lies where h is an extrapolation: that point is projected again from its start pulled
-        along the line to its nearest sample until it is at that distance, and the landing
-        nearer the data is kept (see :data:`RETRY_REACH_SHARE`). An affine h's landing that leaves a
-        direction the demonstrations keep constant (:meth:`leaves_constants`) is retried the same way,
-        and counts as not converged if the retry does not mend it. A model saved without its samples
-        projects without the retry.
+        """Project points onto the learned manifold, keeping to where the data taught h: what a
+        planner's projections do (:meth:`PlanningECoMaNN.project
+        <learned_constraints.planning_model.PlanningECoMaNN.project>`, on this model's weights).
 
         Args:
             X: Start points, shape (N, d).
@@ -691,71 +670,33 @@ class ECoMaNN(LearnedManifold):
         Returns:
             ``(X_projected (N, d), converged (N,) bool)``.
         """
-        projected, converged = super().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
-        if self.samples_ is None or not len(projected):
-            return projected, converged
-        starts = self._points(X)
-        tree = self._sample_tree()
-        landed_distance = tree.query(projected, k=1)[0]
-        far = (landed_distance > RETRY_REACH_SHARE * self.output_scale_) | self.leaves_constants(projected)
-        retry = np.flatnonzero(~converged | far)
-        if not retry.size:
-            return projected, converged
-        again, again_converged = super().project(
-            self.retry_starts(starts[retry]), tol=tol, max_iter=max_iter, bounds=bounds
-        )
-        nearer = again_converged & (~converged[retry] | (tree.query(again, k=1)[0] < landed_distance[retry]))
-        nearer &= ~self.leaves_constants(again)
-        converged[retry[self.leaves_constants(projected[retry]) & ~nearer]] = False
-        projected[retry[nearer]] = again[nearer]
-        converged[retry[nearer]] = True
-        return projected, converged
+        self._check_fitted()
+        return self._planning_view().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
 
     def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
-        """Where to project again from when a projection from X (N, d) failed or landed far from the data:
-        each start pulled along the line to its nearest training sample until it is no farther from it
-        than :data:`RETRY_REACH_SHARE` of the augmentation reach (starts that near stay), shape (N, d).
-        X itself for a model saved without its samples."""
-        starts = self._points(X)
-        if self.samples_ is None:
-            return starts
-        distance, nearest = self._sample_tree().query(starts, k=1)
-        anchors = self.samples_[nearest]
-        shrink = np.minimum(1.0, RETRY_REACH_SHARE * self.output_scale_ / np.maximum(distance, np.finfo(float).tiny))
-        return anchors + shrink[:, None] * (starts - anchors)
+        """:meth:`PlanningECoMaNN.retry_starts <learned_constraints.planning_model.PlanningECoMaNN.retry_starts>`:
+        where a failed or far projection from X (N, d) starts again, shape (N, d)."""
+        self._check_fitted()
+        return self._planning_view().retry_starts(X)
 
     def near_data(self, X: npt.ArrayLike) -> np.ndarray:
-        """Whether each point of X (N, d) lies where the model was taught: no farther from its
-        nearest training sample than :data:`NEAR_DATA_SPACINGS` times the samples' median spacing.
-        All ``True`` for a model saved without its samples.
-
-        Far from the data h is an extrapolation and may have spurious zeros, so a planner should
-        not pick goals there (SMP's transition points keep to this).
-        """
-        points = self._points(X)
-        if self.samples_ is None:
-            return np.ones(len(points), dtype=bool)
-        tree = self._sample_tree()
-        if getattr(self, "_spacing_tree", None) is not tree:
-            self._near_radius = NEAR_DATA_SPACINGS * float(np.median(tree.query(self.samples_, k=2)[0][:, 1]))
-            self._spacing_tree = tree
-        return (tree.query(points, k=1)[0] <= self._near_radius) & ~self.leaves_constants(points)
+        """:meth:`PlanningECoMaNN.near_data <learned_constraints.planning_model.PlanningECoMaNN.near_data>`:
+        whether each point of X (N, d) lies where the model was taught, shape (N,) bool."""
+        self._check_fitted()
+        return self._planning_view().near_data(X)
 
     def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
-        """Whether each point of X (N, d) leaves a direction that the demonstrations keep constant, where
-        an affine h vanishes away from the manifold (see
-        :meth:`~learned_constraints.affine_constraint.AffineFit.off_constraint`); all ``False`` for a network."""
-        points = self._points(X)
-        if self.hidden_sizes_ != () or self.affine_fit_ is None:
-            return np.zeros(len(points), dtype=bool)
-        inputs = points if self.features_ is None else self.features_.value_and_jacobian(points)[0]
-        return self.affine_fit_.off_constraint(inputs)
+        """:meth:`PlanningECoMaNN.leaves_constants
+        <learned_constraints.planning_model.PlanningECoMaNN.leaves_constants>`: whether each point of X
+        (N, d) leaves a direction the demonstrations keep constant (affine h only), shape (N,) bool."""
+        self._check_fitted()
+        return self._planning_view().leaves_constants(X)
 
-    def _sample_tree(self) -> cKDTree:
-        """KD-tree of ``samples_``, built once per model."""
-        if getattr(self, "_samples_tree", None) is None:
-            self._samples_tree = cKDTree(self.samples_)
-        return self._samples_tree
+    def _planning_view(self) -> PlanningECoMaNN:
+        """This model as planning sees it, built once per fit."""
+        if getattr(self, "_planning", None) is None:
+            self._planning = PlanningECoMaNN.from_estimator(self)
+        return self._planning
 
     def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """h and its Jacobian, forward mode through the network: one pass for all l rows of J.

@@ -33,13 +33,22 @@ from .validation import check_samples
 
 Layers = list[tuple[np.ndarray, np.ndarray]]
 
-# Mirrors of the estimators' constants (tests/learned_constraints/test_planning_model.py holds them equal).
-ECOMANN_RETRY_REACH_SHARE = 0.5
-"""``learned_constraints.ecomann.RETRY_REACH_SHARE``."""
-ECOMANN_NEAR_DATA_SPACINGS = 2.0
-"""``learned_constraints.ecomann.NEAR_DATA_SPACINGS``."""
-ECOMANN_FEATURE_ARRAY_PREFIX = "features_"
-"""``learned_constraints.ecomann.FEATURE_ARRAY_PREFIX``."""
+RETRY_REACH_SHARE = 0.5
+"""A projection that lands farther than this share of ECoMaNN's augmentation reach (its
+``output_scale_``) from every sample is projected again from its start pulled to that distance of
+its nearest sample, and the landing nearer the data is kept (see :meth:`PlanningECoMaNN.project`,
+which ``lc.ECoMaNN.project`` runs). The share was chosen by comparing the projection success of box
+probes at several shares (``python -m benchmarks.ecomann_accuracy`` measures that success); see the
+commit history."""
+NEAR_DATA_SPACINGS = 2.0
+""":meth:`PlanningECoMaNN.near_data`'s radius, in median nearest-neighbour spacings of the samples.
+Transition points of a free stage drawn anywhere on the learned constraint may lie where h is an
+extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
+Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
+commit history."""
+FEATURE_ARRAY_PREFIX = "features_"
+"""Checkpoint arrays of ECoMaNN's kinematic features carry this prefix."""
+# Mirrors of the VAE's constants (tests/learned_constraints/test_planning_model.py holds them equal).
 VAE_EVALUATOR_CONSTANTS = {
     "damping": 1e-10,  # vae.GRAM_DAMPING
     "max_step": 1.0,  # vae.MAX_LATENT_STEP
@@ -154,6 +163,8 @@ class _PlanningModel:
             return self.domain_
         if bounds is None:
             return None
+        if not (isinstance(bounds, (tuple, list)) and len(bounds) == 2):
+            raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.")
         lower, upper = (np.asarray(side, dtype=np.float64) for side in bounds)
         d = self.ambient_dim
         if lower.shape != (d,) or upper.shape != (d,) or np.isnan(lower).any() or (lower > upper).any():
@@ -204,7 +215,7 @@ class PlanningECoMaNN(_PlanningModel):
         if meta.get("features") is not None:
             from .kinematic_features import KinematicFeatures  # mujoco: only for models on site poses
 
-            prefix = ECOMANN_FEATURE_ARRAY_PREFIX
+            prefix = FEATURE_ARRAY_PREFIX
             feature_arrays = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
             features = KinematicFeatures.from_checkpoint(meta["features"], feature_arrays)
             feature_offset = np.asarray(arrays["feature_offset"], dtype=np.float64)
@@ -240,6 +251,27 @@ class PlanningECoMaNN(_PlanningModel):
             features_=features,
             feature_offset_=feature_offset,
             feature_scale_=feature_scale,
+            samples_=samples,
+            coverage=None if samples is None else DataCoverage(samples),
+        )
+
+    @classmethod
+    def from_estimator(cls, model) -> PlanningECoMaNN:
+        """The planning view of a fitted ``lc.ECoMaNN`` (its weights as they are now)."""
+        samples = model.samples_
+        return cls(
+            affine_fit_=model.affine_fit_,
+            ambient_dim=model.ambient_dim_,
+            codim=model.codim_,
+            path=None,
+            domain_=model.domain_,
+            layers=model.network_.numpy_weights(),
+            input_offset_=model.input_offset_,
+            input_scale_=model.input_scale_,
+            output_scale_=model.output_scale_,
+            features_=model.features_,
+            feature_offset_=model.feature_offset_,
+            feature_scale_=model.feature_scale_,
             samples_=samples,
             coverage=None if samples is None else DataCoverage(samples),
         )
@@ -286,49 +318,69 @@ class PlanningECoMaNN(_PlanningModel):
         max_iter: int = 200,
         bounds: str | tuple[npt.ArrayLike, npt.ArrayLike] | None = "data",
     ) -> tuple[np.ndarray, np.ndarray]:
-        """``ECoMaNN.project``: Gauss-Newton, then the far or failed landings again from :meth:`retry_starts`,
-        keeping the landing nearer the data. Returns ``(X_projected (N, d), converged (N,) bool)``."""
+        """Project points onto the learned manifold, keeping to where the data taught h.
+
+        First Gauss-Newton (:meth:`_PlanningModel.project`, same arguments, same box). A landing
+        farther than :data:`RETRY_REACH_SHARE` of the augmentation reach (``output_scale_``) from
+        every training sample, a landing that leaves a direction the demonstrations keep constant
+        (:meth:`leaves_constants`), or a projection that did not converge, lies where h is an
+        extrapolation: it is projected again from :meth:`retry_starts`, and the landing nearer the
+        data is kept; one that still leaves the constants counts as not converged. A model saved
+        without its samples projects without the retry.
+
+        Returns:
+            ``(X_projected (N, d), converged (N,) bool)``.
+        """
         projected, converged = super().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
         if self.coverage is None or not len(projected):
             return projected, converged
         starts = self._points(X)
         landed_distance = self.coverage.distance(projected)
-        retry = np.flatnonzero(~converged | (landed_distance > ECOMANN_RETRY_REACH_SHARE * self.output_scale_))
+        far = (landed_distance > RETRY_REACH_SHARE * self.output_scale_) | self.leaves_constants(projected)
+        retry = np.flatnonzero(~converged | far)
         if not retry.size:
             return projected, converged
         again, again_converged = super().project(
             self.retry_starts(starts[retry]), tol=tol, max_iter=max_iter, bounds=bounds
         )
         nearer = again_converged & (~converged[retry] | (self.coverage.distance(again) < landed_distance[retry]))
+        nearer &= ~self.leaves_constants(again)
+        converged[retry[self.leaves_constants(projected[retry]) & ~nearer]] = False
         projected[retry[nearer]] = again[nearer]
         converged[retry[nearer]] = True
         return projected, converged
 
     def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
-        """``ECoMaNN.retry_starts``: each start (N, d) pulled along the line to its nearest training sample
-        to :data:`ECOMANN_RETRY_REACH_SHARE` of the augmentation reach; X itself without samples."""
+        """Where to project again from when a projection from X (N, d) failed or landed far from the data:
+        each start pulled along the line to its nearest training sample until it is no farther from it
+        than :data:`RETRY_REACH_SHARE` of the augmentation reach (starts that near stay), shape (N, d).
+        X itself for a model saved without its samples."""
         starts = self._points(X)
         if self.coverage is None:
             return starts
         distance, nearest = self.coverage.nearest(starts)
         anchors = self.samples_[nearest]
-        shrink = np.minimum(
-            1.0, ECOMANN_RETRY_REACH_SHARE * self.output_scale_ / np.maximum(distance, np.finfo(float).tiny)
-        )
+        shrink = np.minimum(1.0, RETRY_REACH_SHARE * self.output_scale_ / np.maximum(distance, np.finfo(float).tiny))
         return anchors + shrink[:, None] * (starts - anchors)
 
     def near_data(self, X: npt.ArrayLike) -> np.ndarray:
-        """``ECoMaNN.near_data``: within :data:`ECOMANN_NEAR_DATA_SPACINGS` median sample spacings of a
-        training sample and not :meth:`leaving_constants`, shape (N,) bool; all ``True`` without samples."""
+        """Whether each point of X (N, d) lies where the model was taught: within :data:`NEAR_DATA_SPACINGS`
+        median sample spacings of a training sample, and not :meth:`leaves_constants`, shape (N,) bool;
+        all ``True`` for a model saved without its samples.
+
+        Far from the data h is an extrapolation and may have spurious zeros, so a planner should not
+        pick goals there (SMP's transition points keep to this)."""
         points = self._points(X)
         if self.coverage is None:
             return np.ones(len(points), dtype=bool)
-        near = self.coverage.distance(points) <= ECOMANN_NEAR_DATA_SPACINGS * self.coverage.median_spacing
+        near = self.coverage.distance(points) <= NEAR_DATA_SPACINGS * self.coverage.median_spacing
         return near & ~self.leaves_constants(points)
 
     def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
-        """``ECoMaNN.leaves_constants``: whether each point of X (N, d) leaves a direction the demonstrations
-        keep constant (an affine h only; all ``False`` for a network), shape (N,) bool."""
+        """Whether each point of X (N, d) leaves a direction the demonstrations keep constant, where an
+        affine h vanishes away from the manifold (see
+        :meth:`~learned_constraints.affine_constraint.AffineFit.off_constraint`), shape (N,) bool; all
+        ``False`` for a network."""
         points = self._points(X)
         if len(self.layers) != 1 or self.affine_fit_ is None:
             return np.zeros(len(points), dtype=bool)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from learned_constraints.atomic_files import check_writable_destination
-from learned_constraints.data_files import read_demonstrations
+from learned_constraints.demonstration_files import read_demonstrations
 from learned_constraints.ecomann import ECoMaNN
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
 from learned_constraints.kinematic_features import KinematicFeatures

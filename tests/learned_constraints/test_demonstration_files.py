@@ -8,7 +8,8 @@ import pickle
 import numpy as np
 import pytest
 
-from learned_constraints.data_files import Demonstrations, read_demonstrations, read_points, write_dataset
+from learned_constraints.data_files import read_points, write_dataset
+from learned_constraints.demonstration_files import Demonstrations, read_demonstrations
 from learned_constraints.exceptions import CheckpointError, InvalidData, UnknownName
 
 SIDE_EFFECT = "pickle_ran.txt"

@@ -202,8 +202,8 @@ def cap_model():
 def test_landings_far_from_the_data_are_projected_again_from_nearer_the_data(cap_model):
     from scipy.spatial import cKDTree
 
-    from learned_constraints.ecomann import RETRY_REACH_SHARE
     from learned_constraints.learned_manifold import LearnedManifold
+    from learned_constraints.planning_model import RETRY_REACH_SHARE
 
     model, X = cap_model
     np.testing.assert_array_equal(model.samples_, X)
@@ -214,13 +214,14 @@ def test_landings_far_from_the_data_are_projected_again_from_nearer_the_data(cap
     assert (converged >= plain_converged).all()
     assert (np.linalg.norm(model.h(kept[converged]), axis=1) <= 1e-5).all()
     plain_distance, distance = tree.query(plain)[0], tree.query(kept)[0]
-    changed = np.any(kept != plain, axis=1)
+    # The planner's numpy forward pass and torch's agree to rounding (about 1e-16).
+    changed = np.linalg.norm(kept - plain, axis=1) > 1e-9
     assert changed.sum() >= 20  # the plain projection ends below the cap for many of these starts
     # Only far or failed landings are retried, and a retry is kept only when it lands nearer.
     radius = RETRY_REACH_SHARE * model.output_scale_
     assert ((plain_distance[changed] > radius) | ~plain_converged[changed]).all()
     assert (distance[changed & plain_converged] < plain_distance[changed & plain_converged]).all()
-    np.testing.assert_array_equal(kept[~changed], plain[~changed])
+    np.testing.assert_allclose(kept[~changed], plain[~changed], atol=1e-9)
 
 
 def test_the_samples_survive_a_checkpoint_an_older_one_projects_without_retry_and_a_tampered_one_is_refused(
@@ -243,7 +244,7 @@ def test_the_samples_survive_a_checkpoint_an_older_one_projects_without_retry_an
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
     assert older.samples_ is None
-    np.testing.assert_array_equal(older.project(starts)[0], LearnedManifold.project(model, starts)[0])
+    np.testing.assert_allclose(older.project(starts)[0], LearnedManifold.project(model, starts)[0], atol=1e-9)
 
 
 def test_a_crafted_pickle_is_refused(tmp_path):

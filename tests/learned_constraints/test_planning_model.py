@@ -7,12 +7,9 @@ import numpy as np
 import pytest
 
 import learned_constraints as lc
-from learned_constraints import CheckpointError, ecomann, vae
+from learned_constraints import CheckpointError, vae
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints.planning_model import (
-    ECOMANN_FEATURE_ARRAY_PREFIX,
-    ECOMANN_NEAR_DATA_SPACINGS,
-    ECOMANN_RETRY_REACH_SHARE,
     VAE_EVALUATOR_CONSTANTS,
     PlanningECoMaNN,
     PlanningVAE,
@@ -41,7 +38,10 @@ def saved(tmp_path_factory):
     models = {
         "ecomann": (lc.ECoMaNN(epochs=2, **quick).fit(sphere_points(300)), sphere_points(40, seed=1)),
         "ecomann affine": (lc.ECoMaNN(hidden_sizes=(), **quick).fit(tilted_plane), tilted_plane[:40]),
-        "ecomann features": (lc.ECoMaNN(epochs=2, features=features, **quick).fit(plane), plane[:40]),
+        "ecomann features": (
+            lc.ECoMaNN(epochs=2, hidden_sizes=(16, 16), features=features, **quick).fit(plane),
+            plane[:40],
+        ),
         "vae": (
             lc.VAE(latent_dim=2, hidden_sizes=(16, 16), epochs=10, batch_size=32, seed=0, progress=False).fit(
                 sphere_points(300)
@@ -104,9 +104,6 @@ def test_a_constraint_of_the_planning_model_equals_the_estimators(saved, name):
 
 
 def test_the_mirrored_constants_equal_the_estimators():
-    assert ECOMANN_RETRY_REACH_SHARE == ecomann.RETRY_REACH_SHARE
-    assert ECOMANN_NEAR_DATA_SPACINGS == ecomann.NEAR_DATA_SPACINGS
-    assert ECOMANN_FEATURE_ARRAY_PREFIX == ecomann.FEATURE_ARRAY_PREFIX
     assert VAE_EVALUATOR_CONSTANTS == {
         "damping": vae.GRAM_DAMPING,
         "max_step": vae.MAX_LATENT_STEP,
