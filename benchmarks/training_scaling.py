@@ -6,9 +6,9 @@ Usage::
         [--mining-rounds R] [--refinement-iterations I] [--probes 1000] [--write]
 
 Cases: the unit sphere in R^3 at N = 2 000, 10 000 and 50 000 points (the cost in N), unit
-hyperspheres in R^6 and R^8 at N = 10 000 (the cost in d), and two manifolds no default was chosen
-on: a torus in R^3 (R = 1, r = 0.4, 3 000 points) and the Clifford torus in R^4 (l = 2, 3 000
-points). Each is sampled uniformly (seed 0), fitted by ``lc.ECoMaNN(seed=0)`` on one torch thread,
+hyperspheres in R^6 and R^8 at N = 10 000 (the cost in d), and manifolds no default was chosen
+on: the 3-sphere in R^4 (unit quaternions, 3 000 points), a torus in R^3 (R = 1, r = 0.4, 3 000
+points) and the Clifford torus in R^4 (l = 2, 3 000 points). Each is sampled uniformly (seed 0), fitted by ``lc.ECoMaNN(seed=0)`` on one torch thread,
 and scored with the authors' protocol (probes uniform in the data's box, success = converged and
 ||h_true|| < 0.1). ``--scale`` multiplies every N, and ``--epochs``, ``--mining-rounds`` and
 ``--refinement-iterations`` replace the defaults, for a small, quick run (the test of ``--write``);
@@ -63,6 +63,7 @@ CASES = {
     "sphere-2000": Case(2_000, lambda n, seed: _sphere_points(n, 3, seed), Sphere(np.zeros(3), 1.0)),
     "sphere-10000": Case(10_000, lambda n, seed: _sphere_points(n, 3, seed), Sphere(np.zeros(3), 1.0)),
     "sphere-50000": Case(50_000, lambda n, seed: _sphere_points(n, 3, seed), Sphere(np.zeros(3), 1.0)),
+    "3-sphere": Case(3_000, lambda n, seed: _sphere_points(n, 4, seed), Sphere(np.zeros(4), 1.0)),
     "hypersphere-6d": Case(10_000, lambda n, seed: _sphere_points(n, 6, seed), Sphere(np.zeros(6), 1.0)),
     "hypersphere-8d": Case(10_000, lambda n, seed: _sphere_points(n, 8, seed), Sphere(np.zeros(8), 1.0)),
     "torus": Case(3_000, Torus.sample, Torus()),
