@@ -8,9 +8,9 @@ Usage::
 Cases: the unit sphere in R^3 at N = 2 000, 10 000 and 50 000 points (the cost in N), unit
 hyperspheres in R^6 and R^8 at N = 10 000 (the cost in d), and manifolds no default was chosen
 on: the 3-sphere in R^4 (unit quaternions, 3 000 points), a torus in R^3 (R = 1, r = 0.4, 3 000
-points) and the Clifford torus in R^4 (l = 2, 3 000 points). Each is sampled uniformly (seed 0), fitted by ``lc.ECoMaNN(seed=0)`` on one torch thread,
-and scored with the authors' protocol (probes uniform in the data's box, success = converged and
-||h_true|| < 0.1). ``--scale`` multiplies every N, and ``--epochs``, ``--mining-rounds`` and
+points) and the Clifford torus in R^4 (l = 2, 3 000 points). Each is sampled uniformly (seed 0),
+fitted by ``lc.ECoMaNN(seed=0)`` on one torch thread, and scored with the authors' protocol (probes
+uniform in the data's box, success = converged and ||h_true|| < 0.1). ``--scale`` multiplies every N, and ``--epochs``, ``--mining-rounds`` and
 ``--refinement-iterations`` replace the defaults, for a small, quick run (the test of ``--write``);
 ``--write`` puts the table into docs/results.md.
 """

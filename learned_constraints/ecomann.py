@@ -358,14 +358,14 @@ class ECoMaNN(LearnedManifold):
         _randomise_biases(network, generator)
         loss = self._loss_function(network, training_set, normalised)
 
-        result = _train_in_training_dtype(network, loss, training_set.data, training_options, device)
+        result = _train_in_training_dtype(network, loss, training_set.data, training_options, device, groups)
         self.network_ = network
         self.output_scale_ = float(scale * training_set.epsilon * training_set.n_levels)
         self.ambient_dim_ = ambient_dim
         self.codim_ = training_set.pca.codim_
         self._set_domain(X)
         history, best_epoch, mined, interrupted = self._mine_and_train_on(
-            network, loss, training_set, training_options, result, X, normalised, rng
+            network, loss, training_set, training_options, result, X, normalised, rng, groups
         )
         self.refinement_ = None
         if self.refinement_iterations and not interrupted:
@@ -583,7 +583,7 @@ class ECoMaNN(LearnedManifold):
         return loss
 
     def _mine_and_train_on(
-        self, network, loss, training_set: _TrainingSet, options: TrainingOptions, result, X, normalised, rng
+        self, network, loss, training_set: _TrainingSet, options: TrainingOptions, result, X, normalised, rng, groups
     ) -> tuple[list[dict], int, list[int], bool]:
         """Mining rounds after the first training (see ``mining_rounds``).
 
@@ -607,7 +607,7 @@ class ECoMaNN(LearnedManifold):
             if n_mined < MINING_STOP_SHARE * MINING_PROBES:
                 break
             extra = replace(options, epochs=max(1, options.epochs // 3))
-            result = _train_in_training_dtype(network, loss, training_set.data, extra, training_set.device)
+            result = _train_in_training_dtype(network, loss, training_set.data, extra, training_set.device, groups)
             offset_epochs = len(history)
             if result.best_epoch >= 0:
                 best_epoch = offset_epochs + result.best_epoch
@@ -901,12 +901,14 @@ def _training_tensor(array: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(array)).to(TRAINING_DTYPE)
 
 
-def _train_in_training_dtype(network: TanhMLP, loss, data: dict, options: TrainingOptions, device: torch.device):
-    """:func:`train_module` with the network in :data:`TRAINING_DTYPE` on ``device``; it is a float64
-    CPU network again after."""
+def _train_in_training_dtype(
+    network: TanhMLP, loss, data: dict, options: TrainingOptions, device: torch.device, groups: np.ndarray
+):
+    """:func:`train_module` with the network in :data:`TRAINING_DTYPE` on ``device``, holding out whole
+    demonstrations (``groups``: each sample's, shape (N,)); it is a float64 CPU network again after."""
     network.to(device, TRAINING_DTYPE)
     try:
-        return train_module(network, loss, data, options)
+        return train_module(network, loss, data, options, groups)
     finally:
         network.to("cpu", torch.float64)
 

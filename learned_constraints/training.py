@@ -158,22 +158,44 @@ def single_thread() -> Iterator[None]:
 
 
 def split_rows(
-    n_rows: int, validation_fraction: float, seed: int, max_validation_rows: int | None = None
+    n_rows: int,
+    validation_fraction: float,
+    seed: int,
+    max_validation_rows: int | None = None,
+    groups: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Random disjoint training and validation row indices.
 
+    Args:
+        groups: The group of each row (a recorded demonstration), shape (N,) int, or ``None``. With
+            at least :data:`MIN_VALIDATION_GROUPS` groups, whole groups are held out: rows of one
+            demonstration are near-twins, and a held-out row whose twins are trained on says
+            little about the model between the demonstrations.
+
     Returns:
-        ``(train (N_train,), validation (N_val,))``; the validation part holds ``validation_fraction``
-        of the rows, at most ``max_validation_rows``, and at least one row when
-        ``validation_fraction`` > 0 and at least one row is left for training.
+        ``(train (N_train,), validation (N_val,))``; the validation part holds about
+        ``validation_fraction`` of the rows, at most ``max_validation_rows`` (whole groups: until
+        the next would pass it), and at least one row (one group) when ``validation_fraction`` > 0
+        and at least one is left for training.
     """
-    order = np.random.default_rng(seed).permutation(n_rows)
+    rng = np.random.default_rng(seed)
     n_validation = int(round(validation_fraction * n_rows))
     if max_validation_rows is not None:
         n_validation = min(n_validation, max_validation_rows)
+    if groups is not None and len(np.unique(groups)) >= MIN_VALIDATION_GROUPS and validation_fraction > 0:
+        labels = rng.permutation(np.unique(groups))
+        sizes = np.array([np.count_nonzero(groups == label) for label in labels])
+        n_groups = max(1, int(np.searchsorted(np.cumsum(sizes), n_validation, side="right")))
+        held_out = np.isin(groups, labels[: min(n_groups, len(labels) - 1)])
+        return np.flatnonzero(~held_out), np.flatnonzero(held_out)
+    order = rng.permutation(n_rows)
     if validation_fraction > 0:
         n_validation = min(max(n_validation, 1), n_rows - 1)
     return np.sort(order[n_validation:]), np.sort(order[:n_validation])
+
+
+MIN_VALIDATION_GROUPS = 3
+""":func:`split_rows` holds out whole groups only when there are at least this many."""
 
 
 def _evaluate(loss: LossFunction, data: Batch, rows: np.ndarray, batch_size: int) -> tuple[float, dict[str, float]]:
@@ -201,7 +223,11 @@ def _copy_state(module: torch.nn.Module) -> dict[str, torch.Tensor]:
 
 
 def train_module(
-    module: torch.nn.Module, loss: LossFunction, data: Batch, options: TrainingOptions | None = None
+    module: torch.nn.Module,
+    loss: LossFunction,
+    data: Batch,
+    options: TrainingOptions | None = None,
+    groups: np.ndarray | None = None,
 ) -> TrainingResult:
     """Train ``module``'s parameters on ``loss`` and leave it at the best epoch's parameters.
 
@@ -212,6 +238,8 @@ def train_module(
         data: Tensors with one row per training unit, all of the same length N (>= 2 with a
             validation split).
         options: Settings; ``None`` uses the defaults.
+        groups: The recorded demonstration of each row, shape (N,) int, or ``None``: validation
+            holds out whole demonstrations (see :func:`split_rows`).
 
     Returns:
         The :class:`TrainingResult`.
@@ -230,7 +258,7 @@ def train_module(
     if n_rows < minimum:
         raise InvalidData(f"Training needs at least {minimum} rows; got {n_rows}.")
     train_rows, validation_rows = split_rows(
-        n_rows, options.validation_fraction, options.seed, options.max_validation_rows
+        n_rows, options.validation_fraction, options.seed, options.max_validation_rows, groups
     )
     selection_rows = validation_rows if validation_rows.size else train_rows
     optimizer = torch.optim.Adam(module.parameters(), lr=options.learning_rate)

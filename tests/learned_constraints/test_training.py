@@ -179,3 +179,16 @@ def test_inconsistent_data_is_refused():
 def test_bad_options_are_refused(overrides, match):
     with pytest.raises(InvalidOption, match=match):
         TrainingOptions(**overrides)
+
+
+def test_a_split_of_demonstrations_holds_out_whole_demonstrations():
+    groups = np.repeat(np.arange(10), 50)  # 10 demonstrations of 50 rows
+    train, validation = split_rows(len(groups), 0.15, seed=0, groups=groups)
+    assert set(groups[train]).isdisjoint(groups[validation])
+    assert len(validation) == 50  # the demonstration that fits within 15 % of the rows
+    assert np.array_equal(np.sort(np.concatenate([train, validation])), np.arange(len(groups)))
+    again = split_rows(len(groups), 0.15, seed=0, groups=groups)
+    assert np.array_equal(again[1], validation)
+    # Two demonstrations are too few to hold one out: rows are drawn as without groups.
+    two = np.repeat([0, 1], 250)
+    assert np.array_equal(split_rows(500, 0.15, seed=0, groups=two)[1], split_rows(500, 0.15, seed=0)[1])
