@@ -10,9 +10,9 @@ hyperspheres in R^6 and R^8 at N = 10 000 (the cost in d), and manifolds no defa
 on: the 3-sphere in R^4 (unit quaternions, 3 000 points), a torus in R^3 (R = 1, r = 0.4, 3 000
 points) and the Clifford torus in R^4 (l = 2, 3 000 points). Each is sampled uniformly (seed 0),
 fitted by ``lc.ECoMaNN(seed=0)`` on one torch thread, and scored with the authors' protocol (probes
-uniform in the data's box, success = converged and ||h_true|| < 0.1). ``--scale`` multiplies every N, and ``--epochs``, ``--mining-rounds`` and
-``--refinement-iterations`` replace the defaults, for a small, quick run (the test of ``--write``);
-``--write`` puts the table into docs/results.md.
+uniform in the data's box, success = converged and ||h_true|| < 0.1). ``--scale`` multiplies every
+N, and ``--epochs``, ``--mining-rounds`` and ``--refinement-iterations`` replace the defaults, for a
+small, quick run (the test of ``--write``); ``--write`` puts the table into docs/results.md.
 """
 
 from __future__ import annotations
