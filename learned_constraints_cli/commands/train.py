@@ -270,7 +270,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _demonstrations_line(model, n_demonstrations: int, n_points: int) -> str:
-    """``Learned from N points of K demonstrations (set aside S points as off the constraint)``.
+    """``Learned from N points of K demonstrations (set aside S points as off the constraint)``, and
+    whether h is ECoMaNN's affine one.
 
     The counts are the model's (``n_demonstrations_``, ``set_aside_``: a bool mask, shape (N,)) where
     it records them; the set-aside part is left out for a model that sets nothing aside (the VAE).
@@ -282,4 +283,6 @@ def _demonstrations_line(model, n_demonstrations: int, n_points: int) -> str:
     if set_aside is not None:
         n_set_aside = int(set_aside.sum())
         line += f" (set aside {n_set_aside} point{'' if n_set_aside == 1 else 's'} as off the constraint)"
+    if getattr(model, "hidden_sizes_", None) == ():
+        line += "; h is affine in the network's inputs: held-out demonstrations keep it as well as the fitted ones"
     return line
