@@ -17,8 +17,8 @@ import torch
 from sklearn.base import BaseEstimator
 
 from .checkpoints import save_checkpoint
-from .exceptions import InvalidOption, NotFitted
-from .projection import project_points
+from .exceptions import NotFitted
+from .projection import project_with_options
 from .validation import check_samples
 
 EVALUATION_CHUNK = 65536
@@ -132,33 +132,7 @@ class LearnedManifold(BaseEstimator):
             InvalidOption: ``tol`` not a finite number > 0, ``max_iter`` not an integer >= 0, or
                 ``bounds`` not one of the above.
         """
-        if not (np.isfinite(tol) and tol > 0):
-            raise InvalidOption(f"tol must be a finite number > 0, got {tol!r}.")
-        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-            raise InvalidOption(f"max_iter must be an integer >= 0, got {max_iter!r}.")
-        X = self._points(X)
-        box = self._projection_box(bounds)
-        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=box)
-
-    def _projection_box(self, bounds) -> tuple[np.ndarray, np.ndarray] | None:
-        if isinstance(bounds, str):
-            if bounds != "data":
-                raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.")
-            return self.domain_
-        if bounds is None:
-            return None
-        try:
-            lower, upper = (np.asarray(side, dtype=np.float64) for side in bounds)
-        except (TypeError, ValueError):
-            raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.") from None
-        d = self.ambient_dim_
-        if lower.shape != (d,) or upper.shape != (d,):
-            raise InvalidOption(
-                f"bounds must be two arrays of shape ({d},), got shapes {lower.shape} and {upper.shape}."
-            )
-        if np.isnan(lower).any() or np.isnan(upper).any() or (lower > upper).any():
-            raise InvalidOption("bounds must hold no NaN and have lower <= upper in every coordinate.")
-        return lower, upper
+        return project_with_options(self.value_and_jacobian, self._points(X), tol, max_iter, bounds, self.domain_)
 
     @property
     def domain_(self) -> tuple[np.ndarray, np.ndarray] | None:

@@ -28,7 +28,7 @@ from .checkpoints import MODEL_KINDS, read_checkpoint
 from .data_coverage import DataCoverage
 from .data_files import data_hash
 from .exceptions import CheckpointError, InvalidOption
-from .projection import project_points
+from .projection import project_with_options
 from .validation import check_samples
 
 Layers = list[tuple[np.ndarray, np.ndarray]]
@@ -149,27 +149,7 @@ class _PlanningModel:
         Returns:
             ``(X_projected (N, d), converged (N,) bool)``.
         """
-        if not (np.isfinite(tol) and tol > 0):
-            raise InvalidOption(f"tol must be a finite number > 0, got {tol!r}.")
-        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-            raise InvalidOption(f"max_iter must be an integer >= 0, got {max_iter!r}.")
-        X = self._points(X)
-        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=self._box(bounds))
-
-    def _box(self, bounds) -> tuple[np.ndarray, np.ndarray] | None:
-        if isinstance(bounds, str):
-            if bounds != "data":
-                raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.")
-            return self.domain_
-        if bounds is None:
-            return None
-        if not (isinstance(bounds, (tuple, list)) and len(bounds) == 2):
-            raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.")
-        lower, upper = (np.asarray(side, dtype=np.float64) for side in bounds)
-        d = self.ambient_dim
-        if lower.shape != (d,) or upper.shape != (d,) or np.isnan(lower).any() or (lower > upper).any():
-            raise InvalidOption(f"bounds must be two arrays of shape ({d},) with lower <= upper.")
-        return lower, upper
+        return project_with_options(self.value_and_jacobian, self._points(X), tol, max_iter, bounds, self.domain_)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(d={self.ambient_dim}, l={self.codim}, path={str(self.path)!r})"

@@ -10,6 +10,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .exceptions import InvalidOption
+
 ValueAndJacobian = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """Maps points (N, d) to (h (N, l), J (N, l, d))."""
 
@@ -146,3 +148,54 @@ def _step_within(
         free = jacobians[rows] * ~held[rows, None, :]
         step[rows] = gauss_newton_step(values[rows], free)
     return step
+
+
+def project_with_options(
+    value_and_jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    X: np.ndarray,
+    tol: float,
+    max_iter: int,
+    bounds: str | tuple | None,
+    domain: tuple[np.ndarray, np.ndarray] | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`project_points` behind a model's ``project(X, tol, max_iter, bounds)``: the options checked,
+    ``bounds`` resolved (``"data"``: the model's ``domain``, ``None``: no box, or ``(lower, upper)``).
+
+    Args:
+        value_and_jacobian: h and J of the model. X: validated start points, shape (N, d).
+        tol, max_iter, bounds: The model's ``project`` arguments.
+        domain: The training data's box ``(lower (d,), upper (d,))``, or ``None``.
+
+    Returns:
+        ``(X_projected (N, d), converged (N,) bool)``.
+
+    Raises:
+        InvalidOption: ``tol`` not a finite number > 0, ``max_iter`` not an integer >= 0, or
+            ``bounds`` not one of the above.
+    """
+    if not (np.isfinite(tol) and tol > 0):
+        raise InvalidOption(f"tol must be a finite number > 0, got {tol!r}.")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise InvalidOption(f"max_iter must be an integer >= 0, got {max_iter!r}.")
+    box = _resolve_box(bounds, domain, X.shape[1])
+    return project_points(value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=box)
+
+
+def _resolve_box(bounds, domain, ambient_dim: int) -> tuple[np.ndarray, np.ndarray] | None:
+    if isinstance(bounds, str):
+        if bounds != "data":
+            raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.")
+        return domain
+    if bounds is None:
+        return None
+    try:
+        lower, upper = (np.asarray(side, dtype=np.float64) for side in bounds)
+    except (TypeError, ValueError):
+        raise InvalidOption(f"bounds must be 'data', None or (lower, upper), got {bounds!r}.") from None
+    if lower.shape != (ambient_dim,) or upper.shape != (ambient_dim,):
+        raise InvalidOption(
+            f"bounds must be two arrays of shape ({ambient_dim},), got shapes {lower.shape} and {upper.shape}."
+        )
+    if np.isnan(lower).any() or np.isnan(upper).any() or (lower > upper).any():
+        raise InvalidOption("bounds must hold no NaN and have lower <= upper in every coordinate.")
+    return lower, upper
