@@ -10,9 +10,11 @@ phi(q) = q and the subspace is a flat in joint space.
 
 Several constant feature directions may constrain the same motions (the rotation's third column and
 third row both say "pointing down"); l, the number of constraints, is the rank of their Jacobian with
-respect to q at the demonstrations. The l combinations that the demonstrations' Jacobians show
-most consistently show are kept, whitened so that J J^T is about I on average: ||h(q)|| then approximates the
-distance of q to the manifold [data units], as ECoMaNN's networks do.
+respect to q at the demonstrations. Of the first-order constants, the l combinations whose Jacobian
+keeps its rank at every demonstration are kept (a mix of the third column and the third row loses
+rank at some yaw, and there the zero set branches off the manifold), whitened so that J J^T is
+about I on average: ||h(q)|| then approximates the distance of q to the manifold [data units], as
+ECoMaNN's networks do.
 
 The fit is a least-squares one (PCA), so the zero set passes through the middle of the noise.
 Points off the constraint (a tool lifted between two strokes, a slip) are set aside: the fit is
@@ -26,11 +28,13 @@ Everything is numpy; one fit of 2000 points with 12 features takes milliseconds.
 
 from __future__ import annotations
 
+import itertools
 import warnings
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 
 from .exceptions import InvalidData
 
@@ -54,6 +58,11 @@ CHECK_FLOOR = 1e-3
 """``off_constraint`` flags a point whose largest deviation along a first-order constant direction
 (in joint-space units) exceeds :data:`OUTLIER_MEDIANS` times this quantile of the inliers' (their
 noise), or this share of the motion's widest spread, whichever is larger."""
+AXIS_SHARE = 0.9
+"""A feature axis whose projection onto the constant directions has at least this length is a start of
+the choice of h's combinations (see :func:`_best_conditioned_combinations`)."""
+MAX_AXIS_STARTS = 1000
+"""At most this many l-subsets of those axes are tried as starts."""
 MIN_RANK_GAP = 10.0
 """l is where the sorted median singular values of the constant directions' Jacobians drop by at
 least this factor; a weaker drop means the data cannot tell l."""
@@ -295,9 +304,10 @@ def _fit_once(
     # direction that varies along the manifold crowd out a weaker one that is always there.
     left, _, _ = np.linalg.svd(jacobians, full_matrices=False)  # (N, m, min(m, d))
     images = left[:, :, :l]
-    mean_projector = np.einsum("nml,nkl->mk", images, images) / len(images)
-    _, combinations = np.linalg.eigh(mean_projector)
-    selection = constant @ combinations[:, ::-1][:, :l]  # (n, l)
+    # Feature axes nearly inside the first-order constant directions, in their coordinates (m, k).
+    axes = constant.T[:, np.linalg.norm(constant, axis=1) >= AXIS_SHARE]
+    axes = axes / np.linalg.norm(axes, axis=0)
+    selection = constant @ _best_conditioned_combinations(images, axes)  # (n, l)
     selected_jacobians = np.einsum("fl,nfd->nld", selection, feature_jacobians[inliers])
     metric = np.einsum("nld,nkd->lk", selected_jacobians, selected_jacobians) / len(selected_jacobians)
     eigenvalues, eigenvectors = np.linalg.eigh(metric)
@@ -307,6 +317,39 @@ def _fit_once(
     rates = np.sqrt(np.einsum("nkd,nkd->k", jacobians, jacobians) / len(jacobians))
     check_matrix = (constant / rates).T
     return AffineFit(matrix, offset, int(l), ~inliers, spreads, n_constant, rank_values, np.nan, True, "", check_matrix)
+
+
+def _best_conditioned_combinations(images: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """The l orthonormal combinations W (m, l) of the constants that stay in the Jacobians' images
+    ``images`` (N, m, l) at every sample: W maximises the mean over samples of log det(W^T P_i W),
+    P_i the projector onto image i, which a single sample where W turns away from its image (h's
+    Jacobian losing rank there, and its zero set branching off the manifold) drags to -inf.
+
+    The starts: the top eigenvectors of the mean projector (the combinations in the images on
+    average), and every l of the feature axes that lie (nearly) in the constant directions, ``axes``
+    (m, k) in their coordinates (a constraint in a world frame keeps single pose entries constant).
+    The best start is refined by scipy's L-BFGS."""
+    n_constants, l = images.shape[1:]
+    _, eigenvectors = np.linalg.eigh(np.einsum("nml,nkl->mk", images, images) / len(images))
+    starts = [eigenvectors[:, ::-1][:, :l]]
+    if l == n_constants:
+        return starts[0]
+    floor = np.finfo(float).tiny
+
+    def negative_mean_log_det(flat: np.ndarray) -> float:
+        combinations = np.linalg.qr(flat.reshape(n_constants, l))[0]
+        overlap = np.einsum("nml,mk->nlk", images, combinations)  # U_i^T W, (N, l, l)
+        determinants = np.linalg.det(overlap) ** 2  # det(W^T P_i W)
+        return -float(np.mean(np.log(np.maximum(determinants, floor))))
+
+    for subset in itertools.islice(itertools.combinations(range(axes.shape[1]), l), MAX_AXIS_STARTS):
+        chosen = axes[:, subset]
+        if np.linalg.matrix_rank(chosen, tol=1e-6) == l:
+            starts.append(np.linalg.qr(chosen)[0])
+    start = min(starts, key=lambda candidate: negative_mean_log_det(candidate.ravel()))
+    result = scipy.optimize.minimize(negative_mean_log_det, start.ravel(), method="L-BFGS-B")
+    best = result.x if result.fun < negative_mean_log_det(start.ravel()) else start.ravel()
+    return np.linalg.qr(best.reshape(n_constants, l))[0]
 
 
 def _constant_count(spreads: np.ndarray, min_gap: float = MIN_SPECTRAL_GAP) -> int:

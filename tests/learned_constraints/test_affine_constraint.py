@@ -154,3 +154,18 @@ def test_strokes_that_cannot_tell_l_ask_for_codim():
     # One demonstration, or l given: no question asked (l given: trained).
     forced = lc.ECoMaNN(codim=1, epochs=1, mining_rounds=0, refinement_iterations=0, progress=False)
     assert forced.fit(X[::4], demonstrations=groups[::4]).codim == 1
+
+
+def test_the_combinations_in_h_keep_their_rank_at_every_sample():
+    # Upright (orient): the rotation's third column and third row are both constant, four first-order
+    # constants for l = 2. Mixing column and row entries loses rank at some yaw, where the zero set of h
+    # branches off the manifold; the chosen combinations keep J well conditioned at every sample.
+    from problems.datasets import site_features
+
+    q, _ = generate_dataset("orient", 600, seed=0, progress=False)
+    features = site_features("orient")
+    values, jacobians = features.value_and_jacobian(q)
+    fit = fit_affine_constraint(values, jacobians, np.zeros(len(q), dtype=int))
+    assert fit.accepted and fit.codim == 2
+    smallest = np.linalg.svd(np.einsum("lf,nfd->nld", fit.matrix, jacobians), compute_uv=False)[:, -1]
+    assert smallest.min() > 0.3 * np.median(smallest)
