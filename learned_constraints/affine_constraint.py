@@ -55,9 +55,9 @@ FIRST_ORDER_SHARE = 1e-2
 of the largest are constant to second order and left out of h."""
 CHECK_QUANTILE = 0.99
 CHECK_FLOOR = 1e-3
-"""``off_constraint`` flags a point whose largest deviation along a first-order constant direction
-(in joint-space units) exceeds :data:`OUTLIER_MEDIANS` times this quantile of the inliers' (their
-noise), or this share of the motion's widest spread, whichever is larger."""
+"""``off_constraint`` flags a point whose deviation along a constant direction exceeds
+:data:`OUTLIER_MEDIANS` times this quantile of the inliers' deviations there (their noise), or this
+share of the features' RMS spread, whichever is larger."""
 AXIS_SHARE = 0.9
 """A feature axis whose projection onto the constant directions has at least this length is a start of
 the choice of h's combinations (see :func:`_best_conditioned_combinations`)."""
@@ -112,15 +112,17 @@ class AffineFit:
     accepted: bool
     reason: str
     check_matrix: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    check_tolerance: float = float("inf")
+    check_tolerance: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def off_constraint(self, features: np.ndarray) -> np.ndarray:
-        """Whether each point leaves one of the constant directions, even where h vanishes (a zero of
-        the l combinations in h away from the manifold): features phi (N, n) -> (N,) bool."""
+        """Whether each point leaves one of the constant directions (``check_matrix``, (m, n), unit
+        rows) by more than its ``check_tolerance`` (m,), even where h vanishes: a zero of the l
+        combinations in h away from the manifold, or the other solution of a constant that is so to
+        second order (an upright cup upside down). Features phi (N, n) -> (N,) bool."""
         if not self.check_matrix.size:
             return np.zeros(len(features), dtype=bool)
         deviations = np.abs((features - self.offset) @ self.check_matrix.T)
-        return deviations.max(axis=1) > self.check_tolerance
+        return (deviations > self.check_tolerance).any(axis=1)
 
     def to_json(self) -> dict:
         """This fit as JSON types, for a checkpoint (``set_aside`` as its count)."""
@@ -136,7 +138,7 @@ class AffineFit:
             "accepted": self.accepted,
             "reason": self.reason,
             "check_matrix": self.check_matrix.tolist(),
-            "check_tolerance": None if not np.isfinite(self.check_tolerance) else self.check_tolerance,
+            "check_tolerance": np.asarray(self.check_tolerance).tolist(),
         }
 
     @classmethod
@@ -156,7 +158,7 @@ class AffineFit:
             accepted=bool(data["accepted"]),
             reason=str(data["reason"]),
             check_matrix=np.asarray(data.get("check_matrix", []), dtype=np.float64).reshape(-1, n_features),
-            check_tolerance=float("inf") if data.get("check_tolerance") is None else float(data["check_tolerance"]),
+            check_tolerance=np.atleast_1d(np.asarray(data.get("check_tolerance", []), dtype=np.float64)),
         )
 
     def residuals(self, features: np.ndarray) -> np.ndarray:
@@ -204,9 +206,9 @@ def fit_affine_constraint(
             f"ones (at most {MAX_HELDOUT_RATIO:g} accepted)"
         )
         return _rejected(fit, set_aside, reason, heldout_ratio)
-    deviations = np.abs((features[inliers] - fit.offset) @ fit.check_matrix.T).max(axis=1)
-    noise = OUTLIER_MEDIANS * float(np.quantile(deviations, CHECK_QUANTILE))
-    tolerance = max(noise, CHECK_FLOOR * float(fit.feature_spreads[-1]))
+    deviations = np.abs((features[inliers] - fit.offset) @ fit.check_matrix.T)  # (N_inliers, m)
+    spread = float(np.sqrt(np.mean(np.var(features[inliers], axis=0))))
+    tolerance = np.maximum(OUTLIER_MEDIANS * np.quantile(deviations, CHECK_QUANTILE, axis=0), CHECK_FLOOR * spread)
     return replace(fit, set_aside=set_aside, heldout_ratio=heldout_ratio, check_tolerance=tolerance)
 
 
@@ -275,6 +277,7 @@ def _fit_once(
         )
         return AffineFit(empty, offset, 0, ~inliers, spreads, 0, np.zeros(0), np.nan, False, reason)
     constant = np.linalg.qr(directions[:, :n_constant])[0]  # (n, m), orthonormal (the eigenvectors are not)
+    check_matrix = constant.T  # every constant direction, first order or not: what off_constraint checks
     jacobians = np.einsum("fm,nfd->nmd", constant, feature_jacobians[inliers])  # (N, m, d)
     rank_values = np.median(np.linalg.svd(jacobians, compute_uv=False), axis=0)  # (min(m, d),)
     l = codim if codim is not None else _rank(rank_values)
@@ -313,9 +316,6 @@ def _fit_once(
     eigenvalues, eigenvectors = np.linalg.eigh(metric)
     whitening = eigenvectors @ np.diag(1.0 / np.sqrt(np.maximum(eigenvalues, np.finfo(float).tiny))) @ eigenvectors.T
     matrix = whitening @ selection.T  # (l, n)
-    # Every first-order constant, scaled to a unit root-mean-square rate: what off_constraint checks.
-    rates = np.sqrt(np.einsum("nkd,nkd->k", jacobians, jacobians) / len(jacobians))
-    check_matrix = (constant / rates).T
     return AffineFit(matrix, offset, int(l), ~inliers, spreads, n_constant, rank_values, np.nan, True, "", check_matrix)
 
 
