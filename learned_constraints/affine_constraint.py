@@ -213,17 +213,15 @@ def fit_affine_constraint(
 
 
 def _rejected(fit: AffineFit, set_aside: np.ndarray, reason: str, heldout_ratio: float = float("nan")) -> AffineFit:
-    return AffineFit(
-        matrix=fit.matrix,
-        offset=fit.offset,
-        codim=fit.codim,
+    """``fit`` not accepted, for ``reason``; a rejected fit checks nothing (no ``check_matrix``)."""
+    return replace(
+        fit,
         set_aside=set_aside,
-        feature_spreads=fit.feature_spreads,
-        n_constant=fit.n_constant,
-        rank_values=fit.rank_values,
         heldout_ratio=heldout_ratio,
         accepted=False,
         reason=reason,
+        check_matrix=np.zeros((0, 0)),
+        check_tolerance=np.zeros(0),
     )
 
 
@@ -251,7 +249,7 @@ def _fit_once(
     n_constant: int | None = None,
 ) -> AffineFit:
     """PCA of the inliers' features (or the ``start`` location and covariance), the constant
-    directions and the l combinations of them that the Jacobians show most consistently."""
+    directions and the l combinations of them whose Jacobian keeps its rank at every inlier."""
     n_features, ambient_dim = feature_jacobians.shape[1:]
     if start is None:
         offset = features[inliers].mean(axis=0)
@@ -280,10 +278,11 @@ def _fit_once(
     check_matrix = constant.T  # every constant direction, first order or not: what off_constraint checks
     jacobians = np.einsum("fm,nfd->nmd", constant, feature_jacobians[inliers])  # (N, m, d)
     rank_values = np.median(np.linalg.svd(jacobians, compute_uv=False), axis=0)  # (min(m, d),)
-    l = codim if codim is not None else _rank(rank_values)
-    if codim is not None and codim > _rank(rank_values):
+    rank = _rank(rank_values)
+    l = codim if codim is not None else rank
+    if codim is not None and codim > rank:
         reason = (
-            f"the directions the demonstrations keep constant make {_rank(rank_values)} constraints, fewer than "
+            f"the directions the demonstrations keep constant make {rank} constraints, fewer than "
             f"codim={codim} (median singular values of their Jacobians {_format(rank_values)})"
         )
         return AffineFit(empty, offset, 0, ~inliers, spreads, n_constant, rank_values, np.nan, False, reason)
@@ -301,10 +300,7 @@ def _fit_once(
     first_order = bases[:, energies >= FIRST_ORDER_SHARE * energies[-1]]
     constant = constant @ first_order
     jacobians = np.einsum("mk,nmd->nkd", first_order, jacobians)
-    # The l combinations of the first-order constants that lie most consistently in the image of the
-    # Jacobians (the changes of the constants that motions of q can make): the top eigenvectors of the
-    # mean projector onto those images. Weighting by the gradients' size instead would let a strong
-    # direction that varies along the manifold crowd out a weaker one that is always there.
+    # The images of the Jacobians: the changes of the constants that motions of q can make.
     left, _, _ = np.linalg.svd(jacobians, full_matrices=False)  # (N, m, min(m, d))
     images = left[:, :, :l]
     # Feature axes nearly inside the first-order constant directions, in their coordinates (m, k).

@@ -950,11 +950,17 @@ this share of the samples' neighbours come from their own demonstration: the nei
 span a stroke, a curve, whatever the manifold's dimension."""
 
 
+def _own_demonstration_share(pca: LocalPCA, groups: np.ndarray) -> float:
+    """The share of the samples' local-PCA neighbours that come from their own demonstration (0 with a
+    single demonstration: nothing to tell apart)."""
+    if len(np.unique(groups)) < 2:
+        return 0.0
+    return float(np.mean(groups[pca.neighbor_indices_] == groups[:, None]))
+
+
 def _check_codim_is_told(pca: LocalPCA, groups: np.ndarray) -> None:
     """Raise if local PCA's estimate of l rests on neighbourhoods along single demonstrations."""
-    if len(np.unique(groups)) < 2:
-        return
-    same = float(np.mean(groups[pca.neighbor_indices_] == groups[:, None]))
+    same = _own_demonstration_share(pca, groups)
     if same > SAME_STROKE_SHARE:
         scores = ", ".join(f"l={len(pca.gap_scores_) - m}: {score:.2f}" for m, score in enumerate(pca.gap_scores_))
         raise InvalidData(
@@ -972,11 +978,7 @@ def _check_affine_dimension(
     only where its neighbourhoods do not lie along single demonstrations (see :data:`SAME_STROKE_SHARE`)."""
     inliers = ~affine.set_aside
     pca = LocalPCA(n_neighbors=n_neighbors).fit(normalised[inliers])
-    kept_groups = groups[inliers]
-    if len(np.unique(kept_groups)) > 1:
-        if np.mean(kept_groups[pca.neighbor_indices_] == kept_groups[:, None]) > SAME_STROKE_SHARE:
-            return affine
-    if pca.codim_ <= affine.codim:
+    if _own_demonstration_share(pca, groups[inliers]) > SAME_STROKE_SHARE or pca.codim_ <= affine.codim:
         return affine
     reason = (
         f"the affine constraint makes l={affine.codim}, but local PCA sees the samples on a manifold of "

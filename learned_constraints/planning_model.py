@@ -316,8 +316,8 @@ class PlanningECoMaNN(_PlanningModel):
             return projected, converged
         starts = self._points(X)
         landed_distance = self.coverage.distance(projected)
-        far = (landed_distance > RETRY_REACH_SHARE * self.output_scale_) | self.leaves_constants(projected)
-        retry = np.flatnonzero(~converged | far)
+        leaving = self.leaves_constants(projected)
+        retry = np.flatnonzero(~converged | leaving | (landed_distance > RETRY_REACH_SHARE * self.output_scale_))
         if not retry.size:
             return projected, converged
         again, again_converged = super().project(
@@ -325,7 +325,7 @@ class PlanningECoMaNN(_PlanningModel):
         )
         nearer = again_converged & (~converged[retry] | (self.coverage.distance(again) < landed_distance[retry]))
         nearer &= ~self.leaves_constants(again)
-        converged[retry[self.leaves_constants(projected[retry]) & ~nearer]] = False
+        converged[retry[leaving[retry] & ~nearer]] = False
         projected[retry[nearer]] = again[nearer]
         converged[retry[nearer]] = True
         return projected, converged
