@@ -46,7 +46,7 @@ import torch
 import learned_constraints as lc
 from benchmarks.sphere_gap import BOUND, cached_learned_sphere, is_state_valid
 from learned_constraints.checkpoints import package_versions
-from learned_constraints.cpp_export import export_cpp
+from learned_constraints.export.cpp import export_cpp
 
 REPO = Path(__file__).resolve().parents[1]
 CPP_DIR = REPO / "tests" / "cpp"

@@ -6,7 +6,7 @@ of R wall times of the step ``J^T (J J^T + ridge I)^-1 h`` over the batch by
 
 * ``numpy``: :func:`learned_constraints.projection.gauss_newton_step` (batched);
 * ``numba loop``: a jitted loop over :func:`learned_constraints.min_norm_step.min_norm_step`;
-* ``torch``: :func:`learned_constraints.ecomann_losses.gauss_newton_steps` (float64, no gradient,
+* ``torch``: :func:`learned_constraints.ecomann.losses.gauss_newton_steps` (float64, no gradient,
   one thread);
 
 and the largest difference between the numba and numpy steps. Then, in fresh interpreters (median
@@ -66,7 +66,7 @@ def batch_times(n: int, l: int, d: int, repeats: int, rng: np.random.Generator) 
     """Best seconds of each backend on one random batch, and the numba-numpy difference."""
     import torch
 
-    from learned_constraints.ecomann_losses import gauss_newton_steps
+    from learned_constraints.ecomann.losses import gauss_newton_steps
 
     values, jacobians = rng.standard_normal((n, l)), rng.standard_normal((n, l, d))
     torch_values, torch_jacobians = torch.from_numpy(values), torch.from_numpy(jacobians)

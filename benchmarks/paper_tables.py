@@ -40,7 +40,7 @@ import learned_constraints as lc
 from learned_constraints.atomic_files import atomic_write
 from learned_constraints.checkpoints import package_versions
 from learned_constraints.evaluation import evaluate_projection
-from learned_constraints.vae_evaluation import evaluate_vae
+from learned_constraints.vae.evaluation import evaluate_vae
 from problems.datasets import dataset_info, generate_dataset, ground_truth_for
 
 

@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from benchmarks.results_page import add_write_options, write_section
-from learned_constraints.compiled_mlp import KERNEL_CACHE_VARIABLE
+from learned_constraints.constraint.compiled_mlp import KERNEL_CACHE_VARIABLE
 
 CASES = {
     "python itself": "pass",
@@ -75,7 +75,7 @@ BUILD_KERNELS = """
 import sys
 import time
 import numpy as np
-from learned_constraints import compiled_mlp
+from learned_constraints.constraint import compiled_mlp
 sizes = [int(size) for size in sys.argv[1].split(",") if size]
 widths = [7, *sizes, 2]
 rng = np.random.default_rng(0)

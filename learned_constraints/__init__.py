@@ -34,17 +34,16 @@ _LAZY_NAMES = {
     "VAE": "vae",
     "constrained_state_space": "constraint",
     "load": "checkpoints",
-    "load_for_planning": "planning_model",
+    "load_for_planning": "constraint",
 }
-"""Public names imported on first use (they need torch, or numba), and the module of this package
-that defines each."""
+"""Public names imported on first use (they need torch, or numba), and the module or sub-package of
+this package that exports each."""
 
 if TYPE_CHECKING:
     from .checkpoints import load
-    from .constraint import LearnedConstraint, constrained_state_space
+    from .constraint import LearnedConstraint, constrained_state_space, load_for_planning
     from .ecomann import ECoMaNN
     from .learned_manifold import LearnedManifold
-    from .planning_model import load_for_planning
     from .vae import VAE
 
 

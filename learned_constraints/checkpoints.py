@@ -24,7 +24,10 @@ from .exceptions import CheckpointError, unknown_name_error
 FORMAT = "learned-constraints-model"
 FORMAT_VERSION = 1
 
-MODEL_KINDS = {"ecomann": ("learned_constraints.ecomann", "ECoMaNN"), "vae": ("learned_constraints.vae", "VAE")}
+MODEL_KINDS = {
+    "ecomann": ("learned_constraints.ecomann", "ECoMaNN"),
+    "vae": ("learned_constraints.vae", "VAE"),
+}
 """Every model kind a checkpoint may hold: its ``meta["kind"]`` and the module and class that rebuild it
 (the class's ``checkpoint_kind`` and ``_from_checkpoint(meta, arrays)``). Listed here, not
 registered by the model modules, so that loading imports only the model it needs."""

@@ -2,14 +2,14 @@
 
 ``step = J^T (J J^T + ridge I)^-1 h`` moves x onto h = 0 to first order by the shortest step, with
 the ridge of :data:`learned_constraints.projection.RIDGE`. The compiled constraint kernels
-(:mod:`learned_constraints.compiled_mlp`), learned and analytic, call it. Kept beside the batched numpy step
+(:mod:`learned_constraints.constraint.compiled_mlp`), learned and analytic, call it. Kept beside the batched numpy step
 (:func:`learned_constraints.projection.gauss_newton_step`) because those callers run inside compiled
 code, one point at a time, where numpy's batched solve cannot be called; the torch step
-(:func:`learned_constraints.ecomann_losses.gauss_newton_steps`) is the differentiable one.
+(:func:`learned_constraints.ecomann.losses.gauss_newton_steps`) is the differentiable one.
 
 It is compiled with ``cache=True`` and take the ridge as an argument: numba freezes a
 global into the compiled code, and its cache of this file would not notice a change of a constant
-defined in another file. For the same reason :mod:`learned_constraints.compiled_mlp` keeps a digest of
+defined in another file. For the same reason :mod:`learned_constraints.constraint.compiled_mlp` keeps a digest of
 this file's source in the kernels it generates.
 """
 

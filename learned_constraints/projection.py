@@ -19,7 +19,7 @@ RIDGE = 1e-12
 """The ridge of every minimum-norm step ``J^T (J J^T + ridge I)^-1 h``, relative to the squared
 Frobenius norm of J: ``ridge = RIDGE ||J||_F^2 = RIDGE trace(J J^T)`` in float64. The numpy step
 (:func:`gauss_newton_step`), the numba one (:func:`~learned_constraints.min_norm_step.min_norm_step`),
-the torch one (:func:`~learned_constraints.ecomann_losses.gauss_newton_steps`) and the C++ export all
+the torch one (:func:`~learned_constraints.ecomann.losses.gauss_newton_steps`) and the C++ export all
 use it, so that J J^T stays invertible where the rows of J are (nearly) dependent. Defined here, in a
 module without numba, so that the numpy-only users of this module do not import numba."""
 

@@ -16,14 +16,14 @@ def constraints_with_model(problem: Problem, model) -> list[ob.Constraint]:
     Args:
         problem: The task.
         model: A fitted learned model (``lc.ECoMaNN``, ``lc.VAE``, ...) or a path to one, read with
-            :func:`~learned_constraints.planning_model.load_for_planning` (no torch).
+            :func:`~learned_constraints.constraint.planning_model.load_for_planning` (no torch).
 
     Raises:
         DimensionMismatch: The model's d or l differs from the learnable stage's manifold.
         InvalidOption: The problem has no learnable stage (a task file names each stage's constraint).
     """
-    from learned_constraints.constraint import LearnedConstraint
-    from learned_constraints.planning_model import load_for_planning
+    from learned_constraints.constraint.learned_constraint import LearnedConstraint
+    from learned_constraints.constraint.planning_model import load_for_planning
 
     if problem.learnable is None:
         raise InvalidOption(

@@ -3,7 +3,7 @@
 Each is ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))`` in the layout of
 :mod:`learned_constraints.kinematic_features` (per site: position, then the rotation row-major, 12
 entries), compiled into one-callback OMPL kernels by
-:func:`learned_constraints.compiled_mlp.feature_function_kernels`.
+:func:`learned_constraints.constraint.compiled_mlp.feature_function_kernels`.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from learned_constraints.compiled_mlp import NOT_CONVERGED, OK, ConstraintKernels, feature_function_kernels
+from learned_constraints.constraint.compiled_mlp import NOT_CONVERGED, OK, ConstraintKernels, feature_function_kernels
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints.projection import project_points
@@ -68,7 +68,7 @@ class RobotManifold(AnalyticManifold):
     the same h as a numba function of the site poses with its parameters. OMPL's callbacks
     (``function``, ``jacobian`` and ``project``, Newton in one call) run that function through
     the compiled kernels of a learned constraint
-    (:func:`~learned_constraints.compiled_mlp.feature_function_kernels`), built on the first call
+    (:func:`~learned_constraints.constraint.compiled_mlp.feature_function_kernels`), built on the first call
     and cached on disk across processes.
 
     Args:
@@ -115,7 +115,7 @@ class RobotManifold(AnalyticManifold):
     def project(self, x: np.ndarray) -> bool:
         """OMPL's projection, whole in one callback: Newton steps ``x -= J^+ h`` until ||h|| <= tolerance
         (OMPL's tolerance and iteration limit; a step that does not reduce ||h|| is halved, see
-        :class:`~learned_constraints.compiled_mlp.ConstraintKernels`)."""
+        :class:`~learned_constraints.constraint.compiled_mlp.ConstraintKernels`)."""
         status = self.kernels.project(
             x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
         )

@@ -25,7 +25,7 @@ type, an unknown joint or body, an endpoint of the wrong length, outside the joi
 collision, a model of another dimension, a missing file) raises one of the project's errors with a
 message that says what to change.
 
-The stages' models are read with :func:`~learned_constraints.planning_model.load_for_planning`
+The stages' models are read with :func:`~learned_constraints.constraint.planning_model.load_for_planning`
 (numpy and numba, no torch); each stage's ``LearnedConstraint.model.path`` is its model file.
 """
 
@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from learned_constraints.constraint import LearnedConstraint
+from learned_constraints.constraint.learned_constraint import LearnedConstraint
+from learned_constraints.constraint.planning_model import load_for_planning
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
-from learned_constraints.planning_model import load_for_planning
 
 from .problem import Problem
 from .user_robot import Attachment, UserRobot

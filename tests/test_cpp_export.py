@@ -1,4 +1,4 @@
-"""Tests of ``learned-constraints export --format cpp`` (learned_constraints/cpp_export.py).
+"""Tests of ``learned-constraints export --format cpp`` (learned_constraints/export/cpp.py).
 
 The exported header is compiled against the system OMPL (Debian's libompl-dev) into
 tests/cpp/plan_sphere.cpp, which evaluates the constraint and plans on a learned sphere; the
@@ -21,7 +21,7 @@ import pytest
 import torch
 
 import learned_constraints as lc
-from learned_constraints.cpp_export import export_cpp
+from learned_constraints.export.cpp import export_cpp
 from learned_constraints_cli.cli import main
 
 REPO = Path(__file__).resolve().parents[1]

@@ -25,9 +25,9 @@ FORKSERVER_PRELOAD = [
     "planners",
     "problems.registry",
     "problems.hourglass",
-    "learned_constraints.constraint",
-    "learned_constraints.ecomann",
-    "learned_constraints.vae",
+    "learned_constraints.constraint.learned_constraint",
+    "learned_constraints.ecomann.estimator",
+    "learned_constraints.vae.estimator",
 ]
 """Modules the fork server imports once (importing OMPL does not start its random numbers)."""
 

@@ -18,10 +18,10 @@ import torch
 
 import learned_constraints
 from learned_constraints.data_files import data_hash
-from learned_constraints.ecomann import ECoMaNN
+from learned_constraints.ecomann.estimator import ECoMaNN
 from learned_constraints.exceptions import InvalidOption
 from learned_constraints.kinematic_features import KinematicFeatures
-from learned_constraints.vae import PRESETS, VAE
+from learned_constraints.vae.estimator import PRESETS, VAE
 from problems.datasets import generate_dataset, site_features
 from problems.registry import get_problem
 

@@ -16,7 +16,7 @@ from learned_constraints.checkpoints import load
 from learned_constraints.data_files import read_points
 from learned_constraints.evaluation import evaluate_projection
 from learned_constraints.exceptions import UnknownName
-from learned_constraints.vae_evaluation import evaluate_vae
+from learned_constraints.vae.evaluation import evaluate_vae
 from problems.datasets import ground_truth_for
 
 

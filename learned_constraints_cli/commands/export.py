@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from learned_constraints.checkpoints import load
-from learned_constraints.cpp_export import export_cpp
+from learned_constraints.export.cpp import export_cpp
 
 FORMATS = ("cpp",)
 

@@ -15,11 +15,11 @@ from pathlib import Path
 
 from learned_constraints.atomic_files import check_writable_destination
 from learned_constraints.demonstration_files import read_demonstrations
-from learned_constraints.ecomann import ECoMaNN
+from learned_constraints.ecomann.estimator import ECoMaNN
 from learned_constraints.exceptions import InvalidOption, unknown_name_error
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints.training import DEVICES
-from learned_constraints.vae import VAE
+from learned_constraints.vae.estimator import VAE
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks.results_page import write_section
-from learned_constraints.compiled_mlp import KERNEL_CACHE_VARIABLE
+from learned_constraints.constraint.compiled_mlp import KERNEL_CACHE_VARIABLE
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -5,7 +5,7 @@ import pytest
 
 import learned_constraints as lc
 from learned_constraints import InvalidData
-from learned_constraints.affine_constraint import fit_affine_constraint
+from learned_constraints.ecomann.affine_fit import fit_affine_constraint
 from learned_constraints.kinematic_features import KinematicFeatures
 from problems.datasets import generate_dataset
 from problems.robots import load_model

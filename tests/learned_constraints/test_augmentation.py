@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from learned_constraints import InvalidOption
-from learned_constraints.augmentation import augment, far_field_points, offset_coefficients
+from learned_constraints.ecomann.augmentation import augment, far_field_points, offset_coefficients
 
 
 def sphere_with_normals(n, seed=0):

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-from learned_constraints import DimensionMismatch, InvalidData, compiled_mlp
-from learned_constraints.compiled_mlp import (
+from learned_constraints import DimensionMismatch, InvalidData
+from learned_constraints.constraint import compiled_mlp
+from learned_constraints.constraint.compiled_mlp import (
     KERNEL_CACHE_VARIABLE,
     NONFINITE_INPUT,
     NOT_CONVERGED,
@@ -165,7 +166,7 @@ def test_bad_layers_raise(layers, error, match):
 
 _CACHE_PROBE = """
 import numpy as np
-from learned_constraints.compiled_mlp import mlp_kernels
+from learned_constraints.constraint.compiled_mlp import mlp_kernels
 rng = np.random.default_rng(7)
 layers = [(rng.standard_normal((6, 3)), rng.standard_normal(6)), (rng.standard_normal((1, 6)), rng.standard_normal(1))]
 evaluator, kernels = mlp_kernels(layers)

@@ -10,8 +10,8 @@ import pytest
 import torch
 
 import learned_constraints as lc
-import learned_constraints.constraint as constraint_module
-from learned_constraints.compiled_mlp import mlp_kernels
+import learned_constraints.constraint.learned_constraint as constraint_module
+from learned_constraints.constraint.compiled_mlp import mlp_kernels
 from learned_constraints.networks import TanhMLP
 from planners.constraint_stack import StackedConstraint
 from problems.analytic import Plane

@@ -11,7 +11,7 @@ import torch
 
 import learned_constraints as lc
 from learned_constraints import CheckpointError, InvalidData, InvalidOption, NotFitted
-from learned_constraints.ecomann_losses import ECoMaNNLossWeights, mlp_value_and_jacobian
+from learned_constraints.ecomann.losses import ECoMaNNLossWeights, mlp_value_and_jacobian
 from learned_constraints.learned_manifold import LearnedManifold
 from learned_constraints.networks import TanhMLP
 from problems.analytic import Sphere
@@ -202,8 +202,8 @@ def cap_model():
 def test_landings_far_from_the_data_are_projected_again_from_nearer_the_data(cap_model):
     from scipy.spatial import cKDTree
 
+    from learned_constraints.constraint.planning_model import RETRY_REACH_SHARE
     from learned_constraints.learned_manifold import LearnedManifold
-    from learned_constraints.planning_model import RETRY_REACH_SHARE
 
     model, X = cap_model
     np.testing.assert_array_equal(model.samples_, X)
@@ -289,8 +289,7 @@ def test_mining_rounds_add_a_third_of_the_epochs_until_no_spurious_zeros_are_fou
 
 
 def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_manifold_the_samples():
-    from learned_constraints import ecomann_losses
-    from learned_constraints.ecomann_losses import ecomann_loss
+    from learned_constraints.ecomann.losses import LANDING_STEPS, ecomann_loss
 
     torch.manual_seed(1)
     network = TanhMLP(3, [8], 2)
@@ -326,7 +325,7 @@ def test_far_landing_term_measures_where_the_gauss_newton_steps_land_and_on_mani
         partial(mlp_value_and_jacobian, network), batch, slots, 2.0, 1e-3, weights, exactly_on_a_sample
     )[1]
     assert float(terms["far_landing"].detach()) == 0.0
-    assert len(visited) == ecomann_losses.LANDING_STEPS
+    assert len(visited) == LANDING_STEPS
     values, jacobians = mlp_value_and_jacobian(network, far_points[0])
     first = far_points[0] - torch.stack([torch.linalg.pinv(J) @ h for h, J in zip(values, jacobians)])
     assert torch.allclose(visited[0], first, atol=1e-9)  # the first landing is one Gauss-Newton step

@@ -8,7 +8,7 @@ import pytest
 
 import learned_constraints as lc
 from learned_constraints import DimensionMismatch
-from learned_constraints.ecomann import FEATURE_LEVELS
+from learned_constraints.ecomann.estimator import FEATURE_LEVELS
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints_cli.cli import main
 from problems.datasets import generate_dataset

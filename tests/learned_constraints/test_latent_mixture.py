@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import learned_constraints as lc
-from learned_constraints.latent_mixture import LatentMixture
+from learned_constraints.vae.latent_mixture import LatentMixture
 
 
 def two_clusters(n, seed=0):

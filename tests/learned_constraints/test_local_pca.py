@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from learned_constraints import InvalidData, InvalidOption
-from learned_constraints.local_pca import LocalPCA, default_n_neighbors
+from learned_constraints.ecomann.local_pca import LocalPCA, default_n_neighbors
 
 
 def sphere_points(n, seed=0):
@@ -82,8 +82,8 @@ def test_bad_input_is_refused(X, options, error, match):
 
 def test_normals_from_features_are_exact_for_a_constraint_linear_in_them():
     """arm6's hand axis upright (orient): the axis' x and y are two features; their normals come out exact."""
+    from learned_constraints.ecomann.local_pca import feature_normal_bases
     from learned_constraints.kinematic_features import KinematicFeatures
-    from learned_constraints.local_pca import feature_normal_bases
     from problems.datasets import generate_dataset
     from problems.robots import load_model
 

@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from learned_constraints.local_pca import LocalPCA
+from learned_constraints.ecomann.local_pca import LocalPCA
 
 
 def _noisy_sphere(seed: int, n: int = 400) -> np.ndarray:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from learned_constraints.local_pca import LocalPCA
-from learned_constraints.normal_alignment import (
+from learned_constraints.ecomann.local_pca import LocalPCA
+from learned_constraints.ecomann.normal_alignment import (
     align_normal_bases,
     align_to_feature_directions,
     alignment_agreement,

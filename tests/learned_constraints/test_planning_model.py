@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 import learned_constraints as lc
-from learned_constraints import CheckpointError, vae
-from learned_constraints.kinematic_features import KinematicFeatures
-from learned_constraints.planning_model import (
+from learned_constraints import CheckpointError
+from learned_constraints.constraint.planning_model import (
     VAE_EVALUATOR_CONSTANTS,
     PlanningECoMaNN,
     PlanningVAE,
 )
+from learned_constraints.kinematic_features import KinematicFeatures
+from learned_constraints.vae import estimator as vae
 from problems.datasets import generate_dataset
 from problems.robots import load_model
 

@@ -8,7 +8,7 @@ import torch
 from scipy.optimize import least_squares
 
 import learned_constraints as lc
-from learned_constraints.vae import PRESETS
+from learned_constraints.vae.estimator import PRESETS
 from problems.analytic import Sphere
 
 torch.set_num_threads(1)

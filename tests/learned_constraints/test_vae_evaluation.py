@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import learned_constraints as lc
-from learned_constraints.vae_evaluation import coverage_of, evaluate_vae
+from learned_constraints.vae.evaluation import coverage_of, evaluate_vae
 from problems.analytic import Sphere
 from problems.inequalities import WithinBall
 

@@ -13,7 +13,7 @@ import ompl.base as ob
 import pytest
 
 import learned_constraints as lc
-from learned_constraints.zero_set_refinement import refine_zero_set
+from learned_constraints.ecomann.zero_set_refinement import refine_zero_set
 from problems.ompl_sphere_demo import solve_sphere_demo
 
 

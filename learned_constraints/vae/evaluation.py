@@ -17,10 +17,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .evaluation import GroundTruth
-from .exceptions import InvalidOption
-from .vae import VAE
-from .validation import check_samples
+from ..evaluation import GroundTruth
+from ..exceptions import InvalidOption
+from ..validation import check_samples
+from .estimator import VAE
 
 
 @dataclass(frozen=True)

@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .checkpoints import MODEL_KINDS, read_checkpoint
-from .data_coverage import DataCoverage
-from .data_files import data_hash
-from .exceptions import CheckpointError, InvalidOption
-from .projection import project_with_options
-from .validation import check_samples
+from ..checkpoints import MODEL_KINDS, read_checkpoint
+from ..data_coverage import DataCoverage
+from ..data_files import data_hash
+from ..exceptions import CheckpointError, InvalidOption
+from ..projection import project_with_options
+from ..validation import check_samples
 
 Layers = list[tuple[np.ndarray, np.ndarray]]
 
@@ -171,7 +171,7 @@ class PlanningECoMaNN(_PlanningModel):
         samples_: The training samples, shape (N, d), or ``None`` for a model saved without them.
         coverage: Distances to ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`),
             or ``None``.
-        affine_fit_: The :class:`~learned_constraints.affine_constraint.AffineFit` ECoMaNN tried,
+        affine_fit_: The :class:`~learned_constraints.constraint.affine.AffineFit` ECoMaNN tried,
             or ``None``.
     """
 
@@ -193,7 +193,7 @@ class PlanningECoMaNN(_PlanningModel):
         layers = _numbered_layers(arrays, "layer{index}_{part}")
         features = feature_offset = feature_scale = None
         if meta.get("features") is not None:
-            from .kinematic_features import KinematicFeatures  # mujoco: only for models on site poses
+            from ..kinematic_features import KinematicFeatures  # mujoco: only for models on site poses
 
             prefix = FEATURE_ARRAY_PREFIX
             feature_arrays = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
@@ -215,7 +215,7 @@ class PlanningECoMaNN(_PlanningModel):
                 raise ValueError("the stored training samples do not match the data hash")
         affine_fit = None
         if meta.get("affine_fit") is not None:
-            from .affine_constraint import AffineFit
+            from .affine import AffineFit
 
             affine_fit = AffineFit.from_json(meta["affine_fit"])
         return cls(
@@ -359,7 +359,7 @@ class PlanningECoMaNN(_PlanningModel):
     def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
         """Whether each point of X (N, d) leaves a direction the demonstrations keep constant, where an
         affine h vanishes away from the manifold (see
-        :meth:`~learned_constraints.affine_constraint.AffineFit.off_constraint`), shape (N,) bool; all
+        :meth:`~learned_constraints.constraint.affine.AffineFit.off_constraint`), shape (N,) bool; all
         ``False`` for a network."""
         points = self._points(X)
         if len(self.layers) != 1 or self.affine_fit_ is None:
@@ -376,7 +376,7 @@ class PlanningVAE(_PlanningModel):
     Attributes:
         ambient_dim, codim, path, domain_: As :class:`PlanningECoMaNN`'s.
         evaluator_arguments: The keyword arguments of
-            :func:`~learned_constraints.vae_compiled.build_vae_evaluator`.
+            :func:`~learned_constraints.constraint.compiled_vae.build_vae_evaluator`.
     """
 
     evaluator_arguments: dict | None = None
@@ -410,7 +410,7 @@ class PlanningVAE(_PlanningModel):
     def compiled_evaluator(self):
         """The numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` of ``VAE.compiled_evaluator``, built once."""
         if self._evaluator is None:
-            from .vae_compiled import build_vae_evaluator
+            from .compiled_vae import build_vae_evaluator
 
             object.__setattr__(self, "_evaluator", build_vae_evaluator(**self.evaluator_arguments))
         return self._evaluator

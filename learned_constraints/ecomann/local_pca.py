@@ -21,8 +21,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .exceptions import InvalidData, InvalidOption
-from .validation import check_samples
+from ..exceptions import InvalidData, InvalidOption
+from ..validation import check_samples
 
 # Directions whose spread (standard deviation) in a neighbourhood is below 1 % of the largest are
 # flat at the data's resolution: their variances are raised to this floor before taking log-gaps, so

@@ -49,9 +49,9 @@ from dataclasses import asdict, dataclass
 
 import torch
 
-from .exceptions import InvalidOption
-from .networks import TanhMLP
-from .projection import FLOAT32_RIDGE, RIDGE
+from ..exceptions import InvalidOption
+from ..networks import TanhMLP
+from ..projection import FLOAT32_RIDGE, RIDGE
 
 _TINY = 1e-12
 

@@ -3,7 +3,7 @@
 ``export_cpp(model, out_dir)`` writes ``out_dir/<ClassName>.h`` and ``out_dir/README.md``. The
 header bakes the network's weights in (printed with ``repr(float)``, so every weight parses back
 to the same double) and needs only OMPL (>= 1.4) and Eigen 3, C++14. It evaluates the same
-mathematics as the Python fast path (:mod:`learned_constraints.compiled_mlp`)::
+mathematics as the Python fast path (:mod:`learned_constraints.constraint.compiled_mlp`)::
 
     h(q) = W_n tanh(... tanh(W_1 q + b_1) ...) + b_n                  shape (l,)
     J(q) = W_n D_{n-1} W_{n-1} ... D_1 W_1,  D_k = diag(1 - a_k^2)    shape (l, d)
@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic_files import atomic_write
-from .compiled_mlp import check_mlp_layers
-from .exceptions import DimensionMismatch, InvalidOption
-from .projection import RIDGE
+from ..atomic_files import atomic_write
+from ..constraint.compiled_mlp import check_mlp_layers
+from ..exceptions import DimensionMismatch, InvalidOption
+from ..projection import RIDGE
 
 README_NAME = "README.md"
 DEFAULT_CLASS_NAME = "LearnedConstraint"

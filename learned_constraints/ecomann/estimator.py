@@ -28,19 +28,19 @@ import numpy.typing as npt
 import torch
 from scipy.spatial import cKDTree
 
-from .affine_constraint import AffineFit, fit_affine_constraint
+from ..constraint.planning_model import FEATURE_ARRAY_PREFIX, NEAR_DATA_SPACINGS, PlanningECoMaNN
+from ..data_files import data_hash
+from ..exceptions import DimensionMismatch, InvalidData, InvalidOption
+from ..kinematic_features import KinematicFeatures
+from ..learned_manifold import EVALUATION_CHUNK, LearnedManifold
+from ..networks import TanhMLP
+from ..training import TrainingOptions, resolve_device, train_module
+from ..validation import check_demonstration_labels, check_samples
+from .affine_fit import AffineFit, fit_affine_constraint
 from .augmentation import AugmentedData, augment, far_field_points, nearest_sample_offsets
-from .data_files import data_hash
-from .ecomann_losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
-from .exceptions import DimensionMismatch, InvalidData, InvalidOption
-from .kinematic_features import KinematicFeatures
-from .learned_manifold import EVALUATION_CHUNK, LearnedManifold
 from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
-from .networks import TanhMLP
+from .losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
 from .normal_alignment import align_normal_bases, align_to_feature_directions
-from .planning_model import FEATURE_ARRAY_PREFIX, NEAR_DATA_SPACINGS, PlanningECoMaNN
-from .training import TrainingOptions, resolve_device, train_module
-from .validation import check_demonstration_labels, check_samples
 from .zero_set_refinement import RefinementReport, refine_zero_set
 
 AUGMENTATION_REACH = 1.0
@@ -64,7 +64,7 @@ MINING_STOP_SHARE = 0.01
 FEATURE_EPSILON_SHARE = 0.225
 """With ``features`` the default epsilon is this share of the tangent spread, so that the
 :data:`FEATURE_LEVELS` levels reach 0.9 of it. Their normals are exact (see
-:func:`~learned_constraints.local_pca.feature_normal_bases`), so the labelled copies can hug the
+:func:`~learned_constraints.ecomann.local_pca.feature_normal_bases`), so the labelled copies can hug the
 manifold; local PCA's noisy normals need the wider reach. ``python -m benchmarks.feature_inputs``
 trains with it and measures what the features gain (docs/results.md)."""
 FEATURE_LEVELS = 4
@@ -94,7 +94,7 @@ class ECoMaNN(LearnedManifold):
             with ``features`` for d > 3, and the authors' (36, 24, 18, 10) otherwise (see
             :func:`default_hidden_sizes`).
         n_neighbors: K for local PCA; ``None``: ``max(10, 2 d)`` (see
-            :func:`~learned_constraints.local_pca.default_n_neighbors`).
+            :func:`~learned_constraints.ecomann.local_pca.default_n_neighbors`).
         epsilon: Step between augmentation levels [data units]; ``None``: the RMS local tangent
             spread of the data (sqrt of the mean tangent eigenvalue), 0.225 of it with
             ``features`` (:data:`FEATURE_EPSILON_SHARE`).
@@ -118,7 +118,7 @@ class ECoMaNN(LearnedManifold):
             projections. 0 turns mining off; there is none with ``features``.
         refinement_iterations: At most this many float64 Gauss-Newton iterations after training,
             which move the zero set onto the samples while keeping the levels around it (see
-            :mod:`~learned_constraints.zero_set_refinement`); 0 leaves the trained network as it is.
+            :mod:`~learned_constraints.ecomann.zero_set_refinement`); 0 leaves the trained network as it is.
         features: What the network sees of q: ``None``, q itself; or a robot's
             :class:`~learned_constraints.kinematic_features.KinematicFeatures`, the poses of named
             sites (forward kinematics, stored in the checkpoint). A constraint on a site's pose
@@ -155,7 +155,7 @@ class ECoMaNN(LearnedManifold):
         hidden_sizes_: The hidden widths used (``hidden_sizes`` or the default for d).
         mined_points_: Spurious zeros found per mining round, list of ints.
         refinement_: What the zero-set refinement did (a
-            :class:`~learned_constraints.zero_set_refinement.RefinementReport`), ``None`` without one.
+            :class:`~learned_constraints.ecomann.zero_set_refinement.RefinementReport`), ``None`` without one.
         history_: Per-epoch losses, list of dicts (``train_loss``, ``validation_loss``, terms).
         best_epoch_: The epoch kept (0-based).
         training_seconds_: Wall time of ``fit`` [s].
@@ -165,7 +165,7 @@ class ECoMaNN(LearnedManifold):
         n_demonstrations_: Their number (1 without ``demonstrations``).
         set_aside_: The samples set aside as off the constraint, shape (N,) bool (only the affine
             fit sets samples aside).
-        affine_fit_: The affine fit tried (an :class:`~learned_constraints.affine_constraint.AffineFit`:
+        affine_fit_: The affine fit tried (an :class:`~learned_constraints.constraint.affine.AffineFit`:
             whether it was accepted and why not), ``None`` if none was tried.
         n_features_in_: d (scikit-learn's name).
         samples_: The training samples, shape (N, d) [data units]; ``project`` retries landings
@@ -303,7 +303,7 @@ class ECoMaNN(LearnedManifold):
 
         With ``hidden_sizes=None`` (the default) the simplest h that explains the data is tried
         first: an affine function of the network's inputs (the site-pose features, or q), fitted by
-        :func:`~learned_constraints.affine_constraint.fit_affine_constraint` with the points off the
+        :func:`~learned_constraints.ecomann.affine_fit.fit_affine_constraint` with the points off the
         constraint set aside, and kept only if held-out whole demonstrations satisfy it as well as
         the fitted ones (``hidden_sizes=()`` asks for it alone). Otherwise the network is trained as
         described in the module docstring.
@@ -661,7 +661,7 @@ class ECoMaNN(LearnedManifold):
     ) -> tuple[np.ndarray, np.ndarray]:
         """Project points onto the learned manifold, keeping to where the data taught h: what a
         planner's projections do (:meth:`PlanningECoMaNN.project
-        <learned_constraints.planning_model.PlanningECoMaNN.project>`, on this model's weights).
+        <learned_constraints.constraint.planning_model.PlanningECoMaNN.project>`, on this model's weights).
 
         Args:
             X: Start points, shape (N, d).
@@ -674,20 +674,20 @@ class ECoMaNN(LearnedManifold):
         return self._planning_view().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
 
     def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
-        """:meth:`PlanningECoMaNN.retry_starts <learned_constraints.planning_model.PlanningECoMaNN.retry_starts>`:
+        """:meth:`~learned_constraints.constraint.planning_model.PlanningECoMaNN.retry_starts`:
         where a failed or far projection from X (N, d) starts again, shape (N, d)."""
         self._check_fitted()
         return self._planning_view().retry_starts(X)
 
     def near_data(self, X: npt.ArrayLike) -> np.ndarray:
-        """:meth:`PlanningECoMaNN.near_data <learned_constraints.planning_model.PlanningECoMaNN.near_data>`:
+        """:meth:`PlanningECoMaNN.near_data <learned_constraints.constraint.planning_model.PlanningECoMaNN.near_data>`:
         whether each point of X (N, d) lies where the model was taught, shape (N,) bool."""
         self._check_fitted()
         return self._planning_view().near_data(X)
 
     def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
         """:meth:`PlanningECoMaNN.leaves_constants
-        <learned_constraints.planning_model.PlanningECoMaNN.leaves_constants>`: whether each point of X
+        <learned_constraints.constraint.planning_model.PlanningECoMaNN.leaves_constants>`: whether each point of X
         (N, d) leaves a direction the demonstrations keep constant (affine h only), shape (N,) bool."""
         self._check_fitted()
         return self._planning_view().leaves_constants(X)

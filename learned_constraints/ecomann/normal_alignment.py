@@ -37,7 +37,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
-from .exceptions import InvalidData
+from ..exceptions import InvalidData
 
 
 def spanning_tree_parents(neighbor_indices: np.ndarray, neighbor_distances: np.ndarray) -> np.ndarray:

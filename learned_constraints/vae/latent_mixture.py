@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import InvalidOption
+from ..exceptions import InvalidOption
 
 COMPONENT_CANDIDATES = (1, 4, 16, 64, 256)
 """Numbers of components tried when none is given; only those with at least

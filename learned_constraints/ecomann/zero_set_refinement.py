@@ -30,9 +30,9 @@ import torch
 from torch.func import functional_call, jacrev, vmap
 from tqdm.auto import tqdm
 
-from .ecomann_losses import gauss_newton_steps, mlp_value_and_jacobian
-from .networks import TanhMLP
-from .training import single_thread
+from ..networks import TanhMLP
+from ..training import single_thread
+from .losses import gauss_newton_steps, mlp_value_and_jacobian
 
 ANCHORS = 500
 """Anchors in the refinement, at a seeded subset of the refined samples."""

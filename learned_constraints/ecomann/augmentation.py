@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .exceptions import InvalidOption
+from ..exceptions import InvalidOption
 
 FAR_FIELD_MARGIN = 0.1
 """Far-field points fill the data's bounding box widened by this fraction of its extent per side."""

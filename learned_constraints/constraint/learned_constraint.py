@@ -37,11 +37,11 @@ import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
 
+from ..exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
+from ..min_norm_step import min_norm_step
+from ..projection import RIDGE
 from . import compiled_mlp
 from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
-from .exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
-from .min_norm_step import min_norm_step
-from .projection import RIDGE
 
 EVALUATIONS = ("compiled", "autograd")
 """How ``function``/``jacobian``/``project`` evaluate the model."""
@@ -51,7 +51,7 @@ SPACE_KINDS = ("projected", "atlas", "tangent_bundle")
 
 
 class _AutogradKernels:
-    """The callbacks of :class:`ConstraintKernels <learned_constraints.compiled_mlp.ConstraintKernels>`
+    """The callbacks of :class:`ConstraintKernels <learned_constraints.constraint.compiled_mlp.ConstraintKernels>`
     with the model's torch path (``model.value_and_jacobian``) and the same status codes."""
 
     def __init__(self, model, ambient_dim: int, codim: int) -> None:
@@ -387,7 +387,7 @@ class LearnedConstraint(ob.Constraint):
             coverage = getattr(self.model, "coverage", None)
             samples = getattr(self.model, "samples_", None)
             if coverage is None and samples is not None and len(samples) >= 2:
-                from .data_coverage import DataCoverage
+                from ..data_coverage import DataCoverage
 
                 coverage = DataCoverage(samples)
             if coverage is None:

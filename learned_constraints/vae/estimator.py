@@ -20,14 +20,14 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from .data_files import data_hash
-from .exceptions import InvalidData, InvalidOption, unknown_name_error
+from ..constraint.compiled_vae import build_vae_evaluator
+from ..data_files import data_hash
+from ..exceptions import InvalidData, InvalidOption, unknown_name_error
+from ..learned_manifold import LearnedManifold
+from ..networks import TanhMLP
+from ..training import TrainingOptions, train_module
+from ..validation import check_demonstration_labels, check_samples
 from .latent_mixture import LatentMixture, check_component_count
-from .learned_manifold import LearnedManifold
-from .networks import TanhMLP
-from .training import TrainingOptions, train_module
-from .vae_compiled import build_vae_evaluator
-from .validation import check_demonstration_labels, check_samples
 
 PAPER_BETA = 0.25
 """The paper's KL weight (with its fixed decoder variance)."""
@@ -191,7 +191,7 @@ class VAE(LearnedManifold):
     keeps sharpening where a fixed weight would let the KL term blur it. With
     ``latent_prior="standard"`` :meth:`sample` decodes draws of N(0, I); with ``"mixture"`` (the
     default) it decodes draws of a Gaussian mixture fitted after training to the encoder means of
-    the data (:class:`~learned_constraints.latent_mixture.LatentMixture`), so that the draws come
+    the data (:class:`~learned_constraints.vae.latent_mixture.LatentMixture`), so that the draws come
     from where the codes are, not from the holes between them. Each decoded draw then makes
     ``round_trips`` encoder-decoder round trips, x <- D(E(x)): the sample is still a decoded latent
     point, but its latent z is replaced by E(D(z)), which lies on the set of codes the encoder
