@@ -3,8 +3,9 @@
 OMPL's RRT* and RRTConnect grow towards states drawn from a ``GoalSampleableRegion``; this one
 draws from a pool of points sampled in advance on M_i ∩ M_{i+1} (on M_{i+1} alone after a free
 stage): random points in the bounds (pulled towards a learned constraint's data, where its zeros
-are trusted), projected onto the constraints at once without leaving the bounds, kept if valid in
-both stages' free space. So every reached goal lies exactly on the manifolds.
+are trusted), projected onto the constraints at once without leaving the bounds, kept if they stay
+near every learned constraint's data and are valid in both stages' free space. So every reached goal
+lies exactly on the manifolds.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ def sample_intersection(
     rng: np.random.Generator,
     max_rounds: int = 20,
 ) -> np.ndarray:
-    """Valid points on every one of ``constraints`` at once.
+    """Valid points on every one of ``constraints`` at once, near the data of every learned one.
 
     Args:
         constraints: E.g. those of M_i and M_{i+1}.
@@ -54,8 +55,11 @@ def sample_intersection(
         # 3 % of a learned round inside, 36 % analytic), a bounded one 90 %. The active set piles
         # some on a limit; those are dropped, as a free projection rarely ends there.
         X, converged = stack.project_points(X, bounds=(lower, upper))
-        inside = converged & np.all(((X > lower) & (X < upper)) | (lower == upper), axis=1)
-        for x in X[inside]:
+        usable = converged & np.all(((X > lower) & (X < upper)) | (lower == upper), axis=1)
+        for constraint in constraints:
+            if hasattr(constraint, "near_data"):
+                usable[usable] &= constraint.near_data(X[usable])
+        for x in X[usable]:
             if is_valid(x):
                 found.append(x)
                 count += 1

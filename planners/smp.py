@@ -402,7 +402,7 @@ class SequentialManifoldPlanner:
             return None
         # The stage's free space from this start checks the target, the motion and its points.
         here, there = problem.validity[index](start), problem.validity[index + 1]()
-        valid = _near_every_data(constraints, target) and here.is_valid(target) and there.is_valid(target)
+        valid = _near_every_data(constraints, target[None])[0] and here.is_valid(target) and there.is_valid(target)
         if valid:
             si = self._space(index)
             si.setStateValidityChecker(here)
@@ -479,7 +479,7 @@ class SequentialManifoldPlanner:
             constraints,
             problem.lower,
             problem.upper,
-            lambda x: _near_every_data(constraints, x) and here.is_valid(x) and there.is_valid(x),
+            lambda x: here.is_valid(x) and there.is_valid(x),
             self.options.n_goal_samples,
             self.rng,
         )
@@ -554,7 +554,7 @@ class SequentialManifoldPlanner:
             problem.lower,
             problem.upper,
             lambda i, x: (
-                _near_every_data(self.constraints[i : i + 2], x)
+                _near_every_data(self.constraints[i : i + 2], x[None])[0]
                 and transition_checkers[i][0].is_valid(x)
                 and transition_checkers[i][1].is_valid(x)
             ),
@@ -644,11 +644,15 @@ class SequentialManifoldPlanner:
         )
 
 
-def _near_every_data(constraints, x: np.ndarray) -> bool:
-    """Whether x (d,) lies near the training data of every learned constraint among ``constraints``
-    (None and analytic ones ask nothing): a learned constraint's zeros far from its data may be
-    spurious, so no transition point is drawn or slid there."""
-    return all(c.near_data(x) for c in constraints if c is not None and hasattr(c, "near_data"))
+def _near_every_data(constraints, X: np.ndarray) -> np.ndarray:
+    """Whether each point of X (N, d) lies near the training data of every learned constraint among
+    ``constraints`` (None and analytic ones ask nothing), shape (N,) bool: a learned constraint's
+    zeros far from its data may be spurious, so no transition point is drawn or slid there."""
+    near = np.ones(len(X), dtype=bool)
+    for constraint in constraints:
+        if constraint is not None and hasattr(constraint, "near_data"):
+            near &= constraint.near_data(X)
+    return near
 
 
 def plan(

@@ -366,12 +366,13 @@ class LearnedConstraint(ob.Constraint):
             self._raise(NONFINITE_OUTPUT, X[row], None)
         return values, jacobians
 
-    def near_data(self, x: np.ndarray) -> bool:
-        """Whether x (d,) lies where the model was taught (the model's ``near_data``; ``True`` for
-        a model without it). A planner should not pick goals elsewhere: a learned h far from its
-        data may have spurious zeros."""
+    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
+        """Whether each point of X (N, d) lies where the model was taught (the model's ``near_data``;
+        all ``True`` for a model without it), shape (N,) bool. A planner should not pick goals
+        elsewhere: a learned h far from its data may have spurious zeros."""
+        X = np.asarray(X, dtype=np.float64)
         near = getattr(self.model, "near_data", None)
-        return True if near is None else bool(near(np.asarray(x, dtype=np.float64)[None])[0])
+        return np.ones(len(X), dtype=bool) if near is None else np.asarray(near(X), dtype=bool)
 
     def toward_data(self, X: np.ndarray) -> np.ndarray:
         """Starts X (N, d) pulled towards the model's training data (its ``retry_starts``; X itself for

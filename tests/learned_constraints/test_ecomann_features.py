@@ -134,6 +134,6 @@ def test_train_with_a_robot_from_the_command_line(plane_data, tmp_path, capsys):
 
 def test_the_constraint_knows_where_its_data_are(model, plane_data):
     constraint = lc.LearnedConstraint(model)
-    assert all(constraint.near_data(q) for q in plane_data[:50])
+    assert constraint.near_data(plane_data[:50]).all()
     far = plane_data[0] + np.array([0.0, 3.0, -3.0])  # far outside the demonstrated joint box
-    assert not constraint.near_data(far)
+    assert not constraint.near_data(far[None]).any()

@@ -20,7 +20,7 @@ def _usable_share(constraint, starts):
     """The share of starts whose bounded projection lands inside the box and near the data."""
     X, converged = StackedConstraint([constraint]).project_points(starts, bounds=(LOWER, UPPER))
     usable = converged & np.all((X > LOWER) & (X < UPPER), axis=1)
-    return sum(constraint.near_data(x) for x in X[usable]) / len(starts)
+    return constraint.near_data(X[usable]).sum() / len(starts)
 
 
 def test_starts_pulled_toward_the_data_land_near_it_more_often(cap):
@@ -31,7 +31,8 @@ def test_starts_pulled_toward_the_data_land_near_it_more_often(cap):
 
 
 def test_a_pool_lies_on_the_learned_constraint_near_its_data(cap):
-    pool = sample_intersection([cap], LOWER, UPPER, cap.near_data, 50, np.random.default_rng(2))
+    pool = sample_intersection([cap], LOWER, UPPER, lambda x: True, 50, np.random.default_rng(2))
     assert pool.shape == (50, 3)
+    assert cap.near_data(pool).all()
     assert np.abs(cap.h(pool)).max() < 1e-6
     assert ((pool > LOWER) & (pool < UPPER)).all()

@@ -196,9 +196,9 @@ class _SphereTaughtOnABand(Sphere):
 
     BAND = (120.0, 160.0)  # degrees
 
-    def near_data(self, x: np.ndarray) -> bool:  # one point (d,), as LearnedConstraint.near_data
-        azimuth = np.degrees(np.arctan2(x[1], x[0]))
-        return bool(self.BAND[0] <= azimuth <= self.BAND[1])
+    def near_data(self, X: np.ndarray) -> np.ndarray:  # points (N, d) -> (N,), as LearnedConstraint.near_data
+        azimuth = np.degrees(np.arctan2(X[:, 1], X[:, 0]))
+        return (self.BAND[0] <= azimuth) & (azimuth <= self.BAND[1])
 
 
 def test_transitions_are_drawn_and_slid_only_near_a_learned_constraints_data():
@@ -207,4 +207,4 @@ def test_transitions_are_drawn_and_slid_only_near_a_learned_constraints_data():
     result = plan(problem, SMPOptions(seed=3), [problem.manifolds[0], sphere, problem.manifolds[2]])
     assert result.solved
     junctions = np.array([result.path[result.stage_index == i][-1] for i in range(problem.n_stages - 1)])
-    assert all(sphere.near_data(x) for x in junctions), np.degrees(np.arctan2(junctions[:, 1], junctions[:, 0]))
+    assert sphere.near_data(junctions).all(), np.degrees(np.arctan2(junctions[:, 1], junctions[:, 0]))
