@@ -33,6 +33,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
@@ -221,7 +222,10 @@ class LearnedConstraint(ob.Constraint):
         self._cache_J = np.zeros((codim, ambient_dim))
         self._lower = np.full(ambient_dim, -np.inf)
         self._upper = np.full(ambient_dim, np.inf)
-        self._retry_start = getattr(model, "retry_starts", None)
+        self._retry_starts = getattr(model, "retry_starts", None)
+        self._retry_start = getattr(model, "retry_start", None)  # one state: spares the batch's checks
+        if self._retry_start is None and self._retry_starts is not None:
+            self._retry_start = lambda x: self._retry_starts(x[None])[0]
         self._coverage = None
 
     def set_bounds(self, lower: npt.ArrayLike, upper: npt.ArrayLike) -> None:
@@ -292,7 +296,7 @@ class LearnedConstraint(ob.Constraint):
         if start is None or (status == OK and self._inside(x)):
             return status == OK
         first = x.copy()
-        x[:] = self._retry_start(start[None])[0]
+        x[:] = self._retry_start(start)
         if self._project_once(x) == OK and self._inside(x):
             return True
         x[:] = first
@@ -307,7 +311,7 @@ class LearnedConstraint(ob.Constraint):
         return status
 
     def _inside(self, x: np.ndarray) -> bool:
-        return bool((x >= self._lower).all() and (x <= self._upper).all())
+        return _within_bounds(x, self._lower, self._upper)
 
     def _raise(self, status: int, x, out) -> None:
         values = np.asarray(x, dtype=np.float64).ravel().tolist()
@@ -377,7 +381,7 @@ class LearnedConstraint(ob.Constraint):
     def toward_data(self, X: np.ndarray) -> np.ndarray:
         """Starts X (N, d) pulled towards the model's training data (its ``retry_starts``; X itself for
         a model without), for projections meant to land where the model was taught, shape (N, d)."""
-        return X if self._retry_start is None else self._retry_start(np.asarray(X, dtype=np.float64))
+        return X if self._retry_starts is None else self._retry_starts(np.asarray(X, dtype=np.float64))
 
     def distance_to_data(self, x: npt.ArrayLike) -> tuple[float, float] | None:
         """How far x (d,) lies from the model's training samples, in joint space: ``(distance to the
@@ -416,6 +420,15 @@ class LearnedConstraint(ob.Constraint):
             f"LearnedConstraint({type(self.model).__name__}, d={self.ambient_dim}, l={self.codim}, "
             f"evaluation={self.evaluation!r}, project_override={self.project_override})"
         )
+
+
+@numba.njit(cache=True, nogil=True)
+def _within_bounds(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Whether lower <= x <= upper, all shape (d,), for one OMPL state (a numpy reduction costs more)."""
+    for i in range(x.shape[0]):
+        if not lower[i] <= x[i] <= upper[i]:
+            return False
+    return True
 
 
 def constrained_state_space(

@@ -673,6 +673,12 @@ class ECoMaNN(LearnedManifold):
         self._check_fitted()
         return self._planning_view().project(X, tol=tol, max_iter=max_iter, bounds=bounds)
 
+    def retry_start(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`~learned_constraints.constraint.planning_model.PlanningECoMaNN.retry_start`: where a
+        failed projection from x (d,) starts again, shape (d,)."""
+        self._check_fitted()
+        return self._planning_view().retry_start(x)
+
     def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
         """:meth:`~learned_constraints.constraint.planning_model.PlanningECoMaNN.retry_starts`:
         where a failed or far projection from X (N, d) starts again, shape (N, d)."""

@@ -83,6 +83,10 @@ def test_the_planning_model_gives_the_estimators_numbers(saved, name):
         np.testing.assert_array_equal(light.near_data(X), estimator.near_data(X))
         np.testing.assert_array_equal(light.leaves_constants(X), estimator.leaves_constants(X))
         np.testing.assert_allclose(light.retry_starts(X), estimator.retry_starts(X), rtol=0, atol=1e-12)
+        far = X[:5] + 3.0  # pulled in, as the batch pulls them
+        one_by_one = np.array([light.retry_start(np.ascontiguousarray(x)) for x in far])
+        np.testing.assert_allclose(one_by_one, light.retry_starts(far), rtol=0, atol=1e-12)
+        assert not np.allclose(one_by_one, far)
         for (weight, bias), (light_weight, light_bias) in zip(estimator.mlp_layers(), light.mlp_layers()):
             np.testing.assert_array_equal(light_weight, weight)
             np.testing.assert_array_equal(light_bias, bias)
