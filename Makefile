@@ -1,12 +1,13 @@
-# Two entry points, each doing all of its own set-up on a fresh machine:
+# Entry points, each doing all of its own set-up on a fresh machine:
 #   make demo   learn a manifold from samples and plan on it (writes PNGs to demo/)
 #   make test   run the test suite
+#   make docs   build the API reference from the docstrings (HTML in docs/_build/html)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup cpp-deps demo test clean
+.PHONY: setup cpp-deps demo test docs clean
 
 setup: $(STAMP) cpp-deps
 
@@ -15,7 +16,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	# The CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build.
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e '.[test,example]'
+	$(PY) -m pip install --quiet -e '.[test,example,docs]'
 	touch $(STAMP)
 
 # What tests/test_cpp_export.py compiles with: g++, OMPL and Eigen (scripts/install_cpp_deps.sh) and
@@ -34,10 +35,14 @@ cpp-deps:
 demo: $(STAMP)
 	$(PY) -m learned_constraints_cli.demo --out demo
 
+# Warnings are errors (-W), references to missing objects too (-n): tests/test_docs.py builds it so.
+docs: $(STAMP)
+	$(PY) -m sphinx -n -W --keep-going -q -b html docs/api docs/_build/html
+
 test: setup
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 	$(PY) -m pytest -q -n auto --dist loadfile
 
 clean:
-	rm -rf $(VENV) demo
+	rm -rf $(VENV) demo docs/_build

@@ -128,7 +128,7 @@ def evaluate_projection(
         threshold: Success when ||h_true|| < threshold at the projection.
         tol: Projection tolerance on ||learned h||.
         max_iter: Projection iteration limit.
-        bounds: The box the projection keeps to, as in :meth:`LearnedManifold.project`
+        bounds: The box the projection keeps to, as in :meth:`.LearnedManifold.project`
             (default: the training data's).
 
     Returns:

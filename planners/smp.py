@@ -279,7 +279,7 @@ class _StopWhenConverged:
 
 
 class SequentialManifoldPlanner:
-    """Plans a :class:`Problem` stage by stage with OMPL.
+    """Plans a :class:`~problems.problem.Problem` stage by stage with OMPL.
 
     Args:
         problem: The task.

@@ -130,7 +130,7 @@ def ground_truth_for(meta: dict[str, Any]):
         meta: A dataset's metadata (at least ``name``; parameters default to the generator's).
 
     Returns:
-        An object with ``h(X)`` (N, d) -> (N, l): an :class:`~problems.analytic.AnalyticManifold` for
+        An object with ``h(X)`` (N, d) -> (N, l): an :class:`~problems.analytic.base.AnalyticManifold` for
         equality datasets, an :class:`~problems.inequalities.Inequality` (h = violation, zero inside)
         for inequality datasets.
 

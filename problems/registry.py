@@ -1,4 +1,4 @@
-"""Named planning problems: ``get_problem("hourglass")`` builds a fresh :class:`Problem`.
+"""Named planning problems: ``get_problem("hourglass")`` builds a fresh :class:`~problems.problem.Problem`.
 
 The built-in problems are listed here by the module and function that build them, and a module is
 imported only when one of its problems is asked for (the robot problems import numba kernels,

@@ -2,7 +2,7 @@
 
 Rendering needs an OpenGL context without a display. MuJoCo picks its backend once, when it is
 first imported, from ``MUJOCO_GL``; where that is unset and there is no display, rendering here
-switches to EGL itself (:func:`_ensure_headless_context`), so no module sets the variable on import.
+switches to EGL itself (``_ensure_headless_context``), so no module sets the variable on import.
 Mesa's software EGL renders on the CPU, so every frame is slow there.
 """
 

@@ -1,6 +1,6 @@
 """Constraints on a robot's end effector, computed by MuJoCo forward kinematics.
 
-Each equality constraint is an :class:`~problems.analytic.AnalyticManifold` (an
+Each equality constraint is an :class:`~problems.analytic.base.AnalyticManifold` (an
 ``ompl.base.Constraint`` with ``function``/``jacobian``/``project`` for one state, and batched
 ``h(X)`` / ``jacobians(X)``). The batches come from MuJoCo (Jacobians from ``mj_jacSite``); OMPL's
 one-state callbacks from compiled kernels of the same h on the sites' poses. ``tests/problems``
@@ -61,10 +61,10 @@ def upright_jacobian(z: np.ndarray, z_jacobian: np.ndarray) -> np.ndarray:
 
 
 class RobotManifold(AnalyticManifold):
-    """Base class: h from the poses of the sites of a :class:`Kinematics`.
+    """Base class: h from the poses of the sites of a :class:`~problems.robots.Kinematics`.
 
     Subclasses implement ``_values(kin)`` -> (N, l) and ``_jacobians(kin)`` -> (N, l, d) from a
-    :class:`SiteKinematics` (batches, by MuJoCo: the ground truth), and ``_feature_function()``,
+    :class:`~problems.robots.SiteKinematics` (batches, by MuJoCo: the ground truth), and ``_feature_function()``,
     the same h as a numba function of the site poses with its parameters. OMPL's callbacks
     (``function``, ``jacobian`` and ``project``, Newton in one call) run that function through
     the compiled kernels of a learned constraint

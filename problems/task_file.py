@@ -1,4 +1,4 @@
-"""Task files: a user's robot, start, goal and stages in TOML, read into a :class:`Problem`.
+"""Task files: a user's robot, start, goal and stages in TOML, read into a :class:`~problems.problem.Problem`.
 
 ::
 

@@ -17,7 +17,7 @@ What counts as a collision (:class:`UserValidityChecker`):
   body connected to it through unplanned joints only (fingers on slide joints of a gripper, fixed at
   the base configuration, belong to the hand's group). Its contacts with the scene geoms it touches
   at rest (its support) are allowed down to the penetration they have at rest plus
-  :data:`SUPPORT_TOLERANCE`, so lifting it off is fine and pushing it through is not; any other
+  ``SUPPORT_TOLERANCE``, so lifting it off is fine and pushing it through is not; any other
   contact of it is a collision.
 - The attached body's pose relative to its carrier is the one it has at ``grasp`` (the
   configuration where the stage begins) with the body at rest (its pose in the base configuration).

@@ -1,11 +1,16 @@
-"""The README and docs/: short enough to read, every relative link resolves, nothing points outside.
+"""The README and docs/: short enough to read, every relative link resolves, nothing points outside;
+the API reference builds from the docstrings.
 
-Pure file reading, no imports of the project: relative links (and images) in README.md and
-docs/**/*.md must name files or folders of the repository, and a link's ``#anchor`` into a
-Markdown file must name one of its headings (GitHub's slugs).
+Relative links (and images) in README.md and docs/**/*.md must name files or folders of the
+repository, and a link's ``#anchor`` into a Markdown file must name one of its headings (GitHub's
+slugs). The API reference (docs/api, ``make docs``) covers every public module and builds with
+Sphinx under ``-n -W``: a docstring that references a missing object, or is not valid
+reStructuredText, fails.
 """
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 from urllib.parse import unquote
 
@@ -17,6 +22,10 @@ MAX_README_LINES = 160
 PAGES = [README, *sorted((REPO / "docs").rglob("*.md"))]
 FORBIDDEN = ("INTERFACE.md", "../shared")
 """Files outside the repository that no page may mention."""
+API_SOURCE = REPO / "docs" / "api"
+DOCUMENTED_PACKAGES = ("learned_constraints", "problems", "planners")
+"""The import packages the API reference covers, every public module of each."""
+AUTOMODULE = re.compile(r"^\.\. automodule:: (\S+)", re.MULTILINE)
 
 LINK = re.compile(r"!?\[[^\]]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")
 """Inline Markdown links and images: ``[text](target)``, ``![alt](target "title")``."""
@@ -94,3 +103,35 @@ def test_nothing_points_outside_the_repository(page):
     text = page.read_text(encoding="utf-8")
     found = [name for name in FORBIDDEN if name in text]
     assert not found, f"{_name(page)} mentions {found}, which is outside the repository"
+
+
+def _public_modules() -> set[str]:
+    """Dotted names of the documented packages' modules and sub-packages, private ones left out."""
+    names = set()
+    for package in DOCUMENTED_PACKAGES:
+        for path in (REPO / package).rglob("*.py"):
+            parts = path.relative_to(REPO).with_suffix("").parts
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            if not any(part.startswith("_") for part in parts):
+                names.add(".".join(parts))
+    return names
+
+
+def test_the_api_reference_covers_every_public_module():
+    pages = sorted(API_SOURCE.glob("*.rst"))
+    documented = {name for page in pages for name in AUTOMODULE.findall(page.read_text(encoding="utf-8"))}
+    missing, stale = sorted(_public_modules() - documented), sorted(documented - _public_modules())
+    assert not missing, f"Modules without a page in docs/api: {missing}. Add an automodule to its package's page."
+    assert not stale, f"docs/api documents modules that do not exist: {stale}."
+
+
+def test_the_api_reference_builds_without_broken_references(tmp_path):
+    """Sphinx as ``make docs`` runs it: every warning (a missing reference target, bad markup) fails."""
+    command = [sys.executable, "-m", "sphinx", "-n", "-W", "--keep-going", "-q", "-b", "html"]
+    command += ["-d", str(tmp_path / "doctrees"), str(API_SOURCE), str(tmp_path / "html")]
+    built = subprocess.run(command, cwd=REPO, capture_output=True, text=True)
+    if "No module named sphinx" in built.stderr:
+        pytest.fail("Sphinx is not installed: pip install -e '.[docs]' (make setup installs it).")
+    assert built.returncode == 0, f"The API reference does not build cleanly:\n{built.stderr}"
+    assert (tmp_path / "html" / "ecomann.html").is_file()

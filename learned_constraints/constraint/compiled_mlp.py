@@ -4,7 +4,7 @@ OMPL calls a constraint about 10^5 times per solve, one point at a time, so the 
 what matters (``benchmarks/constraint_speed.py`` measures it). This module turns the layers of a tanh MLP
 (tanh on the hidden layers, linear output) into a jitted ``evaluate(x, h_out, J_out)`` computing
 h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
-such evaluator into the kernels a :class:`~learned_constraints.LearnedConstraint` calls:
+such evaluator into the kernels a :class:`~learned_constraints.constraint.learned_constraint.LearnedConstraint` calls:
 ``function`` and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of
 the preceding ``function`` call), ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
 call, and ``evaluate_many`` for batches. A constraint known in closed form on a robot's site poses

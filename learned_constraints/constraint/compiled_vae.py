@@ -2,7 +2,7 @@
 
 It runs the same steps as ``VAE._h_torch`` (encoder mean, shrunk and backtracked Gauss-Newton
 to the foot point, normal-space residual) in plain loops, and returns the Jacobian that torch autograd gives
-for that function (the foot point held constant; see :class:`~learned_constraints.VAE`). The
+for that function (the foot point held constant; see :class:`~learned_constraints.vae.estimator.VAE`). The
 weights are packed into flat arrays that the returned closure freezes as constants; the kernel
 itself is compiled once per process (and cached on disk), only the small closure per model.
 """
@@ -205,7 +205,7 @@ def build_vae_evaluator(
         max_step: Largest latent step.
         tolerance: A foot-point step this small ends the iteration.
         halvings: Most halvings of a step that does not reduce ||x - D(z)||.
-        radius: Latent points stay in the ball |z| <= radius.
+        radius: Latent points stay in the ball ``|z| <= radius``.
         small_step: Steps shorter than this skip the decrease test.
     """
     encoder_params, encoder_table = _pack(encoder)

@@ -183,8 +183,8 @@ class LearnedConstraint(ob.Constraint):
         NotFitted: The model is not fitted.
         InvalidData, DimensionMismatch: Broken layers from ``mlp_layers()``.
 
-    Callbacks raise :class:`InvalidData` for a state with NaN or inf (and for a model returning
-    NaN), and :class:`DimensionMismatch` for a state of the wrong size; inside ``solve`` the
+    Callbacks raise :class:`.InvalidData` for a state with NaN or inf (and for a model returning
+    NaN), and :class:`.DimensionMismatch` for a state of the wrong size; inside ``solve`` the
     exception propagates out of it.
     """
 
@@ -403,7 +403,7 @@ class LearnedConstraint(ob.Constraint):
         return None if path is None else str(path)
 
     def check_ambient_dim(self, ambient_dim: int) -> None:
-        """Raise :class:`DimensionMismatch` unless a state space of dimension ``ambient_dim`` fits."""
+        """Raise :class:`.DimensionMismatch` unless a state space of dimension ``ambient_dim`` fits."""
         if int(ambient_dim) != self.ambient_dim:
             raise DimensionMismatch(
                 f"Model was trained with d={self.ambient_dim} but the state space has d={int(ambient_dim)}. "

@@ -300,7 +300,7 @@ class PlanningECoMaNN(_PlanningModel):
     ) -> tuple[np.ndarray, np.ndarray]:
         """Project points onto the learned manifold, keeping to where the data taught h.
 
-        First Gauss-Newton (:meth:`_PlanningModel.project`, same arguments, same box). A landing
+        First Gauss-Newton (``_PlanningModel.project``, same arguments, same box). A landing
         farther than :data:`RETRY_REACH_SHARE` of the augmentation reach (``output_scale_``) from
         every training sample, a landing that leaves a direction the demonstrations keep constant
         (:meth:`leaves_constants`), or a projection that did not converge, lies where h is an

@@ -61,7 +61,7 @@ CHECK_FLOOR = 1e-3
 share of the features' RMS spread, whichever is larger."""
 AXIS_SHARE = 0.9
 """A feature axis whose projection onto the constant directions has at least this length is a start of
-the choice of h's combinations (see :func:`_best_conditioned_combinations`)."""
+the choice of h's combinations (see ``_best_conditioned_combinations``)."""
 MAX_AXIS_STARTS = 1000
 """At most this many l-subsets of those axes are tried as starts."""
 MIN_RANK_GAP = 10.0
@@ -77,6 +77,7 @@ N_FOLDS = 5
 """Folds of the held-out check (fewer with fewer demonstrations)."""
 MAX_TRIMMING_ROUNDS = 10
 ROBUST_START_POINTS = 600
+"""Most points, evenly spread, that the robust first fit (:data:`ROBUST_SUPPORT`) estimates from."""
 ROBUST_SUPPORT = 0.75
 """The first fit's location and covariance are the minimum covariance determinant estimate of this
 share of (at most :data:`ROBUST_START_POINTS` of) the points: up to a quarter may be outliers."""

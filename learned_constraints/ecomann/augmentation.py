@@ -22,7 +22,7 @@ dimensions (Handover: d = 8, 2002 samples) most of the bounding box is outside t
 each sample also carries a few points drawn uniformly in the (slightly widened) bounding box,
 labelled with their offset from the nearest sample: its norm over-estimates the distance to the
 manifold by at most the sampling gap (see the ``far_field`` and ``far_landing``
-terms of :mod:`.ecomann_losses`). The authors have no such term.
+terms of :mod:`~learned_constraints.ecomann.losses`). The authors have no such term.
 
 The arrays are laid out source-major, shape (N, P, ...) with P = 1 + n_levels * n_directions
 slots per sample (slot 0 is the sample itself), so a mini-batch of sources carries every siamese

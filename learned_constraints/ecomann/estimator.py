@@ -4,12 +4,12 @@
 PCA), orients the normal frames consistently (spanning-tree Procrustes alignment), augments the
 data with labelled off-manifold points along the normals (plus far-field points over the
 bounding box), and trains a tanh MLP h with the norm-level, Jacobian-alignment and siamese losses
-(see :mod:`.ecomann_losses`), selecting the epoch by validation loss. Then it mines spurious
+(see :mod:`~learned_constraints.ecomann.losses`), selecting the epoch by validation loss. Then it mines spurious
 zeros: random box points are projected with the model, those that end far from the data become
 far-field points, and training goes on (a few rounds, until hardly any are found). Last, float64
 Gauss-Newton iterations move the zero set onto the samples (:mod:`.zero_set_refinement`). The result
 behaves as a learned constraint: ``h``, ``jacobian``, ``project``, ``save`` (from
-:class:`LearnedManifold`) and ``mlp_layers`` for compiled evaluation.
+:class:`.LearnedManifold`) and ``mlp_layers`` for compiled evaluation.
 
 h is trained in normalised coordinates and rescaled to data units, so ||h(q)|| approximates the
 distance of q to the manifold [data units] near the data.
@@ -138,8 +138,8 @@ class ECoMaNN(LearnedManifold):
             is a float64 CPU network either way: its checkpoint and its planning do not depend on it.
         seed: Seeds initialisation, augmentation, split and batch order.
 
-    Attributes (after ``fit``):
-        network_: The trained :class:`TanhMLP` on normalised inputs (normalised q, or normalised
+    Attributes:
+        network_: The trained :class:`.TanhMLP` on normalised inputs (normalised q, or normalised
             features with ``features``).
         features_: ``features`` (or ``None``).
         feature_offset_, feature_scale_: The features' normalisation, as ``input_offset_`` and
@@ -665,7 +665,7 @@ class ECoMaNN(LearnedManifold):
 
         Args:
             X: Start points, shape (N, d).
-            tol, max_iter, bounds: As in :meth:`LearnedManifold.project`.
+            tol, max_iter, bounds: As in :meth:`.LearnedManifold.project`.
 
         Returns:
             ``(X_projected (N, d), converged (N,) bool)``.
@@ -702,7 +702,7 @@ class ECoMaNN(LearnedManifold):
         """h and its Jacobian, forward mode through the network: one pass for all l rows of J.
 
         X: (N, d) -> ((N, l), (N, l, d)). Agrees with the autograd Jacobian of
-        :meth:`LearnedManifold.value_and_jacobian` to rounding, at a fraction of its cost (which
+        :meth:`.LearnedManifold.value_and_jacobian` to rounding, at a fraction of its cost (which
         takes l backward passes).
         """
         X = self._points(X)

@@ -58,7 +58,7 @@ class LocalPCA:
             :func:`default_n_neighbors` (``max(10, 2 d)``).
         codim: l, the number of constraints. ``None``: estimated from the eigenvalue gaps.
 
-    Attributes (after ``fit``):
+    Attributes:
         n_neighbors_: K used.
         codim_: l used (given or estimated).
         tangent_dim_: d - l.

@@ -143,7 +143,7 @@ def align_normal_bases(
 
 
 FACING = 0.5
-"""|cos| between the bridge and both normals above which two l = 1 pieces count as facing."""
+"""``|cos|`` between the bridge and both normals above which two l = 1 pieces count as facing."""
 
 
 def _orient_pieces(points: np.ndarray, aligned: np.ndarray, parents: np.ndarray) -> None:

@@ -10,7 +10,7 @@ mathematics as the Python fast path (:mod:`learned_constraints.constraint.compil
 
 with a_k the k-th hidden activation, and a ``project`` override running OMPL's Newton iteration
 with one network evaluation per step. Any model with ``mlp_layers()``, ``ambient_dim`` and
-``codim`` (an ECoMaNN) can be exported; other kinds (the VAE) raise :class:`InvalidOption`.
+``codim`` (an ECoMaNN) can be exported; other kinds (the VAE) raise :class:`.InvalidOption`.
 """
 
 from __future__ import annotations

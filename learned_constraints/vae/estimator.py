@@ -105,12 +105,12 @@ class _Scalar(torch.nn.Module):
 
 
 def latent_radius(latent_dim: int) -> float:
-    """The decoded manifold is D of the ball |z| <= sqrt(m) + 4 (the prior's support, in practice)."""
+    """The decoded manifold is D of the ball ``|z| <= sqrt(m) + 4`` (the prior's support, in practice)."""
     return float(np.sqrt(latent_dim) + 4.0)
 
 
 MAX_LATENT_STEP = 1.0
-"""Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
+"""Gauss-Newton steps are shrunk smoothly, ``step / sqrt(1 + |step|^2 / MAX^2)``, to at most this."""
 DEFAULT_AVERAGE_DECAY = 0.999
 """Per-step decay of the parameter average that is validated and kept (a horizon of about
 1 / (1 - decay) = 1000 steps). Chosen by measurement; see the commit history."""
@@ -152,12 +152,12 @@ class VAE(LearnedManifold):
     and E(q) the encoder mean. For a configuration q:
 
     1. Foot point z*(q): Gauss-Newton on ||q - D(z)||^2 from z = E(q), with steps
-       s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to s / sqrt(1 + |s|^2) (at most
+       s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to ``s / sqrt(1 + |s|^2)`` (at most
        one prior standard deviation) and, unless shorter than 1e-6, halved (up to 8 times) until
        they reduce ||q - D(z)||
-       and stay in the ball |z| <= sqrt(m) + 4 (the decoded manifold is D of that ball: far from
+       and stay in the ball ``|z| <= sqrt(m) + 4`` (the decoded manifold is D of that ball: far from
        the data the closest point would otherwise drift to infinity along a saturated decoder);
-       it stops when |s| <= 1e-11, when no halving helps, or after ``refinement_steps`` steps.
+       it stops when ``|s| <= 1e-11``, when no halving helps, or after ``refinement_steps`` steps.
        Its fixed points satisfy the closest-point condition J^T r = 0; near the decoded manifold
        it converges quadratically to the closest decoded point, so an imperfect encoder
        (E(D(z)) != z) leaves no residual.
@@ -186,7 +186,7 @@ class VAE(LearnedManifold):
     beta times the KL divergence averaged over the m latent dimensions. With ``"learned"`` (the
     default) the decoder is a Gaussian N(D(z), gamma I) whose variance gamma is trained with the
     weights (the "calibrated decoder" of Rybkin et al., ICML 2021), and the loss is the negative
-    ELBO per point: sum over d of (|x - D(z)|^2 / gamma + log gamma) / 2 plus beta times the KL
+    ELBO per point: sum over d of ``(|x - D(z)|^2 / gamma + log gamma) / 2`` plus beta times the KL
     divergence summed over m. The variance shrinks with the reconstruction error, so the fit
     keeps sharpening where a fixed weight would let the KL term blur it. With
     ``latent_prior="standard"`` :meth:`sample` decodes draws of N(0, I); with ``"mixture"`` (the
@@ -198,14 +198,14 @@ class VAE(LearnedManifold):
     gives the data, where the decoder was trained (a mixture component spreads into the latent
     directions the codes do not fill). With ``sample_in_box`` (the default) a sample outside the
     training data's bounding box (``domain_``: for a robot, beyond the joint ranges it was shown)
-    is replaced by a new draw, as :meth:`project` keeps to that box. The parameters kept are an
+    is replaced by a new draw, as :meth:`.LearnedManifold.project` keeps to that box. The parameters kept are an
     exponential moving average of the iterates (``average_decay``), validated each epoch.
     ``python -m benchmarks.paper_tables`` measures the generated samples' ground-truth error with
     these defaults.
 
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
-    constraint methods raise :class:`InvalidOption`.
+    constraint methods raise :class:`.InvalidOption`.
 
     Args:
         latent_dim: m, the dimension of the manifold (1 <= m <= d - 1 for a constraint).
@@ -633,9 +633,9 @@ class VAE(LearnedManifold):
     def compiled_evaluator(self):
         """A numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` equal to ``h`` and ``jacobian``.
 
-        Same steps and the same Jacobian as :meth:`h` and :meth:`jacobian` (see the class
-        docstring), in plain loops with the weights baked in. Built on the first call and reused
-        by the model afterwards.
+        Same steps and the same Jacobian as :meth:`~.LearnedManifold.h` and
+        :meth:`~.LearnedManifold.jacobian` (see the class docstring), in plain loops with the
+        weights baked in. Built on the first call and reused by the model afterwards.
         """
         self._check_fitted()
         self._check_constraint()

@@ -106,7 +106,7 @@ def evaluate_vae(
     """The paper's Experiments A and B for a fitted VAE, plus coverage.
 
     Args:
-        model: A fitted :class:`VAE`.
+        model: A fitted :class:`~learned_constraints.vae.estimator.VAE`.
         X: The dataset, shape (N, d), N >= 2.
         ground_truth: The true constraint (``h(X)`` (N, d) -> (N, l)), e.g. from
             ``problems.datasets.ground_truth_for(meta)``.
