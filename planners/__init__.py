@@ -2,7 +2,7 @@
 
 ``MujocoValidityChecker`` lives with the scenes it checks, in :mod:`problems.validity`; it is
 re-exported here as ``planners.MujocoValidityChecker``, imported on first use: planning a point
-problem (the hourglass) then never imports MuJoCo, a fifth of a second at start-up.
+problem (the hourglass) then never imports MuJoCo.
 """
 
 from typing import TYPE_CHECKING

@@ -50,9 +50,9 @@ def sample_intersection(
         for constraint in constraints:  # a learned constraint's zeros count only near its data
             if hasattr(constraint, "toward_data"):
                 X = constraint.toward_data(X)
-        # Kept inside the bounds: a free projection lands most starts beyond a joint limit (handover:
-        # 3 % of a learned round inside, 36 % analytic), a bounded one 90 %. The active set piles
-        # some on a limit; those are dropped, as a free projection rarely ends there.
+        # Kept inside the bounds: a free projection lands most starts beyond a joint limit, a bounded
+        # one mostly inside. The active set piles some on a limit; those are dropped, as a free
+        # projection rarely ends there.
         X, converged = stack.project_points(X, bounds=(lower, upper))
         inside = converged & np.all(((X > lower) & (X < upper)) | (lower == upper), axis=1)
         for x in X[inside]:

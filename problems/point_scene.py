@@ -43,7 +43,7 @@ class PointValidityChecker:
 
     One state is checked in plain Python on floats: faster than a MuJoCo ``mj_kinematics`` +
     ``mj_collision`` call on the same scene, and close to a numba kernel, whose import alone
-    would outweigh the difference in a plan (chosen by measurement; see the commit history).
+    would outweigh the difference in a plan.
 
     Args:
         obstacles: The boxes.

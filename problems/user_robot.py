@@ -482,7 +482,7 @@ class UserValidityChecker(MujocoValidityChecker):
         """Index of the first contact of the posed scene that is a collision, or -1.
 
         Plain Python over ``contact.geom.tolist()``: for the few contacts of a check this is faster
-        than numpy indexing of such small arrays (chosen by measurement; see the commit history).
+        than numpy indexing of such small arrays.
         """
         data = self.data
         if data.ncon == 0:

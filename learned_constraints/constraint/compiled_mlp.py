@@ -10,14 +10,9 @@ the preceding ``function`` call), ``project``, the whole Newton loop ``x <- x - 
 call, and ``evaluate_many`` for batches. A constraint known in closed form on a robot's site poses
 is compiled the same way (:func:`feature_function_kernels`).
 
-How the weights are baked in was chosen by timing one call from Python (numba's dispatch
-included) and the compile time of several variants: one generic kernel with the weights passed as
-arrays, a generic kernel with the weights frozen in a closure, per-layer loops with literal sizes,
-recursive per-layer closures, and a fully unrolled kernel with the weights as float literals (see
-the commit history). Per-layer loops with literal sizes cost the least per call, at a moderate
-compile time, so each network gets its own generated source: one loop nest per layer with the
-layer sizes as literals and the weights as frozen constant arrays, each accumulating into a vector
-along contiguous rows (which vectorises); tanh is written as
+Each network gets its own generated source: one loop nest per layer with the layer sizes as
+literals and the weights as frozen constant arrays, each accumulating into a vector along
+contiguous rows (which vectorises); tanh is written as
 ``1 - 2 / (exp(2 z) + 1)`` (cheaper than ``np.tanh`` in numba, the same value to float64 rounding).
 Kernels are compiled once per network and reused (keyed by a hash of the weights). Across
 processes, the network's source (weights included, as exact bytes, and the digests of the code it
@@ -206,8 +201,7 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
 MLP_FASTMATH = {"contract"}
 """numba's ``fastmath`` flags of the MLP's ``evaluate``: multiplies and adds may fuse (FMA), nothing
 else (no reassociation, NaN and inf kept), so h and J agree with the plain loops to float64
-rounding. Chosen by timing a call against the same loops without it, a running sum per output and
-a BLAS dot per layer (see the commit history)."""
+rounding."""
 
 
 _KERNELS_SOURCE = """
@@ -247,7 +241,7 @@ def load(x, cache_x, cache_h, cache_J):
 @numba.njit(cache=CACHE)
 def copy_point(from_x, from_h, from_J, to_x, to_h, to_J):
     # Element loops, not slice assignments: numba compiles a slice assignment's broadcasting for
-    # seconds (it was most of the kernels' compile time), a loop in no time.
+    # seconds, a loop in no time.
     for j in range(D):
         to_x[j] = from_x[j]
     for r in range(L):

@@ -37,15 +37,12 @@ RETRY_REACH_SHARE = 0.5
 """A projection that lands farther than this share of ECoMaNN's augmentation reach (its
 ``output_scale_``) from every sample is projected again from its start pulled to that distance of
 its nearest sample, and the landing nearer the data is kept (see :meth:`PlanningECoMaNN.project`,
-which ``lc.ECoMaNN.project`` runs). The share was chosen by comparing the projection success of box
-probes at several shares (``python -m benchmarks.ecomann_accuracy`` measures that success); see the
-commit history."""
+which ``lc.ECoMaNN.project`` runs). ``python -m benchmarks.ecomann_accuracy`` measures the projection
+success of box probes with it."""
 NEAR_DATA_SPACINGS = 2.0
 """:meth:`PlanningECoMaNN.near_data`'s radius, in median nearest-neighbour spacings of the samples.
-Transition points of a free stage drawn anywhere on the learned constraint may lie where h is an
-extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
-Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
-commit history."""
+The planners draw the transition points of a free stage within it: elsewhere on the learned
+constraint h may be an extrapolation, and its zeros there spurious."""
 FEATURE_ARRAY_PREFIX = "features_"
 """Checkpoint arrays of ECoMaNN's kinematic features carry this prefix."""
 # Mirrors of the VAE's constants (tests/learned_constraints/test_planning_model.py holds them equal).

@@ -48,15 +48,14 @@ AUGMENTATION_REACH = 1.0
 RMS spread per axis is 1), before clipping n_levels to [MIN_LEVELS, MAX_LEVELS]."""
 MIN_LEVELS, MAX_LEVELS = 2, 9
 AUTHORS_HIDDEN_SIZES = (36, 24, 18, 10)
-"""The authors' widths, the default for d <= 3."""
+"""The authors' widths: the default on plain coordinates, and with ``features`` for d <= 3 (see
+:func:`default_hidden_sizes`)."""
 WIDE_HIDDEN_SIZES = (64, 64, 64)
-"""The default for d > 3 (robot joint spaces): the authors' widths learn a joint-space manifold of
-that many dimensions far less well. Chosen by measurement on Handover (d = 8, l = 5); see the commit
-history. ``python -m benchmarks.ecomann_accuracy`` measures the defaults' projection success."""
+"""The default with ``features`` (site poses) for d > 3 joints (see :func:`default_hidden_sizes`).
+``python -m benchmarks.ecomann_accuracy`` measures the defaults' projection success."""
 TRAINING_DTYPE = torch.float32
 """Training runs in float32 (the fitted network is float64): it is faster per step than float64 on
-a CPU, and the losses need no more than float32's resolution (about 1e-7, relative). Chosen by
-measurement; see the commit history."""
+a CPU, and the losses need no more than float32's resolution (about 1e-7, relative)."""
 MINING_PROBES = 2000
 """Box probes projected per mining round."""
 MINING_STOP_SHARE = 0.01
@@ -68,20 +67,15 @@ FEATURE_EPSILON_SHARE = 0.225
 manifold; local PCA's noisy normals need the wider reach. ``python -m benchmarks.feature_inputs``
 trains with it and measures what the features gain (docs/results.md)."""
 FEATURE_LEVELS = 4
-"""With ``features`` the default n_levels. Four levels reach as far as nine of about half the
-spacing and learn h about as accurately along the learned cup-carry's paths, at less than half the
-copies per sample (the time per step grows with them); two were faster still but left those paths
-farther off the true constraint. A smaller reach taught h more accurately near the data but less
-well where OMPL's projections start, and the learned handover then planned slower and failed more.
-Chosen by measurement (``python -m benchmarks.ecomann_accuracy``, ``python -m benchmarks.planning``);
-see the commit history."""
+"""With ``features`` the default n_levels: with :data:`FEATURE_EPSILON_SHARE` the copies reach 0.9
+of the tangent spread. Each level adds copies per sample, and the time per training step grows with
+them. ``python -m benchmarks.ecomann_accuracy`` and ``python -m benchmarks.planning`` measure the
+models and plans at this default."""
 MAX_VALIDATION_SAMPLES = 1000
 """At most this many samples (with their copies) are held out to pick the epoch: they are
-evaluated after every epoch, and on a large dataset ``validation_fraction`` of it costs more time
-than selection gains (measured on orient; see the commit history)."""
+evaluated after every epoch, so the cap bounds what validation costs on a large dataset."""
 MIN_STEPS, MIN_EPOCHS = 1_000, 5
-"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs. Chosen
-by measurement (``python -m benchmarks.ecomann_accuracy``); see the commit history."""
+"""With ``epochs=None``: train for at least this many mini-batch steps and this many epochs."""
 
 
 class ECoMaNN(LearnedManifold):
@@ -128,9 +122,8 @@ class ECoMaNN(LearnedManifold):
             sites are posed so, in joint space far beyond the demonstrations (every other arm
             configuration that holds the cup upright), so a point far from every sample is not off
             it, and the far-field labels (its distance to the nearest sample) and the mined zeros
-            would teach h wrong values there. Without them plane, orient and handover learn as
-            accurately or more, in a fraction of the time (``python -m benchmarks.ecomann_accuracy``;
-            see the commit history).
+            would teach h wrong values there (``python -m benchmarks.ecomann_accuracy`` measures
+            the site-pose datasets).
         progress: Show a progress bar on stderr.
         device: Where the mini-batch training runs: ``"cpu"``, ``"cuda"`` or ``"auto"`` (a GPU
             where torch sees one; see :func:`~learned_constraints.training.resolve_device`). The
@@ -914,13 +907,12 @@ def _train_in_training_dtype(
 
 
 def default_hidden_sizes(ambient_dim: int, features: bool = False) -> tuple[int, ...]:
-    """Hidden widths for d = ``ambient_dim``: wider for more than 3 joints seen through ``features``
-    (site poses), else the authors'.
+    """Hidden widths for d = ``ambient_dim``: :data:`WIDE_HIDDEN_SIZES` for more than 3 joints seen
+    through ``features`` (site poses), else :data:`AUTHORS_HIDDEN_SIZES`.
 
-    On plain coordinates the authors' widths learn as accurately for any d, and the zero-set refinement
-    moves all of their weights, where it moves only the last layer of the wide network: on a held-out
-    3-sphere in R^4 (unit quaternions) the wide network's median true error was 100 times the authors'
-    (see the commit history)."""
+    On plain coordinates the authors' widths are kept for any d: the zero-set refinement moves all of
+    their weights (for up to 9 inputs), but only the last layer of the wide network
+    (:data:`~learned_constraints.ecomann.zero_set_refinement.MAX_REFINED_PARAMETERS`)."""
     return WIDE_HIDDEN_SIZES if features and ambient_dim > 3 else AUTHORS_HIDDEN_SIZES
 
 
@@ -936,8 +928,7 @@ def _randomise_biases(network: TanhMLP, generator: torch.Generator) -> None:
 
     With the authors' zero biases a tanh MLP is an odd function, h(-q) = -h(q), at initialisation;
     about the data centre ||h|| must be even, and gradient descent lingers on that plateau for
-    many epochs (chosen by measurement; see the commit history). Unit-norm weight rows and
-    normalised inputs put these hyperplanes across the data.
+    many epochs. Unit-norm weight rows and normalised inputs put these hyperplanes across the data.
     """
     with torch.no_grad():
         for layer in network.layers[:-1]:

@@ -36,10 +36,9 @@ def default_n_neighbors(ambient_dim: int) -> int:
     A neighbourhood must hold clearly more points than the tangent dimension (< d) for its
     covariance to show which directions are flat, but every extra neighbour widens it, and
     curvature then leaks into the normal eigenvalues (their share grows like r^4 against the
-    tangent spread's r^2). On this project's datasets the margin of the codim estimate
-    (``gap_scores_``) shrinks as K grows, until the wrong l wins; chosen by measurement, see the
-    commit history. K = 2 d grows linearly with d; the authors' K = 2 * 2^d (128 for d = 6, 4096
-    for d = 11) makes the neighbourhood span most of the data.
+    tangent spread's r^2), so the margin of the codim estimate (``gap_scores_``) shrinks as K
+    grows, until the wrong l wins. K = 2 d grows linearly with d; the authors' K = 2 * 2^d (128 for
+    d = 6, 4096 for d = 11) makes the neighbourhood span most of the data.
 
     Args:
         ambient_dim: d.

@@ -39,16 +39,14 @@ ANCHORS = 500
 ANCHOR_WEIGHT = 0.03
 """Weight of the anchor residuals against the zero residuals."""
 MAX_REFINED_PARAMETERS = 2000
-"""The trailing layers whose parameters add up to at most this many are refined: all of them for
-the networks of d <= 3, the last layer of a 64-wide one. Each iteration solves a system of this
-size. Refining more layers of a wide network (the Panda example's) brought its zero set onto
-held-out demonstrations, but one of its plans then left the true constraint far from the data;
-until that is understood, wide networks keep their trained hidden layers (see the commit history)."""
+"""The trailing layers whose parameters add up to at most this many are refined (at least the last
+layer), the others keep their trained weights: every layer of the authors' widths on up to 9
+inputs, the last layer of a 64-wide network. Each iteration solves a system of this size."""
 REFINED_SAMPLES = 4000
 """Samples in the refinement, a seeded subset of larger datasets. Between refined samples the zero
 set is only as exact as training left it, so a subset much smaller than the data leaves ||h|| on
-the true manifold above OMPL's tolerance in places. Chosen by measurement; see the commit history
-(``python -m benchmarks.exact_constraints`` measures ||h|| on the true manifolds)."""
+the true manifold above OMPL's tolerance in places (``python -m benchmarks.exact_constraints``
+measures ||h|| on the true manifolds)."""
 _INITIAL_DAMPING, _MAX_DAMPING = 1e-3, 1e8
 
 

@@ -80,9 +80,9 @@ planning fit ``VAE(latent_dim=d - l)``."""
 
 DEFAULT_HIDDEN_SIZES = (128, 128, 128)
 DEFAULT_BETA = 0.1
-"""With the learned decoder variance. Larger betas leave the reconstructions less accurate and, larger
-still, collapse the posterior to the prior. Chosen by measurement on Orient and Handover
-(``python -m benchmarks.paper_tables`` measures the VAE there); see the commit history."""
+"""The KL weight with the learned decoder variance and ``beta=None``. Larger betas leave the
+reconstructions less accurate and, larger still, collapse the posterior to the prior
+(``python -m benchmarks.paper_tables`` measures the VAE at the defaults)."""
 DECODER_VARIANCES = ("learned", "fixed")
 LATENT_PRIORS = ("mixture", "standard")
 GRAM_DAMPING = 1e-10
@@ -113,14 +113,13 @@ MAX_LATENT_STEP = 1.0
 """Gauss-Newton steps are shrunk smoothly, ``step / sqrt(1 + |step|^2 / MAX^2)``, to at most this."""
 DEFAULT_AVERAGE_DECAY = 0.999
 """Per-step decay of the parameter average that is validated and kept (a horizon of about
-1 / (1 - decay) = 1000 steps). Chosen by measurement; see the commit history."""
+1 / (1 - decay) = 1000 steps)."""
 MAX_SAMPLE_ROUNDS = 20
 """With ``sample_in_box``: most rounds of redrawing the draws that fell outside the data's box."""
 DEFAULT_EPOCHS = 400
 MIN_STEPS = 20_000
 """With ``epochs=None``: train for at least this many mini-batch steps and DEFAULT_EPOCHS epochs, so
-that small datasets (few steps per epoch) are not stopped while they still improve. Chosen by
-measurement; see the commit history."""
+that small datasets (few steps per epoch) are not stopped while they still improve."""
 
 
 def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_full_latent: bool = False) -> int:

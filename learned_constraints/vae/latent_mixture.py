@@ -20,8 +20,7 @@ from ..exceptions import InvalidOption
 
 COMPONENT_CANDIDATES = (1, 4, 16, 64, 256)
 """Numbers of components tried when none is given; only those with at least
-``MIN_CODES_PER_COMPONENT`` training codes each. Larger counts cost far more fitting time and were
-not chosen over the largest here; chosen by measurement, see the commit history."""
+``MIN_CODES_PER_COMPONENT`` training codes each."""
 MIN_CODES_PER_COMPONENT = 5
 HELD_OUT_FRACTION = 0.15
 """Share of the codes scored to choose the number of components."""
