@@ -91,7 +91,7 @@ def check_demonstration_labels(labels: npt.ArrayLike | None, n_points: int) -> t
     Args:
         labels: One label per sample (str or int), shape (N,), or ``None``: all samples are one
             demonstration.
-        n_points: N.
+        n_points: N, the number of points.
 
     Returns:
         ``(groups (N,) int, names)``: each sample's demonstration as an index into ``names``, the

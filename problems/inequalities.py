@@ -19,7 +19,7 @@ class Inequality:
     """Base class: l scalar inequalities g(q) <= 0 in R^d; subclasses implement ``g`` and ``g_jacobians``.
 
     Args:
-        ambient_dim: d.
+        ambient_dim: d, the ambient dimension.
         codim: l, the number of scalar inequalities (the admissible set is d-dimensional).
         name: Short name used in reports.
     """

@@ -104,7 +104,7 @@ class Problem:
 
     @property
     def ambient_dim(self) -> int:
-        """d."""
+        """d, the ambient dimension (the dimension of the bounds)."""
         return len(self.lower)
 
     @property

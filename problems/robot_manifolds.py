@@ -73,7 +73,7 @@ class RobotManifold(AnalyticManifold):
 
     Args:
         kinematics: The robot's kinematics, with the sites the subclass reads.
-        codim: l.
+        codim: l, the number of constraints.
         name: Report name.
     """
 

@@ -93,7 +93,7 @@ class UserRobot:
         model: The compiled model.
         path: The model file.
         joint_names: The d planned joints.
-        ambient_dim: d.
+        ambient_dim: d, the ambient dimension.
         qpos_indices: Where each coordinate of q goes in ``qpos``, shape (d,).
         lower: Lowest q, from the model's ``jnt_range``, shape (d,) [rad or m].
         upper: Highest q, shape (d,) [rad or m].

@@ -21,7 +21,7 @@ class AffineFit:
     Attributes:
         matrix: A, shape (l, n): h(q) = A (phi(q) - offset).
         offset: mu, shape (n,): the inliers' mean features.
-        codim: l.
+        codim: l, the number of constraints.
         set_aside: The points set aside as off the constraint, shape (N,) bool.
         feature_spreads: How far the inliers spread along the principal feature directions, in
             joint-space units (the standard deviation over the root-mean-square rate of change with

@@ -69,8 +69,8 @@ class CompiledEvaluator:
     """A jitted constraint evaluator for one point.
 
     Attributes:
-        ambient_dim: d.
-        codim: l.
+        ambient_dim: d, the ambient dimension.
+        codim: l, the number of constraints.
         evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d))`` writing h(x) and
             dh/dx in place (C-contiguous float64 buffers).
     """
@@ -633,7 +633,7 @@ def feature_function_kernels(
             dh/dphi in place.
         parameters: Its constants, shape (p,), frozen into the kernels.
         features: The :class:`~learned_constraints.kinematic_features.KinematicFeatures` phi.
-        codim: l.
+        codim: l, the number of constraints.
     """
     parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1)
     source = _feature_function_module_source(function, parameters, features, int(codim))

@@ -198,7 +198,7 @@ def build_vae_evaluator(
         decoder: Decoder layers ``(W, b)``.
         mean: Standardisation offset, shape (d,).
         scale: Standardisation scale, shape (d,).
-        latent_dim: m.
+        latent_dim: m, the latent dimension.
         refinement_steps: Most foot-point Gauss-Newton steps.
         reference_normals: Reference normal basis for l > 1, shape (d, l) (unused for l = 1).
         damping: Added to the diagonal of J^T J.

@@ -85,7 +85,7 @@ def offset_coefficients(codim: int, rng: np.random.Generator) -> np.ndarray:
     """Unit coefficient vectors c_k in the normal frame: +-e_j, and for l > 1 also +-l random ones.
 
     Args:
-        codim: l.
+        codim: l, the number of constraints.
         rng: Random source for the combinations.
 
     Returns:

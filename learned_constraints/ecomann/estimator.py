@@ -140,8 +140,8 @@ class ECoMaNN(LearnedManifold):
         input_offset_: Subtracted from q before the network, shape (d,).
         input_scale_: q is divided by it after the offset [data units].
         output_scale_: The network output is multiplied by it, n_levels * epsilon [data units].
-        ambient_dim_: d.
-        codim_: l.
+        ambient_dim_: d, the ambient dimension.
+        codim_: l, the number of constraints.
         n_neighbors_: K used.
         epsilon_: Level step used [data units].
         n_levels_: Levels used.

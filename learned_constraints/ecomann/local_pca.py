@@ -41,7 +41,7 @@ def default_n_neighbors(ambient_dim: int) -> int:
     d = 6, 4096 for d = 11) makes the neighbourhood span most of the data.
 
     Args:
-        ambient_dim: d.
+        ambient_dim: d, the ambient dimension.
 
     Returns:
         The number of neighbours K.
@@ -163,7 +163,7 @@ def feature_normal_bases(
         features: phi at the samples, shape (N, n).
         feature_jacobians: dphi/dx at the samples, shape (N, n, d).
         neighbor_indices: The K neighbours of each sample, shape (N, K).
-        codim: l.
+        codim: l, the number of constraints.
 
     Returns:
         ``(normal_bases (N, d, l), tangent_bases (N, d, d - l))``, orthonormal columns.

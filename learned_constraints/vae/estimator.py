@@ -39,7 +39,7 @@ class VAEPreset:
 
     Attributes:
         hidden_sizes: Encoder hidden widths (the decoder uses them reversed).
-        latent_dim: m.
+        latent_dim: m, the latent dimension.
         beta: Weight of the KL term.
         epochs: Training epochs.
         allow_full_latent: latent_dim may equal d (Nav: a region, not a manifold).

@@ -75,7 +75,7 @@ class LatentMixture:
 
     @property
     def n_components(self) -> int:
-        """K."""
+        """K, the number of mixture components."""
         return int(self.weights.shape[0])
 
     @classmethod

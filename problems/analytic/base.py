@@ -19,8 +19,8 @@ class AnalyticManifold(ob.Constraint):
     """h(q) = 0 with h known in closed form.
 
     Args:
-        ambient_dim: d.
-        codim: l.
+        ambient_dim: d, the ambient dimension.
+        codim: l, the number of constraints.
         name: Short name used in reports and plots.
     """
 
