@@ -17,7 +17,7 @@ What counts as a collision (:class:`UserValidityChecker`):
   body connected to it through unplanned joints only (fingers on slide joints of a gripper, fixed at
   the base configuration, belong to the hand's group). Its contacts with the scene geoms it touches
   at rest (its support) are allowed down to the penetration they have at rest plus
-  :data:`SUPPORT_TOLERANCE`, so lifting it off is fine and pushing it through is not; any other
+  ``SUPPORT_TOLERANCE``, so lifting it off is fine and pushing it through is not; any other
   contact of it is a collision.
 - The attached body's pose relative to its carrier is the one it has at ``grasp`` (the
   configuration where the stage begins) with the body at rest (its pose in the base configuration).
@@ -93,7 +93,7 @@ class UserRobot:
         model: The compiled model.
         path: The model file.
         joint_names: The d planned joints.
-        ambient_dim: d.
+        ambient_dim: d, the ambient dimension.
         qpos_indices: Where each coordinate of q goes in ``qpos``, shape (d,).
         lower: Lowest q, from the model's ``jnt_range``, shape (d,) [rad or m].
         upper: Highest q, shape (d,) [rad or m].
@@ -482,7 +482,7 @@ class UserValidityChecker(MujocoValidityChecker):
         """Index of the first contact of the posed scene that is a collision, or -1.
 
         Plain Python over ``contact.geom.tolist()``: for the few contacts of a check this is faster
-        than numpy indexing of such small arrays (chosen by measurement; see the commit history).
+        than numpy indexing of such small arrays.
         """
         data = self.data
         if data.ncon == 0:

@@ -4,20 +4,15 @@ OMPL calls a constraint about 10^5 times per solve, one point at a time, so the 
 what matters (``benchmarks/constraint_speed.py`` measures it). This module turns the layers of a tanh MLP
 (tanh on the hidden layers, linear output) into a jitted ``evaluate(x, h_out, J_out)`` computing
 h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
-such evaluator into the kernels a :class:`~learned_constraints.LearnedConstraint` calls:
+such evaluator into the kernels a :class:`~learned_constraints.constraint.learned_constraint.LearnedConstraint` calls:
 ``function`` and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of
 the preceding ``function`` call), ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
 call, and ``evaluate_many`` for batches. A constraint known in closed form on a robot's site poses
 is compiled the same way (:func:`feature_function_kernels`).
 
-How the weights are baked in was chosen by timing one call from Python (numba's dispatch
-included) and the compile time of several variants: one generic kernel with the weights passed as
-arrays, a generic kernel with the weights frozen in a closure, per-layer loops with literal sizes,
-recursive per-layer closures, and a fully unrolled kernel with the weights as float literals (see
-the commit history). Per-layer loops with literal sizes cost the least per call, at a moderate
-compile time, so each network gets its own generated source: one loop nest per layer with the
-layer sizes as literals and the weights as frozen constant arrays, each accumulating into a vector
-along contiguous rows (which vectorises); tanh is written as
+Each network gets its own generated source: one loop nest per layer with the layer sizes as
+literals and the weights as frozen constant arrays, each accumulating into a vector along
+contiguous rows (which vectorises); tanh is written as
 ``1 - 2 / (exp(2 z) + 1)`` (cheaper than ``np.tanh`` in numba, the same value to float64 rounding).
 Kernels are compiled once per network and reused (keyed by a hash of the weights). Across
 processes, the network's source (weights included, as exact bytes, and the digests of the code it
@@ -74,8 +69,8 @@ class CompiledEvaluator:
     """A jitted constraint evaluator for one point.
 
     Attributes:
-        ambient_dim: d.
-        codim: l.
+        ambient_dim: d, the ambient dimension.
+        codim: l, the number of constraints.
         evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d))`` writing h(x) and
             dh/dx in place (C-contiguous float64 buffers).
     """
@@ -206,8 +201,7 @@ def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
 MLP_FASTMATH = {"contract"}
 """numba's ``fastmath`` flags of the MLP's ``evaluate``: multiplies and adds may fuse (FMA), nothing
 else (no reassociation, NaN and inf kept), so h and J agree with the plain loops to float64
-rounding. Chosen by timing a call against the same loops without it, a running sum per output and
-a BLAS dot per layer (see the commit history)."""
+rounding."""
 
 
 _KERNELS_SOURCE = """
@@ -247,7 +241,7 @@ def load(x, cache_x, cache_h, cache_J):
 @numba.njit(cache=CACHE)
 def copy_point(from_x, from_h, from_J, to_x, to_h, to_J):
     # Element loops, not slice assignments: numba compiles a slice assignment's broadcasting for
-    # seconds (it was most of the kernels' compile time), a loop in no time.
+    # seconds, a loop in no time.
     for j in range(D):
         to_x[j] = from_x[j]
     for r in range(L):
@@ -639,7 +633,7 @@ def feature_function_kernels(
             dh/dphi in place.
         parameters: Its constants, shape (p,), frozen into the kernels.
         features: The :class:`~learned_constraints.kinematic_features.KinematicFeatures` phi.
-        codim: l.
+        codim: l, the number of constraints.
     """
     parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1)
     source = _feature_function_module_source(function, parameters, features, int(codim))

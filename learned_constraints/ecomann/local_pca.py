@@ -36,13 +36,12 @@ def default_n_neighbors(ambient_dim: int) -> int:
     A neighbourhood must hold clearly more points than the tangent dimension (< d) for its
     covariance to show which directions are flat, but every extra neighbour widens it, and
     curvature then leaks into the normal eigenvalues (their share grows like r^4 against the
-    tangent spread's r^2). On this project's datasets the margin of the codim estimate
-    (``gap_scores_``) shrinks as K grows, until the wrong l wins; chosen by measurement, see the
-    commit history. K = 2 d grows linearly with d; the authors' K = 2 * 2^d (128 for d = 6, 4096
-    for d = 11) makes the neighbourhood span most of the data.
+    tangent spread's r^2), so the margin of the codim estimate (``gap_scores_``) shrinks as K
+    grows, until the wrong l wins. K = 2 d grows linearly with d; the authors' K = 2 * 2^d (128 for
+    d = 6, 4096 for d = 11) makes the neighbourhood span most of the data.
 
     Args:
-        ambient_dim: d.
+        ambient_dim: d, the ambient dimension.
 
     Returns:
         The number of neighbours K.
@@ -58,7 +57,7 @@ class LocalPCA:
             :func:`default_n_neighbors` (``max(10, 2 d)``).
         codim: l, the number of constraints. ``None``: estimated from the eigenvalue gaps.
 
-    Attributes (after ``fit``):
+    Attributes:
         n_neighbors_: K used.
         codim_: l used (given or estimated).
         tangent_dim_: d - l.
@@ -164,7 +163,7 @@ def feature_normal_bases(
         features: phi at the samples, shape (N, n).
         feature_jacobians: dphi/dx at the samples, shape (N, n, d).
         neighbor_indices: The K neighbours of each sample, shape (N, K).
-        codim: l.
+        codim: l, the number of constraints.
 
     Returns:
         ``(normal_bases (N, d, l), tangent_bases (N, d, d - l))``, orthonormal columns.

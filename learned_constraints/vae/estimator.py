@@ -39,7 +39,7 @@ class VAEPreset:
 
     Attributes:
         hidden_sizes: Encoder hidden widths (the decoder uses them reversed).
-        latent_dim: m.
+        latent_dim: m, the latent dimension.
         beta: Weight of the KL term.
         epochs: Training epochs.
         allow_full_latent: latent_dim may equal d (Nav: a region, not a manifold).
@@ -80,9 +80,9 @@ planning fit ``VAE(latent_dim=d - l)``."""
 
 DEFAULT_HIDDEN_SIZES = (128, 128, 128)
 DEFAULT_BETA = 0.1
-"""With the learned decoder variance. Larger betas leave the reconstructions less accurate and, larger
-still, collapse the posterior to the prior. Chosen by measurement on Orient and Handover
-(``python -m benchmarks.paper_tables`` measures the VAE there); see the commit history."""
+"""The KL weight with the learned decoder variance and ``beta=None``. Larger betas leave the
+reconstructions less accurate and, larger still, collapse the posterior to the prior
+(``python -m benchmarks.paper_tables`` measures the VAE at the defaults)."""
 DECODER_VARIANCES = ("learned", "fixed")
 LATENT_PRIORS = ("mixture", "standard")
 GRAM_DAMPING = 1e-10
@@ -105,22 +105,21 @@ class _Scalar(torch.nn.Module):
 
 
 def latent_radius(latent_dim: int) -> float:
-    """The decoded manifold is D of the ball |z| <= sqrt(m) + 4 (the prior's support, in practice)."""
+    """The decoded manifold is D of the ball ``|z| <= sqrt(m) + 4`` (the prior's support, in practice)."""
     return float(np.sqrt(latent_dim) + 4.0)
 
 
 MAX_LATENT_STEP = 1.0
-"""Gauss-Newton steps are shrunk smoothly, step / sqrt(1 + |step|^2 / MAX^2), to at most this."""
+"""Gauss-Newton steps are shrunk smoothly, ``step / sqrt(1 + |step|^2 / MAX^2)``, to at most this."""
 DEFAULT_AVERAGE_DECAY = 0.999
 """Per-step decay of the parameter average that is validated and kept (a horizon of about
-1 / (1 - decay) = 1000 steps). Chosen by measurement; see the commit history."""
+1 / (1 - decay) = 1000 steps)."""
 MAX_SAMPLE_ROUNDS = 20
 """With ``sample_in_box``: most rounds of redrawing the draws that fell outside the data's box."""
 DEFAULT_EPOCHS = 400
 MIN_STEPS = 20_000
 """With ``epochs=None``: train for at least this many mini-batch steps and DEFAULT_EPOCHS epochs, so
-that small datasets (few steps per epoch) are not stopped while they still improve. Chosen by
-measurement; see the commit history."""
+that small datasets (few steps per epoch) are not stopped while they still improve."""
 
 
 def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_full_latent: bool = False) -> int:
@@ -152,12 +151,12 @@ class VAE(LearnedManifold):
     and E(q) the encoder mean. For a configuration q:
 
     1. Foot point z*(q): Gauss-Newton on ||q - D(z)||^2 from z = E(q), with steps
-       s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to s / sqrt(1 + |s|^2) (at most
+       s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to ``s / sqrt(1 + |s|^2)`` (at most
        one prior standard deviation) and, unless shorter than 1e-6, halved (up to 8 times) until
        they reduce ||q - D(z)||
-       and stay in the ball |z| <= sqrt(m) + 4 (the decoded manifold is D of that ball: far from
+       and stay in the ball ``|z| <= sqrt(m) + 4`` (the decoded manifold is D of that ball: far from
        the data the closest point would otherwise drift to infinity along a saturated decoder);
-       it stops when |s| <= 1e-11, when no halving helps, or after ``refinement_steps`` steps.
+       it stops when ``|s| <= 1e-11``, when no halving helps, or after ``refinement_steps`` steps.
        Its fixed points satisfy the closest-point condition J^T r = 0; near the decoded manifold
        it converges quadratically to the closest decoded point, so an imperfect encoder
        (E(D(z)) != z) leaves no residual.
@@ -186,7 +185,7 @@ class VAE(LearnedManifold):
     beta times the KL divergence averaged over the m latent dimensions. With ``"learned"`` (the
     default) the decoder is a Gaussian N(D(z), gamma I) whose variance gamma is trained with the
     weights (the "calibrated decoder" of Rybkin et al., ICML 2021), and the loss is the negative
-    ELBO per point: sum over d of (|x - D(z)|^2 / gamma + log gamma) / 2 plus beta times the KL
+    ELBO per point: sum over d of ``(|x - D(z)|^2 / gamma + log gamma) / 2`` plus beta times the KL
     divergence summed over m. The variance shrinks with the reconstruction error, so the fit
     keeps sharpening where a fixed weight would let the KL term blur it. With
     ``latent_prior="standard"`` :meth:`sample` decodes draws of N(0, I); with ``"mixture"`` (the
@@ -198,14 +197,14 @@ class VAE(LearnedManifold):
     gives the data, where the decoder was trained (a mixture component spreads into the latent
     directions the codes do not fill). With ``sample_in_box`` (the default) a sample outside the
     training data's bounding box (``domain_``: for a robot, beyond the joint ranges it was shown)
-    is replaced by a new draw, as :meth:`project` keeps to that box. The parameters kept are an
+    is replaced by a new draw, as :meth:`.LearnedManifold.project` keeps to that box. The parameters kept are an
     exponential moving average of the iterates (``average_decay``), validated each epoch.
     ``python -m benchmarks.paper_tables`` measures the generated samples' ground-truth error with
     these defaults.
 
     With ``latent_dim == d`` and ``allow_full_latent=True`` (the paper's Nav setting) the model is
     a generator of a full-dimensional region only: ``sample`` and ``reconstruct`` work, the
-    constraint methods raise :class:`InvalidOption`.
+    constraint methods raise :class:`.InvalidOption`.
 
     Args:
         latent_dim: m, the dimension of the manifold (1 <= m <= d - 1 for a constraint).
@@ -633,9 +632,9 @@ class VAE(LearnedManifold):
     def compiled_evaluator(self):
         """A numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` equal to ``h`` and ``jacobian``.
 
-        Same steps and the same Jacobian as :meth:`h` and :meth:`jacobian` (see the class
-        docstring), in plain loops with the weights baked in. Built on the first call and reused
-        by the model afterwards.
+        Same steps and the same Jacobian as :meth:`~.LearnedManifold.h` and
+        :meth:`~.LearnedManifold.jacobian` (see the class docstring), in plain loops with the
+        weights baked in. Built on the first call and reused by the model afterwards.
         """
         self._check_fitted()
         self._check_constraint()
