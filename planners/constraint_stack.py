@@ -1,9 +1,11 @@
 """Several constraints as one: their rows stacked (OMPL's ConstraintIntersection, which the Python
 bindings cannot build).
 
-The members may be any mix of analytic and learned ``ompl.base.Constraint`` objects of this
-project; each writes into its slice of ``out``. Batched evaluation uses the members'
-``value_and_jacobian(X)``.
+The members may be any ``ompl.base.Constraint``: analytic, learned, or plain ones with only
+``function`` and ``jacobian`` (wrapped by :func:`~learned_constraints.batched_constraint.as_batched_constraint`);
+each writes into its slice of ``out``. The stack is a
+:class:`~learned_constraints.batched_constraint.BatchedConstraint`: batched evaluation uses the
+members' ``value_and_jacobian(X)``.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 import ompl.base as ob
 
+from learned_constraints.batched_constraint import as_batched_constraint
 from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 from learned_constraints.projection import project_points
 
@@ -21,13 +24,17 @@ class StackedConstraint(ob.Constraint):
     """h(q) = [h_1(q); ...; h_m(q)], shape (l_1 + ... + l_m,).
 
     Args:
-        members: Constraints sharing the ambient dimension d; each provides OMPL's
-            ``function``/``jacobian`` and a batched ``value_and_jacobian(X)``.
+        members: ``ob.Constraint`` objects sharing the ambient dimension d.
+
+    Raises:
+        InvalidOption: No members, or a member that is not an ``ob.Constraint``.
+        DimensionMismatch: The members' d differ.
     """
 
     def __init__(self, members: Sequence[ob.Constraint]) -> None:
         if not members:
             raise InvalidOption("StackedConstraint needs at least one member constraint.")
+        members = [as_batched_constraint(m, f"Member {i} of the stack") for i, m in enumerate(members)]
         dims = {int(m.getAmbientDimension()) for m in members}
         if len(dims) != 1:
             raise DimensionMismatch(f"Stacked constraints must share the ambient dimension; got {sorted(dims)}.")

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import ompl.base as ob
 
+from learned_constraints.batched_constraint import data_support
 from learned_constraints.exceptions import InvalidOption
 
 from .constraint_stack import StackedConstraint
@@ -33,7 +34,8 @@ def sample_intersection(
     """Valid points on every one of ``constraints`` at once, near the data of every learned one.
 
     Args:
-        constraints: E.g. those of M_i and M_{i+1}.
+        constraints: E.g. those of M_i and M_{i+1}: any ``ob.Constraint`` (see
+            :class:`~planners.constraint_stack.StackedConstraint`).
         lower: Lower bounds, shape (d,).
         upper: Upper bounds, shape (d,).
         is_valid: Validity of one configuration (both stages' free space).
@@ -49,16 +51,14 @@ def sample_intersection(
     for _ in range(max_rounds):
         X = rng.uniform(lower, upper, size=(4 * n_samples, len(lower)))
         for constraint in constraints:  # a learned constraint's zeros count only near its data
-            if hasattr(constraint, "toward_data"):
-                X = constraint.toward_data(X)
+            X = data_support(constraint).toward_data(X)
         # Kept inside the bounds: a free projection lands most starts beyond a joint limit, a bounded
         # one mostly inside. The active set piles some on a limit; those are dropped, as a free
         # projection rarely ends there.
         X, converged = stack.project_points(X, bounds=(lower, upper))
         usable = converged & np.all(((X > lower) & (X < upper)) | (lower == upper), axis=1)
         for constraint in constraints:
-            if hasattr(constraint, "near_data"):
-                usable[usable] &= constraint.near_data(X[usable])
+            usable[usable] &= data_support(constraint).near_data(X[usable])
         for x in X[usable]:
             if is_valid(x):
                 found.append(x)

@@ -6,6 +6,7 @@ import numpy as np
 import ompl.base as ob
 import ompl.geometric as og
 
+from learned_constraints.batched_constraint import data_support
 from learned_constraints.exceptions import unknown_name_error
 
 PLANNERS = {
@@ -30,11 +31,10 @@ def projected_space(
 ) -> tuple[ob.ProjectedStateSpace, ob.ConstrainedSpaceInformation]:
     """A ProjectedStateSpace of ``constraint`` inside the box [lower, upper] (both shape (d,)).
 
-    A learned constraint is told the box (its ``set_bounds``), so that its projections retry
-    what lands outside it."""
-    set_bounds = getattr(constraint, "set_bounds", None)
-    if set_bounds is not None:
-        set_bounds(lower, upper)
+    A learned constraint is told the box (its
+    :meth:`~learned_constraints.batched_constraint.DataSupport.set_bounds`), so that its projections
+    retry what lands outside it."""
+    data_support(constraint).set_bounds(lower, upper)
     space = ob.ProjectedStateSpace(_box_space(lower, upper), constraint)
     space.setDelta(float(delta))
     return space, ob.ConstrainedSpaceInformation(space)

@@ -20,6 +20,7 @@ import ompl.base as ob
 import ompl.geometric as og
 import ompl.util as ou
 
+from learned_constraints.batched_constraint import BatchedConstraint, as_batched_constraint, data_support
 from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 from problems.problem import Problem
 
@@ -133,18 +134,32 @@ class _Candidate:
     vertices: list[np.ndarray]  # the same stages' simplified paths before interpolation, (K_i, d) each
 
 
-def _check_inputs(problem: Problem, constraints: Sequence[ob.Constraint | None], project_endpoints: bool) -> None:
-    d = problem.ambient_dim
-    names = problem.names_of_stages()
+def _planning_constraints(
+    problem: Problem, constraints: Sequence[ob.Constraint | None]
+) -> list[BatchedConstraint | None]:
+    """The stage constraints as the planner uses them: each ``ob.Constraint`` as a
+    :class:`~learned_constraints.batched_constraint.BatchedConstraint` (a plain one wrapped), ``None``
+    (free) kept.
+
+    Raises:
+        InvalidOption: Not one constraint per stage, or one that is neither an ``ob.Constraint`` nor ``None``.
+    """
     if len(constraints) != problem.n_stages:
         raise InvalidOption(f"Give one constraint per stage ({problem.n_stages}), got {len(constraints)}.")
+    return [
+        None
+        if constraint is None
+        else as_batched_constraint(constraint, f"The constraint of stage '{name}'", free=True)
+        for name, constraint in zip(problem.names_of_stages(), constraints)
+    ]
+
+
+def _check_inputs(problem: Problem, constraints: Sequence[BatchedConstraint | None], project_endpoints: bool) -> None:
+    d = problem.ambient_dim
+    names = problem.names_of_stages()
     for name, constraint in zip(names, constraints):
         if constraint is None:
             continue
-        if not isinstance(constraint, ob.Constraint):
-            raise InvalidOption(
-                f"The constraint of stage '{name}' is {constraint!r}, not an ompl.base.Constraint (or None: free)."
-            )
         if int(constraint.getAmbientDimension()) != d:
             raise DimensionMismatch(
                 f"The constraint of stage '{name}' has d={constraint.getAmbientDimension()}, but problem "
@@ -209,9 +224,9 @@ def extrapolation_warnings(problem: Problem, constraints: Sequence[ob.Constraint
     lines = []
     for label, point, index in endpoints:
         constraint = constraints[index]
-        if point is None or not hasattr(constraint, "distance_to_data"):
+        if point is None or constraint is None:
             continue
-        measured = constraint.distance_to_data(point)
+        measured = data_support(constraint).distance_to_data(point)
         if measured is not None and measured[0] > measured[1]:
             distance, radius = measured
             lines.append(
@@ -284,19 +299,29 @@ class SequentialManifoldPlanner:
     Args:
         problem: The task.
         options: Planner settings; defaults to ``SMPOptions()``.
-        constraints: The constraint to plan on per stage; defaults to the problem's analytic
-            manifolds. Pass a learned constraint in place of one of them to plan on it.
+        constraints: The constraint to plan on per stage (``None``: free motion); defaults to the
+            problem's ``stage_constraints()``. Any ``ob.Constraint`` will do: a learned one
+            (``lc.LearnedConstraint``), an analytic manifold, or a plain one of your own with only
+            ``function`` and ``jacobian``, whose batched methods are derived
+            (:func:`~learned_constraints.batched_constraint.as_batched_constraint`).
+
+    Raises:
+        InvalidOption: A constraint that is not an ``ob.Constraint`` (or ``None``), a free stage after
+            a stage without a goal of its own, an endpoint off its manifold, outside the bounds or invalid.
+        DimensionMismatch: A constraint whose d differs from the problem's.
     """
 
     def __init__(
         self,
         problem: Problem,
         options: SMPOptions | None = None,
-        constraints: Sequence[ob.Constraint] | None = None,
+        constraints: Sequence[ob.Constraint | None] | None = None,
     ) -> None:
         self.problem = problem
         self.options = options or SMPOptions()
-        self.constraints = list(problem.stage_constraints() if constraints is None else constraints)
+        self.constraints = _planning_constraints(
+            problem, list(problem.stage_constraints() if constraints is None else constraints)
+        )
         _check_inputs(problem, self.constraints, self.options.project_endpoints)
         self.warnings = extrapolation_warnings(problem, self.constraints)
         extent = float(np.max(problem.upper - problem.lower))
@@ -646,19 +671,20 @@ class SequentialManifoldPlanner:
 
 def _near_every_data(constraints, X: np.ndarray) -> np.ndarray:
     """Whether each point of X (N, d) lies near the training data of every learned constraint among
-    ``constraints`` (None and analytic ones ask nothing), shape (N,) bool: a learned constraint's
-    zeros far from its data may be spurious, so no transition point is drawn or slid there."""
+    ``constraints`` (None ones ask nothing; the others through their
+    :func:`~learned_constraints.batched_constraint.data_support`), shape (N,) bool: a learned
+    constraint's zeros far from its data may be spurious, so no transition point is drawn or slid there."""
     near = np.ones(len(X), dtype=bool)
     for constraint in constraints:
-        if constraint is not None and hasattr(constraint, "near_data"):
-            near &= constraint.near_data(X)
+        if constraint is not None:
+            near &= data_support(constraint).near_data(X)
     return near
 
 
 def plan(
     problem: Problem,
     options: SMPOptions | None = None,
-    constraints: Sequence[ob.Constraint] | None = None,
+    constraints: Sequence[ob.Constraint | None] | None = None,
 ) -> PlanResult:
     """Plan ``problem`` with SMP (see :class:`SequentialManifoldPlanner`).
 

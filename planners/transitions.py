@@ -17,8 +17,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import ompl.base as ob
 
+from learned_constraints.batched_constraint import BatchedConstraint
 from learned_constraints.projection import gauss_newton_step
 
 from .constraint_stack import StackedConstraint
@@ -32,19 +32,20 @@ class StagePath:
     Attributes:
         vertices: The simplified path's states, shape (K, d), K >= 1; the first is the stage's
             start, the last its end.
-        constraint: The stage's constraint (None: a free stage).
+        constraint: The stage's constraint (None: a free stage); a plain ``ob.Constraint`` goes
+            through :func:`~learned_constraints.batched_constraint.as_batched_constraint` first.
         check_motion: ``check_motion(a (d,), b (d,))``: whether the motion on the stage's manifold
             from a to b is valid (OMPL's motion validator).
         simplify: ``simplify(vertices (K, d)) -> (K', d)``, the same endpoints.
     """
 
     vertices: np.ndarray
-    constraint: ob.Constraint | None
+    constraint: BatchedConstraint | None
     check_motion: Callable[[np.ndarray, np.ndarray], bool]
     simplify: Callable[[np.ndarray], np.ndarray]
 
 
-def _onto(constraint: ob.Constraint, points: np.ndarray, tolerance: float, max_iterations: int = 12) -> bool:
+def _onto(constraint: BatchedConstraint, points: np.ndarray, tolerance: float, max_iterations: int = 12) -> bool:
     """Move points (N, d) onto ``constraint`` in place by plain Gauss-Newton steps (all at once, no
     backtracking: a cheap estimate, not the planner's projection); whether all converged."""
     for _ in range(max_iterations):
@@ -55,7 +56,7 @@ def _onto(constraint: ob.Constraint, points: np.ndarray, tolerance: float, max_i
     return False
 
 
-def estimated_length(constraint: ob.Constraint | None, a: np.ndarray, b: np.ndarray, resolution: float) -> float:
+def estimated_length(constraint: BatchedConstraint | None, a: np.ndarray, b: np.ndarray, resolution: float) -> float:
     """Length of the motion from a to b (both (d,)) on ``constraint``: the chord's points every
     ``resolution`` projected onto it; inf if the projection fails."""
     n_steps = max(1, int(np.ceil(np.linalg.norm(b - a) / resolution)))

@@ -1,7 +1,7 @@
 """A sequential manifold planning problem: bounds, a sequence of stages, start, goal, free space.
 
-Each stage plans on its own constraint (an ``ompl.base.Constraint``: an analytic manifold or a
-learned model), or on the whole box when it has none (free motion). The robot moves in stage 0
+Each stage plans on its own constraint (an ``ompl.base.Constraint``: an analytic manifold, a
+learned model, or one of your own), or on the whole box when it has none (free motion). The robot moves in stage 0
 from ``start`` until it reaches the constraint of stage 1, then in stage 1 until stage 2's, and
 so on; the last stage ends at ``goal``. A stage may instead end at a configuration of its own
 (``stage_goals``); a stage followed by a free stage must. Stage i has its own validity checker,
@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import ompl.base as ob
 
+from learned_constraints.batched_constraint import check_constraint
 from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 
 from .analytic.base import AnalyticManifold
@@ -50,7 +51,9 @@ class Problem:
         plot: ``plot(problem, plan_result, png_path)`` draws a plan (robots render with MuJoCo);
             ``None`` uses the 3-D matplotlib picture of point problems.
         constraints: The constraint each stage plans on, ``None`` for a free stage; empty: the
-            ground-truth manifolds.
+            ground-truth manifolds. Any ``ob.Constraint``: a learned one, an analytic manifold, or a
+            plain one of your own with only ``function`` and ``jacobian`` (the planner derives its
+            batched methods, see :func:`~learned_constraints.batched_constraint.as_batched_constraint`).
         stage_goals: Per stage, a configuration (d,) at which it ends, or ``None`` (it ends where
             the next stage's constraint begins; the last at ``goal``); empty: all ``None``.
     """
@@ -96,6 +99,9 @@ class Problem:
                 raise InvalidOption(f"Problem '{self.name}': give one {label} per stage ({n_stages}).")
         if not self.constraints and any(manifold is None for manifold in self.manifolds):
             raise InvalidOption(f"Problem '{self.name}': a stage without a ground truth needs its constraint.")
+        for name, constraint in zip(self.names_of_stages(), self.constraints):
+            if constraint is not None:
+                check_constraint(constraint, f"Problem '{self.name}': the constraint of stage '{name}'", free=True)
         for goal in self.stage_goals:
             if goal is not None and np.shape(goal) != (d,):
                 raise DimensionMismatch(f"Problem '{self.name}': every stage goal must have shape ({d},).")

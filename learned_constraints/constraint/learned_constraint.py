@@ -38,11 +38,13 @@ import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
 
+from ..batched_constraint import data_support
 from ..exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
 from ..min_norm_step import min_norm_step
-from ..projection import RIDGE
+from ..projection import RIDGE, project_points
 from . import compiled_mlp
 from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
+from .fitted_model import EvaluatorModel, FittedModel, TanhMLPModel, TrainingDataModel, mlp_features
 
 EVALUATIONS = ("compiled", "autograd")
 """How ``function``/``jacobian``/``project`` evaluate the model."""
@@ -136,13 +138,17 @@ class _AutogradKernels:
 
 
 def _model_dimensions(model) -> tuple[int, int]:
+    """d and l of a :class:`~learned_constraints.constraint.fitted_model.FittedModel`."""
     try:
-        return int(model.ambient_dim), int(model.codim)
+        dimensions = int(model.ambient_dim), int(model.codim)
     except AttributeError:
+        dimensions = None
+    if dimensions is None or not isinstance(model, FittedModel):
         raise InvalidOption(
-            f"LearnedConstraint needs a fitted model with ambient_dim and codim (e.g. lc.ECoMaNN(...).fit(X) "
-            f"or lc.load(path)); got {type(model).__name__}."
-        ) from None
+            f"LearnedConstraint needs a fitted model with ambient_dim, codim and value_and_jacobian(X) (e.g. "
+            f"lc.ECoMaNN(...).fit(X) or lc.load(path)); got {type(model).__name__}."
+        )
+    return dimensions
 
 
 class LearnedConstraint(ob.Constraint):
@@ -160,18 +166,25 @@ class LearnedConstraint(ob.Constraint):
 
     Evaluation paths:
 
-    * ``"compiled"`` (default): numba kernels. A model with ``mlp_layers()`` (ECoMaNN) is
-      compiled from its layers (and its kinematic features, if any); a model with
-      ``compiled_evaluator()`` (VAE) is wrapped as it is;
+    * ``"compiled"`` (default): numba kernels. A
+      :class:`~learned_constraints.constraint.fitted_model.TanhMLPModel` (ECoMaNN) is compiled from
+      its layers (and its kinematic features, if any); an
+      :class:`~learned_constraints.constraint.fitted_model.EvaluatorModel` (VAE) is wrapped as it is;
       any other model falls back to ``"autograd"`` with a warning. Compilation takes a few seconds,
       once per network and process.
     * ``"autograd"``: the model's torch ``value_and_jacobian`` (far slower per call;
       ``python -m benchmarks.constraint_speed`` measures both paths).
 
+    It is a :class:`~learned_constraints.batched_constraint.BatchedConstraint` (``value_and_jacobian``,
+    ``project_points``) with :class:`~learned_constraints.batched_constraint.DataSupport`
+    (``set_bounds``, ``near_data``, ``toward_data``, ``distance_to_data``), from the model's
+    :class:`~learned_constraints.constraint.fitted_model.TrainingDataModel` if it is one.
+
     Args:
-        model: A fitted model with ``ambient_dim``, ``codim`` and ``value_and_jacobian(X)``: the
-            estimator (``lc.ECoMaNN``, ``lc.VAE``, ``lc.load(path)``), or the same model read for
-            planning without torch (``lc.load_for_planning(path)``), which gives the same kernels.
+        model: A :class:`~learned_constraints.constraint.fitted_model.FittedModel` (``ambient_dim``,
+            ``codim`` and ``value_and_jacobian(X)``): the estimator (``lc.ECoMaNN``, ``lc.VAE``,
+            ``lc.load(path)``), or the same model read for planning without torch
+            (``lc.load_for_planning(path)``), which gives the same kernels.
         evaluation: ``"compiled"`` or ``"autograd"``.
         tolerance: OMPL's projection tolerance on ||h|| [units of h].
         max_iterations: OMPL's Newton iteration limit.
@@ -222,11 +235,9 @@ class LearnedConstraint(ob.Constraint):
         self._cache_J = np.zeros((codim, ambient_dim))
         self._lower = np.full(ambient_dim, -np.inf)
         self._upper = np.full(ambient_dim, np.inf)
-        self._retry_starts = getattr(model, "retry_starts", None)
-        self._retry_start = getattr(model, "retry_start", None)  # one state: spares the batch's checks
-        if self._retry_start is None and self._retry_starts is not None:
-            self._retry_start = lambda x: self._retry_starts(x[None])[0]
-        self._coverage = None
+        self._data_model = model if isinstance(model, TrainingDataModel) else None
+        self._retry_starts = None if self._data_model is None else self._data_model.retry_starts
+        self._retry_start = None if self._data_model is None else self._data_model.retry_start
 
     def set_bounds(self, lower: npt.ArrayLike, upper: npt.ArrayLike) -> None:
         """The box of the state space that plans on this constraint, each shape (d,).
@@ -247,15 +258,15 @@ class LearnedConstraint(ob.Constraint):
 
     @staticmethod
     def _compiled_kernels(model, ambient_dim: int, codim: int):
-        if hasattr(model, "mlp_layers"):
-            evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers(), getattr(model, "features_", None))
+        if isinstance(model, TanhMLPModel):
+            evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers(), mlp_features(model))
             if (evaluator.ambient_dim, evaluator.codim) != (ambient_dim, codim):
                 raise DimensionMismatch(
                     f"{type(model).__name__}.mlp_layers() maps d={evaluator.ambient_dim} to l={evaluator.codim}, "
                     f"but the model reports d={ambient_dim}, l={codim}. The model is inconsistent; retrain it."
                 )
             return kernels
-        if hasattr(model, "compiled_evaluator"):
+        if isinstance(model, EvaluatorModel):
             return compiled_mlp.evaluator_kernels(model.compiled_evaluator(), ambient_dim, codim)[1]
         warnings.warn(
             f"{type(model).__name__} has neither mlp_layers() nor compiled_evaluator(); LearnedConstraint "
@@ -370,13 +381,27 @@ class LearnedConstraint(ob.Constraint):
             self._raise(NONFINITE_OUTPUT, X[row], None)
         return values, jacobians
 
+    def project_points(
+        self,
+        X: npt.ArrayLike,
+        tol: float = 1e-8,
+        max_iter: int = 100,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Batched Gauss-Newton on :meth:`value_and_jacobian` (see
+        :func:`~learned_constraints.projection.project_points`), inside ``bounds``
+        (``(lower (d,), upper (d,))``) if given; no retries towards the data (``model.project`` has them).
+        X: (N, d) -> (X_projected (N, d), converged (N,))."""
+        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=bounds)
+
     def near_data(self, X: npt.ArrayLike) -> np.ndarray:
         """Whether each point of X (N, d) lies where the model was taught (the model's ``near_data``;
-        all ``True`` for a model without it), shape (N,) bool. A planner should not pick goals
-        elsewhere: a learned h far from its data may have spurious zeros."""
+        all ``True`` for a model that is no ``TrainingDataModel``), shape (N,) bool. A planner should
+        not pick goals elsewhere: a learned h far from its data may have spurious zeros."""
         X = np.asarray(X, dtype=np.float64)
-        near = getattr(self.model, "near_data", None)
-        return np.ones(len(X), dtype=bool) if near is None else np.asarray(near(X), dtype=bool)
+        if self._data_model is None:
+            return np.ones(len(X), dtype=bool)
+        return np.asarray(self._data_model.near_data(X), dtype=bool)
 
     def toward_data(self, X: np.ndarray) -> np.ndarray:
         """Starts X (N, d) pulled towards the model's training data (its ``retry_starts``; X itself for
@@ -387,19 +412,13 @@ class LearnedConstraint(ob.Constraint):
         """How far x (d,) lies from the model's training samples, in joint space: ``(distance to the
         nearest sample, extrapolation radius)``, the radius being the widest gap inside the data
         (:attr:`~learned_constraints.data_coverage.DataCoverage.extrapolation_radius`); beyond it h
-        is an extrapolation. ``None`` for a model without stored samples (``samples_``)."""
-        if self._coverage is None:
-            coverage = getattr(self.model, "coverage", None)
-            samples = getattr(self.model, "samples_", None)
-            if coverage is None and samples is not None and len(samples) >= 2:
-                from ..data_coverage import DataCoverage
-
-                coverage = DataCoverage(samples)
-            if coverage is None:
-                return None
-            self._coverage = coverage
+        is an extrapolation. ``None`` for a model without stored samples (its ``coverage`` is
+        ``None``, or it is no ``TrainingDataModel``)."""
+        coverage = None if self._data_model is None else self._data_model.coverage
+        if coverage is None:
+            return None
         point = np.asarray(x, dtype=np.float64).reshape(1, self.ambient_dim)
-        return float(self._coverage.distance(point)[0]), self._coverage.extrapolation_radius
+        return float(coverage.distance(point)[0]), coverage.extrapolation_radius
 
     @property
     def model_file(self) -> str | None:
@@ -482,8 +501,7 @@ def constrained_state_space(
         bounds.setLow(i, float(lower[i]))
         bounds.setHigh(i, float(upper[i]))
     ambient.setBounds(bounds)
-    if isinstance(constraint, LearnedConstraint):
-        constraint.set_bounds(lower, upper)
+    data_support(constraint).set_bounds(lower, upper)
     if kind == "projected":
         space = ob.ProjectedStateSpace(ambient, constraint)
         return space, ob.ConstrainedSpaceInformation(space)

@@ -29,6 +29,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from ..constraint.planning_model import FEATURE_ARRAY_PREFIX, NEAR_DATA_SPACINGS, PlanningECoMaNN
+from ..data_coverage import DataCoverage
 from ..data_files import data_hash
 from ..exceptions import DimensionMismatch, InvalidData, InvalidOption
 from ..kinematic_features import KinematicFeatures
@@ -690,6 +691,13 @@ class ECoMaNN(LearnedManifold):
         (N, d) leaves a direction the demonstrations keep constant (affine h only), shape (N,) bool."""
         self._check_fitted()
         return self._planning_view().leaves_constants(X)
+
+    @property
+    def coverage(self) -> DataCoverage | None:
+        """Distances to the training samples ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`),
+        ``None`` for a model without them."""
+        self._check_fitted()
+        return self._planning_view().coverage
 
     def _planning_view(self) -> PlanningECoMaNN:
         """This model as planning sees it, built once per fit."""

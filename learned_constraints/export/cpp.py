@@ -25,6 +25,7 @@ import numpy as np
 
 from ..atomic_files import atomic_write
 from ..constraint.compiled_mlp import check_mlp_layers
+from ..constraint.fitted_model import TanhMLPModel
 from ..exceptions import DimensionMismatch, InvalidOption
 from ..projection import RIDGE
 
@@ -82,12 +83,13 @@ def exportable_layers(model) -> list[tuple[np.ndarray, np.ndarray]]:
         ``[(W (out, in), b (out,)), ...]``, first layer first, float64.
 
     Raises:
-        InvalidOption: The model has no ``mlp_layers()`` (e.g. a VAE) or no dimensions.
+        InvalidOption: The model is no :class:`~learned_constraints.constraint.fitted_model.TanhMLPModel`
+            (e.g. a VAE) or has no dimensions.
         NotFitted: The model is not fitted.
         InvalidData, DimensionMismatch: Broken layers, or layers that disagree with d or l.
     """
     kind = _model_kind(model)
-    if not hasattr(model, "mlp_layers"):
+    if not isinstance(model, TanhMLPModel):
         raise InvalidOption(
             f"model kind {kind!r} cannot be exported to C++ yet; only models that are a single tanh MLP "
             "(mlp_layers(), e.g. ECoMaNN) can. Train an ECoMaNN on the same data to get an exportable model."

@@ -2,7 +2,8 @@
 
 Each analytic manifold is an ``ompl.base.Constraint`` (``function(x, out)``, ``jacobian(x, out)``
 for one state, written in numpy as OMPL's own Python demos do) and also the ground truth for arrays
-of points: ``h(X)`` (N, d) -> (N, l) and ``jacobians(X)`` (N, d) -> (N, l, d).
+of points: ``h(X)`` (N, d) -> (N, l) and ``jacobians(X)`` (N, d) -> (N, l, d). It is a
+:class:`~learned_constraints.batched_constraint.BatchedConstraint`, as the planners want.
 """
 
 from __future__ import annotations
@@ -56,11 +57,17 @@ class AnalyticManifold(ob.Constraint):
         return np.linalg.norm(self.h(X), axis=1)
 
     def project_points(
-        self, X: npt.ArrayLike, tol: float = 1e-10, max_iter: int = 100
+        self,
+        X: npt.ArrayLike,
+        tol: float = 1e-10,
+        max_iter: int = 100,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Batched Gauss-Newton projection. X: (N, d) -> (X_projected (N, d), converged (N,))."""
+        """Batched Gauss-Newton projection, inside ``bounds`` (``(lower (d,), upper (d,))``) if given
+        (see :func:`~learned_constraints.projection.project_points`).
+        X: (N, d) -> (X_projected (N, d), converged (N,))."""
         X = check_samples(X, ambient_dim=self.ambient_dim)
-        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter)
+        return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=bounds)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(d={self.ambient_dim}, l={self.codim})"

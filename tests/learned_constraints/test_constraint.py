@@ -11,7 +11,9 @@ import torch
 
 import learned_constraints as lc
 import learned_constraints.constraint.learned_constraint as constraint_module
+from learned_constraints.batched_constraint import BatchedConstraint, DataSupport
 from learned_constraints.constraint.compiled_mlp import mlp_kernels
+from learned_constraints.constraint.fitted_model import EvaluatorModel, TanhMLPModel, TrainingDataModel
 from learned_constraints.networks import TanhMLP
 from planners.constraint_stack import StackedConstraint
 from problems.analytic import Plane
@@ -323,6 +325,22 @@ def test_works_inside_a_stacked_constraint(compiled, sphere_model):
     assert abs(x[2]) < 1e-4 and abs(sphere_model.h(x[None])[0, 0]) < 1e-4
 
 
+def test_the_constraint_meets_the_planners_protocol(compiled, sphere_model):
+    assert isinstance(compiled, BatchedConstraint) and isinstance(compiled, DataSupport)
+    X = random_points(30)
+    projected, converged = compiled.project_points(X)
+    assert converged.sum() >= 20
+    assert np.abs(sphere_model.h(projected[converged])).max() <= 1e-8
+    # A model that knows no training data is trusted everywhere.
+    assert not isinstance(sphere_model, TrainingDataModel)
+    assert compiled.near_data(X).all() and compiled.toward_data(X) is X and compiled.distance_to_data(X[0]) is None
+
+
+def test_the_model_protocols_choose_the_compiled_path():
+    assert isinstance(LayersSphere(), TanhMLPModel) and not isinstance(LayersSphere(), EvaluatorModel)
+    assert isinstance(EvaluatorSphere(), EvaluatorModel) and not isinstance(EvaluatorSphere(), TanhMLPModel)
+
+
 @pytest.fixture(scope="module")
 def ecomann(shared_model):
     """ECoMaNN(refinement_iterations=0, epochs=3, seed=0) on 2000 unit-sphere points (tests/conftest.py)."""
@@ -376,3 +394,13 @@ def test_the_state_space_helper_gives_the_constraint_its_bounds(cap_model):
     assert constraint.project(x) is True and x[2] >= -0.2
     with pytest.raises(lc.DimensionMismatch, match="do not fit this constraint's d=3"):
         constraint.set_bounds(np.zeros(2), np.ones(2))
+
+
+def test_an_ecomann_tells_the_constraint_where_its_data_lie(ecomann):
+    assert isinstance(ecomann, TrainingDataModel) and isinstance(ecomann, TanhMLPModel)
+    constraint = lc.LearnedConstraint(ecomann)
+    far = np.array([0.0, 0.0, 3.0])
+    distance, radius = constraint.distance_to_data(far)
+    assert distance == pytest.approx(np.linalg.norm(ecomann.samples_ - far, axis=1).min())
+    assert distance > radius
+    assert constraint.near_data(np.array([far, ecomann.samples_[0]])).tolist() == [False, True]

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from learned_constraints import DimensionMismatch, InvalidOption
-from planners import SMPOptions, plan
-from problems import Plane, Sphere, get_problem
-from problems.point_scene import PointValidityChecker
+from planners import SMPOptions, StackedConstraint, plan
+from problems import Plane, Problem, Sphere, UnitCircle3D, get_problem
+from problems.ompl_sphere_demo import SphereConstraint
+from problems.point_scene import PointSceneValidity, PointValidityChecker
 
 
 @pytest.fixture(scope="module")
@@ -191,14 +192,23 @@ def test_no_returned_point_is_one_its_stage_checker_rejects():
 
 
 class _SphereTaughtOnABand(Sphere):
-    """The unit sphere as a learned constraint would see it: 'near its data' only on a band of
-    azimuths that holds neither of the shortest chain's pairs of junctions (see above)."""
+    """The unit sphere as a learned constraint would see it (a ``DataSupport``): 'near its data' only
+    on a band of azimuths that holds neither of the shortest chain's pairs of junctions (see above)."""
 
     BAND = (120.0, 160.0)  # degrees
+
+    def set_bounds(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        pass
 
     def near_data(self, X: np.ndarray) -> np.ndarray:  # points (N, d) -> (N,), as LearnedConstraint.near_data
         azimuth = np.degrees(np.arctan2(X[:, 1], X[:, 0]))
         return (self.BAND[0] <= azimuth) & (azimuth <= self.BAND[1])
+
+    def toward_data(self, X: np.ndarray) -> np.ndarray:
+        return X
+
+    def distance_to_data(self, x: np.ndarray) -> None:
+        return None
 
 
 def test_transitions_are_drawn_and_slid_only_near_a_learned_constraints_data():
@@ -208,3 +218,73 @@ def test_transitions_are_drawn_and_slid_only_near_a_learned_constraints_data():
     assert result.solved
     junctions = np.array([result.path[result.stage_index == i][-1] for i in range(problem.n_stages - 1)])
     assert sphere.near_data(junctions).all(), np.degrees(np.arctan2(junctions[:, 1], junctions[:, 0]))
+
+
+@pytest.fixture(scope="module")
+def plain_sphere_plan():
+    """The hourglass with its sphere stage given as OMPL's demo writes the sphere: an ``ob.Constraint``
+    with only ``function`` and ``jacobian``, no batched methods."""
+    base = get_problem("hourglass")
+    problem = replace(base, constraints=(base.manifolds[0], SphereConstraint(), base.manifolds[2]))
+    return problem, plan(problem, SMPOptions(seed=3))
+
+
+def test_a_plain_ompl_constraint_plans_as_a_stage(plain_sphere_plan):
+    problem, result = plain_sphere_plan
+    assert result.solved and [stage.solved for stage in result.stages] == [True, True, True]
+    on_sphere = result.path[result.stage_index == 1]
+    assert len(on_sphere) > 10
+    # OMPL's Newton projects onto the plain constraint to its tolerance (OMPL's default, 1e-4).
+    assert np.abs(np.linalg.norm(on_sphere, axis=1) - 1.0).max() <= SphereConstraint().getTolerance()
+    for index, manifold in enumerate(problem.manifolds):
+        assert manifold.error(result.path[result.stage_index == index]).max() < 1e-3
+    # Both transition points were drawn from stacks of the plain sphere and a paraboloid.
+    for index in range(problem.n_stages - 1):
+        junction = result.path[result.stage_index == index][-1][None]
+        assert problem.manifolds[index].error(junction)[0] < 1e-4
+        assert problem.manifolds[index + 1].error(junction)[0] < 1e-4
+    assert result.path_length < 7.6  # and slid along them, as with the analytic sphere
+
+
+def test_a_stack_with_a_plain_member_plans_as_a_stage():
+    lower, upper = np.full(3, -2.0), np.full(3, 2.0)
+    validity = PointSceneValidity([], 0.02, lower, upper)
+    equator = StackedConstraint([SphereConstraint(), Plane((0.0, 0.0, 1.0), 0.0)])
+    problem = Problem(
+        name="onto-the-equator",
+        lower=lower,
+        upper=upper,
+        manifolds=(None, UnitCircle3D()),
+        start=np.array([0.0, 0.0, -1.5]),
+        goal=np.array([-1.0, 0.0, 0.0]),
+        validity=(validity, validity),
+        constraints=(None, equator),
+        stage_goals=(np.array([1.0, 0.0, 0.0]), None),
+    )
+    result = plan(problem, SMPOptions(seed=1))
+    assert result.solved
+    on_circle = result.path[result.stage_index == 1]
+    assert UnitCircle3D().error(on_circle).max() < 1e-4
+    # Free to (1, 0, 0), then half of the unit circle.
+    assert result.path_length == pytest.approx(np.hypot(1.0, 1.5) + np.pi, rel=0.02)
+
+
+@pytest.mark.parametrize(
+    "stage_constraint, match",
+    [
+        (
+            "sphere",
+            r"stage 'sphere' is 'sphere', not an ompl\.base\.Constraint \(or None: free\)\. A constraint of "
+            r"your own subclasses ob\.Constraint",
+        ),
+        (np.linalg.norm, r"not an ompl\.base\.Constraint \(or None: free\)"),
+    ],
+    ids=["string", "function"],
+)
+def test_what_is_no_constraint_is_refused_by_the_problem_and_the_planner(stage_constraint, match):
+    base = get_problem("hourglass")
+    constraints = (base.manifolds[0], stage_constraint, base.manifolds[2])
+    with pytest.raises(InvalidOption, match=match):
+        replace(base, constraints=constraints)
+    with pytest.raises(InvalidOption, match=match):
+        plan(base, SMPOptions(seed=0), constraints)
