@@ -117,10 +117,12 @@ _EVERYWHERE = _NoDataSupport()
 
 
 def data_support(constraint: BatchedConstraint) -> DataSupport:
-    """The constraint's own :class:`DataSupport` if it has one, else one that trusts every point
+    """The constraint's own :class:`DataSupport` if its class has one, else one that trusts every point
     (``near_data`` all ``True``, ``toward_data`` the identity, ``distance_to_data`` ``None``,
     ``set_bounds`` nothing)."""
-    return constraint if isinstance(constraint, DataSupport) else _EVERYWHERE
+    # Both protocols have methods only, so their classes tell; issubclass is cached per class,
+    # where isinstance would look up every member of the protocol on each call.
+    return constraint if issubclass(type(constraint), DataSupport) else _EVERYWHERE
 
 
 def check_constraint(constraint: object, label: str, free: bool = False) -> None:
@@ -166,7 +168,7 @@ def check_constraint(constraint: object, label: str, free: bool = False) -> None
 def as_batched_constraint(
     constraint: ob.Constraint, label: str = "The constraint", free: bool = False
 ) -> BatchedConstraint:
-    """``constraint`` itself if it is a :class:`BatchedConstraint`, else wrapped in a :class:`PointwiseConstraint`.
+    """``constraint`` itself if its class is a :class:`BatchedConstraint`, else in a :class:`PointwiseConstraint`.
 
     Args:
         constraint: Any ``ompl.base.Constraint``.
@@ -176,7 +178,7 @@ def as_batched_constraint(
         InvalidOption: See :func:`check_constraint`.
     """
     check_constraint(constraint, label, free)
-    if isinstance(constraint, BatchedConstraint):
+    if issubclass(type(constraint), BatchedConstraint):
         return constraint
     return PointwiseConstraint(constraint)
 

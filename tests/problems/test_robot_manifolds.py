@@ -5,6 +5,7 @@ import numpy as np
 import ompl.base as ob
 import pytest
 
+from learned_constraints.batched_constraint import BatchedConstraint, as_batched_constraint
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
 from problems.analytic import AnalyticManifold
 from problems.robot_manifolds import (
@@ -86,6 +87,16 @@ def test_compiled_callbacks_equal_mujoco(arm3, arm6, pair):
             out_jacobian = np.empty((manifold.codim, manifold.ambient_dim), order="F")  # OMPL's layout
             manifold.jacobian(x, out_jacobian)
             np.testing.assert_allclose(out_jacobian, jacobian, atol=1e-10)
+
+
+def test_the_manifolds_meet_the_planners_protocol_and_project_inside_a_box(arm3, arm6, pair):
+    for manifold in _manifolds(arm3, arm6, pair):
+        assert isinstance(manifold, BatchedConstraint) and as_batched_constraint(manifold) is manifold
+    plane = EndEffectorOnPlane(arm3, (0.0, 0.0, 1.0), 0.3)
+    lower, upper = joint_limits(arm3.model, arm3.ambient_dim)
+    projected, converged = plane.project_points(_samples(arm3), bounds=(lower, upper))
+    assert converged.sum() >= 20 and ((projected >= lower) & (projected <= upper)).all()
+    assert plane.error(projected[converged]).max() <= 1e-10
 
 
 def test_batched_callbacks_give_nan_rows_for_nan_states(arm3):
