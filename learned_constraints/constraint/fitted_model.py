@@ -27,12 +27,12 @@ class FittedModel(Protocol):
 
     @property
     def ambient_dim(self) -> int:
-        """d."""
+        """d, the dimension of the configuration space."""
         ...
 
     @property
     def codim(self) -> int:
-        """l."""
+        """l, the number of constraints (the co-dimension of the manifold)."""
         ...
 
     def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
