@@ -4,8 +4,8 @@ Run: ``python -m benchmarks.gauss_newton_step [--sizes N ...] [--repeats R] [--f
 For N random points with l constraints in d dimensions (l = 1, 2, 5; d = 3, 8; l < d), prints the best
 of R wall times of the step ``J^T (J J^T + ridge I)^-1 h`` over the batch by
 
-* ``numpy``: :func:`learned_constraints.projection.gauss_newton_step` (batched);
-* ``numba loop``: a jitted loop over :func:`learned_constraints.min_norm_step.min_norm_step`;
+* ``numpy``: :func:`learned_constraints.newton.batched.gauss_newton_step` (batched);
+* ``numba loop``: a jitted loop over :func:`learned_constraints.newton.point.min_norm_step`;
 * ``torch``: :func:`learned_constraints.ecomann.losses.gauss_newton_steps` (float64, no gradient,
   one thread);
 
@@ -28,14 +28,14 @@ import numba
 import numpy as np
 
 from benchmarks.results_page import add_write_options, write_section
-from learned_constraints.min_norm_step import min_norm_step
-from learned_constraints.projection import RIDGE, gauss_newton_step
+from learned_constraints.newton import RIDGE, gauss_newton_step
+from learned_constraints.newton.point import min_norm_step
 
 SHAPES = [(l, d) for l in (1, 2, 5) for d in (3, 8) if l < d]
 """(l, d) of the grid: the manifold dimension d - l must be at least 1."""
 
 FIRST_STEP = {
-    "numpy": "from learned_constraints.projection import gauss_newton_step as step",
+    "numpy": "from learned_constraints.newton import gauss_newton_step as step",
     "numba loop": "from benchmarks.gauss_newton_step import numba_steps as step",
 }
 """How a fresh interpreter gets each batched step for its first call."""

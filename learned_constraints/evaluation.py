@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from .exceptions import InvalidOption
 from .learned_manifold import LearnedManifold
-from .projection import project_points
+from .newton import project_points
 from .validation import check_samples
 
 

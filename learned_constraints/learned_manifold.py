@@ -18,7 +18,7 @@ from sklearn.base import BaseEstimator
 
 from .checkpoints import save_checkpoint
 from .exceptions import NotFitted
-from .projection import project_with_options
+from .newton import project_with_options
 from .validation import check_samples
 
 EVALUATION_CHUNK = 65536
@@ -116,7 +116,7 @@ class LearnedManifold(BaseEstimator):
         By default the projection stays inside the training data's bounding box (``domain_``):
         beyond the data h is an extrapolation, and a projection that leaves the box lands on it
         (``python -m benchmarks.ecomann_accuracy`` measures the success with and without the
-        box). See :func:`.projection.project_points` for how the box is kept.
+        box). See :func:`.newton.batched.project_points` for how the box is kept.
 
         Args:
             X: Start points, shape (N, d); with bounds, points outside are first clipped into them.

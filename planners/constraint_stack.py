@@ -14,7 +14,7 @@ import numpy as np
 import ompl.base as ob
 
 from learned_constraints.exceptions import DimensionMismatch, InvalidOption
-from learned_constraints.projection import project_points
+from learned_constraints.newton import project_points
 
 
 class StackedConstraint(ob.Constraint):
@@ -52,6 +52,19 @@ class StackedConstraint(ob.Constraint):
         parts = [member.value_and_jacobian(X) for member in self.members]
         return np.concatenate([p[0] for p in parts], axis=1), np.concatenate([p[1] for p in parts], axis=1)
 
+    def project(self, x) -> bool:
+        """Newton onto the intersection in place (x: shape (d,), float64, writable) by the project's
+        one Newton projection (:func:`~learned_constraints.newton.batched.project_points`), with
+        OMPL's tolerance and iteration limit; whether it converged. An OMPL state is first mapped
+        to its array by OMPL, which calls back."""
+        if not isinstance(x, np.ndarray):
+            return bool(ob.Constraint.project(self, x))
+        landed, converged = project_points(
+            self.value_and_jacobian, x[None], tol=self.getTolerance(), max_iter=self.getMaxIterations()
+        )
+        x[:] = landed[0]
+        return bool(converged[0])
+
     def project_points(
         self,
         X: np.ndarray,
@@ -60,6 +73,6 @@ class StackedConstraint(ob.Constraint):
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Batched projection onto the intersection, kept inside ``bounds`` (``(lower (d,), upper (d,))``)
-        if given (see :func:`~learned_constraints.projection.project_points`).
+        if given (see :func:`~learned_constraints.newton.batched.project_points`).
         X: (N, d) -> (X_projected (N, d), converged (N,))."""
         return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=bounds)

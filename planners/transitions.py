@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import ompl.base as ob
 
-from learned_constraints.projection import gauss_newton_step
+from learned_constraints.newton import project_points
 
 from .constraint_stack import StackedConstraint
 from .ompl_setup import polyline_length
@@ -45,14 +45,11 @@ class StagePath:
 
 
 def _onto(constraint: ob.Constraint, points: np.ndarray, tolerance: float, max_iterations: int = 12) -> bool:
-    """Move points (N, d) onto ``constraint`` in place by plain Gauss-Newton steps (all at once, no
-    backtracking: a cheap estimate, not the planner's projection); whether all converged."""
-    for _ in range(max_iterations):
-        values, jacobians = constraint.value_and_jacobian(points)
-        if np.einsum("ij,ij->", values, values) <= tolerance * tolerance:
-            return True
-        points -= gauss_newton_step(values, jacobians)
-    return False
+    """Move points (N, d) onto ``constraint`` in place by the batched Newton projection, with few
+    iterations (a cheap estimate); whether all converged."""
+    landed, converged = project_points(constraint.value_and_jacobian, points, tol=tolerance, max_iter=max_iterations)
+    points[:] = landed
+    return bool(converged.all())
 
 
 def estimated_length(constraint: ob.Constraint | None, a: np.ndarray, b: np.ndarray, resolution: float) -> float:

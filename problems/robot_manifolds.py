@@ -29,7 +29,7 @@ import numpy.typing as npt
 from learned_constraints.constraint.compiled_mlp import NOT_CONVERGED, OK, ConstraintKernels, feature_function_kernels
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
 from learned_constraints.kinematic_features import KinematicFeatures
-from learned_constraints.projection import project_points
+from learned_constraints.newton import project_points
 
 from . import _kernels
 from .analytic.base import AnalyticManifold
@@ -113,9 +113,9 @@ class RobotManifold(AnalyticManifold):
         self._check(self.kernels.jacobian(x, out, self._cache_x, self._cache_h, self._cache_J), x)
 
     def project(self, x: np.ndarray) -> bool:
-        """OMPL's projection, whole in one callback: Newton steps ``x -= J^+ h`` until ||h|| <= tolerance
-        (OMPL's tolerance and iteration limit; a step that does not reduce ||h|| is halved, see
-        :class:`~learned_constraints.constraint.compiled_mlp.ConstraintKernels`)."""
+        """OMPL's projection, whole in one callback: the project's one Newton projection
+        (:func:`learned_constraints.newton.point.project_point`) with OMPL's tolerance and iteration
+        limit, x modified in place; whether ||h|| <= tolerance there."""
         status = self.kernels.project(
             x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
         )

@@ -22,6 +22,8 @@ import numpy as np
 import numpy.typing as npt
 from scene import ARM_JOINTS, GRIP_SITE, HOME_KEY
 
+from learned_constraints.newton import project_points
+
 #: The direction the gripper must point in, world coordinates.
 DOWN = np.array([0.0, 0.0, -1.0])
 #: The height of the gripper site [m]: 20 cm above the table top, 8 cm above the can standing
@@ -140,50 +142,38 @@ class ProjectionOptions:
     Attributes:
         tolerance: Largest accepted ||h(q)|| (mixed units: the axis's chord and metres).
         max_iterations: Gauss-Newton steps before a configuration counts as not converged.
-        damping: Added to the diagonal of J J^T (J has rank 3, the 4x4 matrix needs it).
     """
 
     tolerance: float = 1e-8
     max_iterations: int = 50
-    damping: float = 1e-6
 
     def __post_init__(self) -> None:
         if self.tolerance <= 0:
             raise ValueError(f"tolerance must be > 0, got {self.tolerance}.")
         if self.max_iterations < 1:
             raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}.")
-        if self.damping <= 0:
-            raise ValueError(f"damping must be > 0, got {self.damping}.")
 
 
 def project_onto_truth(
     kinematics: ArmKinematics, Q: npt.ArrayLike, options: ProjectionOptions | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Damped Gauss-Newton projection of every row of Q onto the true constraint.
+    """Project every row of Q onto the true constraint by learned_constraints' Newton projection.
 
-    q <- q - J^T (J J^T + damping I)^-1 h(q), for all rows at once, until ||h|| < tolerance.
+    Minimum-norm Gauss-Newton steps q <- q - J^T (J J^T + ridge I)^-1 h(q), halved while they do
+    not reduce ||h|| (:func:`learned_constraints.newton.project_points`; the ridge keeps the 4 x 4
+    J J^T of this rank-3 J invertible), for all rows at once, until ||h|| <= tolerance.
 
     Args:
         kinematics: The arm.
         Q: Start configurations, shape (N, d) [rad].
-        options: Tolerance, iterations and damping; default ``ProjectionOptions()``.
+        options: Tolerance and iterations; default ``ProjectionOptions()``.
 
     Returns:
         The projected configurations, wrapped to [-pi, pi), shape (N, d), and which rows
         converged, shape (N,) bool.
     """
     options = ProjectionOptions() if options is None else options
-    Q = kinematics.check(Q).copy()
-    converged = np.zeros(len(Q), dtype=bool)
-    active = np.arange(len(Q))
-    regularizer = options.damping * np.eye(4)
-    for _ in range(options.max_iterations + 1):
-        H, J = kinematics.residuals(Q[active])
-        done = np.linalg.norm(H, axis=1) < options.tolerance
-        converged[active[done]] = True
-        active, H, J = active[~done], H[~done], J[~done]
-        if active.size == 0:
-            break
-        step = np.linalg.solve(J @ J.transpose(0, 2, 1) + regularizer, H[..., None])
-        Q[active] -= (J.transpose(0, 2, 1) @ step)[..., 0]
+    Q, converged = project_points(
+        kinematics.residuals, kinematics.check(Q), tol=options.tolerance, max_iter=options.max_iterations
+    )
     return (Q + np.pi) % (2 * np.pi) - np.pi, converged

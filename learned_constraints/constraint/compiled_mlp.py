@@ -6,8 +6,9 @@ what matters (``benchmarks/constraint_speed.py`` measures it). This module turns
 h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
 such evaluator into the kernels a :class:`~learned_constraints.LearnedConstraint` calls:
 ``function`` and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of
-the preceding ``function`` call), ``project``, the whole Newton loop ``x <- x - J^+ h`` in one
-call, and ``evaluate_many`` for batches. A constraint known in closed form on a robot's site poses
+the preceding ``function`` call), ``project``, the whole Newton projection in one call (the
+project's one rule, :func:`learned_constraints.newton.point.project_point`), and ``evaluate_many``
+for batches. A constraint known in closed form on a robot's site poses
 is compiled the same way (:func:`feature_function_kernels`).
 
 How the weights are baked in was chosen by timing one call from Python (numba's dispatch
@@ -47,8 +48,8 @@ from numba.core.dispatcher import Dispatcher
 
 from ..atomic_files import atomic_write
 from ..exceptions import DimensionMismatch, InvalidData
-from ..min_norm_step import min_norm_step
-from ..projection import RIDGE
+from ..newton.point import project_point
+from ..newton.rule import MAX_HALVINGS, RIDGE
 
 OK = 0
 """Kernel status: success (``project``: converged)."""
@@ -61,8 +62,6 @@ NONFINITE_OUTPUT = 3
 WRONG_SHAPE = 4
 """Kernel status: the state or output buffer does not have the constraint's shape."""
 
-MAX_HALVINGS = 10
-"""How often ``project`` halves a Newton step that does not reduce ||h|| before it stops."""
 _MAX_CACHED_KERNELS = 16
 
 Layers = Sequence[tuple[np.ndarray, np.ndarray]]
@@ -96,13 +95,10 @@ class ConstraintKernels:
         function: ``function(x (d,), out (l,), cache_x, cache_h, cache_J) -> status``.
         jacobian: ``jacobian(x (d,), out (l, d), cache_x, cache_h, cache_J) -> status``.
         project: ``project(x (d,), tolerance, max_iterations, cache_x, cache_h, cache_J) -> status``,
-            Newton's method as OMPL's ``Constraint::project`` runs it (at most ``max_iterations``
-            steps x <- x - J^+ h while ||h||^2 > tolerance^2; OK iff ||h||^2 < tolerance^2),
-            modifying ``x`` in place, with one safeguard: a step that does not reduce ||h|| (or
-            makes x or h non-finite) is halved, up to 10 times, and the loop stops when no
-            halving helps. Where full steps reduce ||h|| (near the manifold) this is OMPL's
-            iteration exactly; far from the data, where a learned h flattens out and full steps
-            overshoot by orders of magnitude, it still converges instead of diverging.
+            the Newton projection of :mod:`learned_constraints.newton.rule` (at most
+            ``max_iterations`` minimum-norm steps while ||h|| > tolerance, each halved up to
+            ``MAX_HALVINGS`` times while it does not reduce ||h||; OK iff ||h|| <= tolerance),
+            modifying ``x`` in place, by :func:`~learned_constraints.newton.point.project_point`.
         evaluate_many: ``evaluate_many(X (N, d), H_out (N, l), J_out (N, l, d)) -> row``: h and J
             at every row of X (C-contiguous float64), NaN rows where X has NaN or inf; returns -1,
             or the first row where the constraint itself gave NaN or inf (later rows unset).
@@ -244,18 +240,6 @@ def load(x, cache_x, cache_h, cache_J):
     return OK
 
 
-@numba.njit(cache=CACHE)
-def copy_point(from_x, from_h, from_J, to_x, to_h, to_J):
-    # Element loops, not slice assignments: numba compiles a slice assignment's broadcasting for
-    # seconds (it was most of the kernels' compile time), a loop in no time.
-    for j in range(D):
-        to_x[j] = from_x[j]
-    for r in range(L):
-        to_h[r] = from_h[r]
-        for j in range(D):
-            to_J[r, j] = from_J[r, j]
-
-
 @numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
 def function(x, out, cache_x, cache_h, cache_J):
     if x.shape[0] != D or out.shape[0] != L:
@@ -288,45 +272,10 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
     status = load(x, cache_x, cache_h, cache_J)
     if status != OK:
         return status
-    squared_tolerance = tolerance * tolerance
-    norm = 0.0
-    for r in range(L):
-        norm += cache_h[r] * cache_h[r]
-    step = np.empty(D)
-    previous_x = np.empty(D)
-    previous_h = np.empty(L)
-    previous_J = np.empty((L, D))
-    gram = np.empty((L, L))
-    weights = np.empty(L)
-    iteration = 0
-    while norm > squared_tolerance and iteration < max_iterations:
-        iteration += 1
-        if not min_norm_step(cache_h, cache_J, RIDGE, step, gram, weights):
-            break
-        copy_point(cache_x, cache_h, cache_J, previous_x, previous_h, previous_J)
-        step_size = 1.0
-        accepted = False
-        for _ in range(MAX_HALVINGS + 1):
-            finite = True
-            for j in range(D):
-                cache_x[j] = previous_x[j] - step_size * step[j]
-                finite = finite and np.isfinite(cache_x[j])
-            if finite:
-                evaluate(cache_x, cache_h, cache_J)
-                trial_norm = 0.0
-                for r in range(L):
-                    trial_norm += cache_h[r] * cache_h[r]
-                if trial_norm < norm:  # False for NaN
-                    accepted = True
-                    break
-            step_size *= 0.5
-        if not accepted:  # no step reduces ||h||: stop at the last point, cache consistent
-            copy_point(previous_x, previous_h, previous_J, cache_x, cache_h, cache_J)
-            break
-        norm = trial_norm
+    converged = project_point(evaluate, cache_x, cache_h, cache_J, tolerance, max_iterations, MAX_HALVINGS, RIDGE)
     for j in range(D):
         x[j] = cache_x[j]
-    return OK if norm < squared_tolerance else NOT_CONVERGED
+    return OK if converged else NOT_CONVERGED
 
 
 @numba.njit([types.int64(points_in, cache_2d, points_out_3d)], cache=CACHE)
@@ -350,16 +299,16 @@ def evaluate_many(X, H, J):
     return -1
 """
 """The callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
-evaluates unless x is the cached point; the Newton step is
-:func:`~learned_constraints.min_norm_step.min_norm_step`). Written once as source and compiled in a
-namespace that supplies ``evaluate``, ``min_norm_step``, ``RIDGE``, ``D``, ``L`` and ``CACHE``, either in
-memory or from a generated module on disk (see :func:`mlp_kernels`)."""
+evaluates unless x is the cached point; the Newton projection is
+:func:`~learned_constraints.newton.point.project_point`). Written once as source and compiled in a
+namespace that supplies ``evaluate``, ``project_point``, ``MAX_HALVINGS``, ``RIDGE``, ``D``, ``L``
+and ``CACHE``, either in memory or from a generated module on disk (see :func:`mlp_kernels`)."""
 
 
 def _kernel_globals(ambient_dim: int, codim: int, cache: bool) -> dict:
     """What :data:`_KERNELS_SOURCE` needs besides ``evaluate``."""
     return {
-        "np": np, "numba": numba, "types": types, "min_norm_step": min_norm_step,
+        "np": np, "numba": numba, "types": types, "project_point": project_point,
         "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS, "RIDGE": RIDGE,
         "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
         "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
@@ -503,7 +452,7 @@ def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=Non
     reads phi(q): the module also holds the kinematic chains, and ``evaluate`` chains the features'
     Jacobian into the MLP's (see :func:`_module_header` for what it imports).
     """
-    callees = [min_norm_step]
+    callees = [project_point]
     if features is not None:
         from ..kinematic_features import evaluate_point  # features given: the module is loaded already
 
@@ -526,7 +475,7 @@ def _feature_function_module_source(function: Dispatcher, parameters: np.ndarray
     """A self-contained module: h(q) = function(phi(q), PARAMETERS), ``evaluate`` and the kernels."""
     from ..kinematic_features import evaluate_point  # features given: the module is loaded already
 
-    lines = _module_header([min_norm_step, evaluate_point, function])
+    lines = _module_header([project_point, evaluate_point, function])
     lines += _constant_lines(features.ambient_dim, codim) + [_hex_array("PARAMETERS", parameters)]
     lines += _feature_lines(features, f"{function.py_func.__name__}(phi, PARAMETERS, h_out, outer_jacobian)")
     return "\n".join(lines) + _KERNELS_SOURCE

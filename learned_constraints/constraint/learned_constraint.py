@@ -38,10 +38,9 @@ import numpy.typing as npt
 import ompl.base as ob
 
 from ..exceptions import DimensionMismatch, InvalidData, InvalidOption, unknown_name_error
-from ..min_norm_step import min_norm_step
-from ..projection import RIDGE
+from ..newton import project_points
 from . import compiled_mlp
-from .compiled_mlp import MAX_HALVINGS, NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
+from .compiled_mlp import NONFINITE_INPUT, NONFINITE_OUTPUT, NOT_CONVERGED, OK, WRONG_SHAPE
 
 EVALUATIONS = ("compiled", "autograd")
 """How ``function``/``jacobian``/``project`` evaluate the model."""
@@ -103,35 +102,17 @@ class _AutogradKernels:
         return int(bad[0]) if bad.size else -1
 
     def project(self, x, tolerance, max_iterations, cache_x, cache_h, cache_J) -> int:
-        """Newton with step halving, as the compiled ``project`` kernel."""
+        """The Newton projection as the compiled ``project`` kernel, by the batched routine
+        (:func:`~learned_constraints.newton.batched.project_points`) on this one point."""
         status = self._load(x, cache_x, cache_h, cache_J)
         if status != OK:
             return status
-        squared_tolerance = tolerance * tolerance
-        norm = float(cache_h @ cache_h)
-        step, gram, weights = np.empty(self.ambient_dim), np.empty((self.codim, self.codim)), np.empty(self.codim)
-        for _ in range(max_iterations):
-            if not norm > squared_tolerance:
-                break
-            if not min_norm_step(
-                cache_h, cache_J, RIDGE, step, gram, weights
-            ):  # J = 0: no step reduces h (see min_norm_step)
-                break
-            previous = (cache_x.copy(), cache_h.copy(), cache_J.copy())
-            accepted = False
-            for halving in range(MAX_HALVINGS + 1):
-                with np.errstate(over="ignore", invalid="ignore"):
-                    trial = previous[0] - 0.5**halving * step
-                if np.isfinite(trial).all() and self._load(trial, cache_x, cache_h, cache_J) == OK:
-                    if float(cache_h @ cache_h) < norm:
-                        accepted = True
-                        break
-            if not accepted:  # stop at the last point, cache consistent
-                cache_x[:], cache_h[:], cache_J[:, :] = previous
-                break
-            norm = float(cache_h @ cache_h)
-        x[:] = cache_x
-        return OK if norm < squared_tolerance else NOT_CONVERGED
+        landed, converged = project_points(
+            self.model.value_and_jacobian, cache_x[None], tol=tolerance, max_iter=max_iterations
+        )
+        x[:] = landed[0]
+        cache_x[0] = np.nan  # the cache holds the start: empty it
+        return OK if converged[0] else NOT_CONVERGED
 
 
 def _model_dimensions(model) -> tuple[int, int]:
@@ -153,8 +134,9 @@ class LearnedConstraint(ob.Constraint):
     ``project_override=True``) runs OMPL's Newton iteration ``x <- x - J^+ h`` in one callback:
     at most ``getMaxIterations()`` steps while ||h||^2 > ``getTolerance()``^2, x modified in
     place, ``True`` iff converged; a step that does not reduce ||h|| is halved (up to
-    ``MAX_HALVINGS`` times) and Newton stops when no halving helps, so far from the data, where
-    a learned h flattens out, it converges or gives up early instead of diverging. Every
+    :data:`~learned_constraints.newton.rule.MAX_HALVINGS` times) and Newton stops when no halving
+    helps, so far from the data, where a learned h flattens out, it converges or gives up early
+    instead of diverging (the project's one Newton rule, :mod:`learned_constraints.newton.rule`). Every
     boolean returned is a Python ``bool``.
 
     Evaluation paths:

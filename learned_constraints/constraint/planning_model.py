@@ -28,7 +28,7 @@ from ..checkpoints import MODEL_KINDS, read_checkpoint
 from ..data_coverage import DataCoverage
 from ..data_files import data_hash
 from ..exceptions import CheckpointError, InvalidOption
-from ..projection import project_with_options
+from ..newton import project_with_options
 from ..validation import check_samples
 
 Layers = list[tuple[np.ndarray, np.ndarray]]

@@ -51,7 +51,7 @@ import torch
 
 from ..exceptions import InvalidOption
 from ..networks import TanhMLP
-from ..projection import FLOAT32_RIDGE, RIDGE
+from ..newton import FLOAT32_RIDGE, RIDGE
 
 _TINY = 1e-12
 
@@ -117,9 +117,9 @@ LANDING_STEPS = 2
 def gauss_newton_steps(outputs: torch.Tensor, jacobians: torch.Tensor) -> torch.Tensor:
     """Gauss-Newton steps J^+ h, (M, l) values and (M, l, d) Jacobians -> (M, d).
 
-    The ridge is :data:`~learned_constraints.projection.RIDGE` ||J||_F^2 in float64 and
-    :data:`~learned_constraints.projection.FLOAT32_RIDGE` ||J||_F^2 in lower precision. Kept beside
-    the numpy step (:func:`~learned_constraints.projection.gauss_newton_step`) because training and
+    The ridge is :data:`~learned_constraints.newton.rule.RIDGE` ||J||_F^2 in float64 and
+    :data:`~learned_constraints.newton.rule.FLOAT32_RIDGE` ||J||_F^2 in lower precision. Kept beside
+    the numpy step (:func:`~learned_constraints.newton.batched.gauss_newton_step`) because training and
     the zero-set refinement differentiate through it.
     """
     codim = outputs.shape[1]

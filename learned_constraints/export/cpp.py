@@ -8,8 +8,10 @@ mathematics as the Python fast path (:mod:`learned_constraints.constraint.compil
     h(q) = W_n tanh(... tanh(W_1 q + b_1) ...) + b_n                  shape (l,)
     J(q) = W_n D_{n-1} W_{n-1} ... D_1 W_1,  D_k = diag(1 - a_k^2)    shape (l, d)
 
-with a_k the k-th hidden activation, and a ``project`` override running OMPL's Newton iteration
-with one network evaluation per step. Any model with ``mlp_layers()``, ``ambient_dim`` and
+with a_k the k-th hidden activation, and a ``project`` override that mirrors the project's one
+Newton projection, :func:`learned_constraints.newton.point.project_point` (the rule of
+:mod:`learned_constraints.newton.rule`, its ridge and halvings baked in), with one network
+evaluation per trial point. Any model with ``mlp_layers()``, ``ambient_dim`` and
 ``codim`` (an ECoMaNN) can be exported; other kinds (the VAE) raise :class:`InvalidOption`.
 """
 
@@ -26,7 +28,7 @@ import numpy as np
 from ..atomic_files import atomic_write
 from ..constraint.compiled_mlp import check_mlp_layers
 from ..exceptions import DimensionMismatch, InvalidOption
-from ..projection import RIDGE
+from ..newton.rule import MAX_HALVINGS, RIDGE
 
 README_NAME = "README.md"
 DEFAULT_CLASS_NAME = "LearnedConstraint"
@@ -251,7 +253,8 @@ namespace learned_constraints
         enum : unsigned int
         {{
             AMBIENT_DIM = {ambient_dim},  // d
-            CODIM = {codim}  // l
+            CODIM = {codim},  // l
+            MAX_HALVINGS = {MAX_HALVINGS}  // learned_constraints.newton.rule.MAX_HALVINGS
         }};
 
         /** \\brief tolerance: projection tolerance on ||h|| [units of h, ~ distance to the manifold];
@@ -312,10 +315,12 @@ namespace learned_constraints
             jacobianOut = J;
         }}
 
-        /** \\brief OMPL's Newton projection x <- x - J^+ h (at most getMaxIterations() steps while
-         * ||h||^2 > getTolerance()^2), one network evaluation per step; x is modified in place.
-         * Returns true iff ||h(x)|| < getTolerance(). A step that would leave x or h non-finite is
-         * not taken. */
+        /** \\brief Newton onto h = 0, x modified in place; mirrors learned_constraints.newton.point.project_point
+         * (the rule of learned_constraints.newton.rule). At most getMaxIterations() minimum-norm steps
+         * s = J^T (J J^T + ridge I)^-1 h, ridge = {RIDGE!r} ||J||_F^2, while ||h||^2 > getTolerance()^2;
+         * each step is halved (up to MAX_HALVINGS times) until the trial point is finite, h is finite
+         * there and ||h|| is smaller, and Newton stops where no halving helps or J = 0.
+         * Returns true iff ||h(x)|| <= getTolerance(). */
         bool project(Eigen::Ref<Eigen::VectorXd> x) const override
         {{
             checkSize("project", "x", x.size(), AMBIENT_DIM);
@@ -328,28 +333,42 @@ namespace learned_constraints
             const double squaredTolerance = getTolerance() * getTolerance();
             double norm = h.squaredNorm();
             unsigned int iteration = 0;
-            while (norm > squaredTolerance && iteration++ < getMaxIterations())
+            while (norm > squaredTolerance && iteration < getMaxIterations())
             {{
+                ++iteration;
                 Gram gram = J * J.transpose();
                 const double trace = gram.trace();  // ||J||_F^2
                 if (!(trace > std::numeric_limits<double>::min()))
                     break;  // J is zero: no direction to move in
-                gram.diagonal().array() += {RIDGE!r} * trace;  // learned_constraints.projection.RIDGE
+                gram.diagonal().array() += {RIDGE!r} * trace;  // learned_constraints.newton.rule.RIDGE
                 const Eigen::LLT<Gram> cholesky(gram);
                 if (cholesky.info() != Eigen::Success)
                     break;
-                const Point trial = q - J.transpose() * cholesky.solve(h);
-                Value trialValue;
-                forward(trial, a, trialValue);
-                if (!trial.allFinite() || !trialValue.allFinite())
-                    break;
-                q = trial;
-                h = trialValue;
-                backward(a, J);
-                norm = h.squaredNorm();
+                const Point step = J.transpose() * cholesky.solve(h);
+                bool accepted = false;
+                double stepSize = 1.0;
+                for (unsigned int halving = 0; halving <= MAX_HALVINGS && !accepted; ++halving, stepSize *= 0.5)
+                {{
+                    const Point trial = q - stepSize * step;
+                    if (!trial.allFinite())
+                        continue;
+                    Value trialValue;
+                    forward(trial, a, trialValue);
+                    const double trialNorm = trialValue.squaredNorm();
+                    if (trialNorm < norm)  // false for NaN
+                    {{
+                        q = trial;
+                        h = trialValue;
+                        backward(a, J);
+                        norm = trialNorm;
+                        accepted = true;
+                    }}
+                }}
+                if (!accepted)
+                    break;  // no step reduces ||h||: stop where Newton is
             }}
             x = q;
-            return norm < squaredTolerance;
+            return norm <= squaredTolerance;
         }}
 
     private:
@@ -401,7 +420,8 @@ and Eigen 3 (C++14); no Python, no torch. It is header-only: copy `{header_name}
 {about}
 
 It computes `function` (h(x), shape (l,)), `jacobian` (dh/dx, shape (l, d)), `valueAndJacobian` and
-`project` (Newton's method as OMPL runs it, one network evaluation per step). Use it like any OMPL
+`project` (Newton's method as OMPL runs it, each step halved while it does not reduce ||h||: the same
+projection as learned-constraints' Python constraint). Use it like any OMPL
 constraint, with `ProjectedStateSpace`, `AtlasStateSpace` or `TangentBundleStateSpace`. A complete
 program (`main.cpp`) planning on the learned manifold:
 

@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
 
-from learned_constraints.projection import project_points
+from learned_constraints.newton import project_points
 from learned_constraints.validation import check_samples
 
 

@@ -22,7 +22,7 @@ from learned_constraints.constraint.compiled_mlp import (
     mlp_kernels,
 )
 from learned_constraints.kinematic_features import HINGE, KinematicFeatures, evaluate_point
-from learned_constraints.min_norm_step import min_norm_step
+from learned_constraints.newton.point import project_point
 
 
 def random_layers(sizes, seed):
@@ -213,11 +213,11 @@ def one_hinge_features():
 
 
 def test_the_jitted_code_a_kernel_calls_is_found_across_modules():
-    assert set(jitted_source_digests([min_norm_step])) == {"learned_constraints.min_norm_step"}
+    assert set(jitted_source_digests([project_point])) == {"learned_constraints.newton.point"}
     assert set(jitted_source_digests([evaluate_point])) == {"learned_constraints.kinematic_features"}
 
 
-@pytest.mark.parametrize("edited", ["learned_constraints.min_norm_step", "learned_constraints.kinematic_features"])
+@pytest.mark.parametrize("edited", ["learned_constraints.newton.point", "learned_constraints.kinematic_features"])
 @pytest.mark.parametrize("with_features", [False, True], ids=["mlp", "features"])
 def test_a_kernel_module_changes_with_the_source_of_the_code_it_calls(
     monkeypatch, one_hinge_features, edited, with_features
@@ -231,4 +231,4 @@ def test_a_kernel_module_changes_with_the_source_of_the_code_it_calls(
     )
     changed = _mlp_module_source(layers, features) != before
     # The module's file name and numba's cache are keyed by its source: a new source is compiled afresh.
-    assert changed == (with_features or edited == "learned_constraints.min_norm_step")
+    assert changed == (with_features or edited == "learned_constraints.newton.point")

@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from learned_constraints.ecomann.losses import gauss_newton_steps
-from learned_constraints.min_norm_step import min_norm_step
-from learned_constraints.projection import RIDGE, gauss_newton_step, project_points
+from learned_constraints.newton import RIDGE, gauss_newton_step, project_points
+from learned_constraints.newton.point import min_norm_step
 from problems.analytic import Sphere, UnitCircle3D
 
 

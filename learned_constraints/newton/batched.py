@@ -1,7 +1,7 @@
-"""Batched Gauss-Newton projection of points onto the zero set of a constraint h.
+"""The Newton projection of :mod:`learned_constraints.newton.rule` in numpy, batched over points.
 
-Used by the learned models (``model.project``), the analytic manifolds and the dataset
-generators: one implementation, vectorised across points.
+Used by the learned models (``model.project``), the analytic manifolds, the planners' batched
+projections, the dataset generators and the autograd OMPL callbacks; vectorised across points.
 """
 
 from __future__ import annotations
@@ -10,44 +10,39 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .exceptions import InvalidOption
+from ..exceptions import InvalidOption
+from .rule import MAX_HALVINGS, RIDGE
 
 ValueAndJacobian = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 """Maps points (N, d) to (h (N, l), J (N, l, d))."""
 
-RIDGE = 1e-12
-"""The ridge of every minimum-norm step ``J^T (J J^T + ridge I)^-1 h``, relative to the squared
-Frobenius norm of J: ``ridge = RIDGE ||J||_F^2 = RIDGE trace(J J^T)`` in float64. The numpy step
-(:func:`gauss_newton_step`), the numba one (:func:`~learned_constraints.min_norm_step.min_norm_step`),
-the torch one (:func:`~learned_constraints.ecomann.losses.gauss_newton_steps`) and the C++ export all
-use it, so that J J^T stays invertible where the rows of J are (nearly) dependent. Defined here, in a
-module without numba, so that the numpy-only users of this module do not import numba."""
-
-FLOAT32_RIDGE = 1e-5
-""":data:`RIDGE` for float32 (the torch training): float32 rounds J J^T to about 1e-7 of its scale,
-which a ridge of ``RIDGE`` would not change."""
+_TINY = np.finfo(np.float64).tiny
 
 
 def gauss_newton_step(values: np.ndarray, jacobians: np.ndarray) -> np.ndarray:
-    """Minimum-norm step ``J^T (J J^T + RIDGE ||J||_F^2 I)^-1 h`` for each point (:data:`RIDGE`).
+    """Minimum-norm step ``J^T (J J^T + RIDGE ||J||_F^2 I)^-1 h`` for each point (:data:`.rule.RIDGE`).
 
-    numpy, batched over points. Kept beside the numba step (a loop over it is faster per call) because
-    the analytic planners' batched projections would pay more for numba's import and first call than
-    they save (``python -m benchmarks.gauss_newton_step``).
+    numpy, batched over points: the step of :func:`project_points`. The numba step of one point
+    (:func:`~learned_constraints.newton.point.min_norm_step`) is faster per call, but the analytic
+    planners' batched projections would pay more for numba's import and first call than they save
+    (``python -m benchmarks.gauss_newton_step``).
 
     Args:
         values: h at the points, shape (N, l).
         jacobians: J at the points, shape (N, l, d).
 
     Returns:
-        Steps to subtract from the points, shape (N, d).
+        Steps to subtract from the points, shape (N, d); NaN rows where there is none (J = 0, as
+        ``min_norm_step``, or a step that is not finite).
     """
     gram = jacobians @ np.swapaxes(jacobians, 1, 2)  # (N, l, l)
-    scale = np.maximum(np.einsum("nij,nij->n", jacobians, jacobians), 1e-300)[:, None, None]
-    gram = gram + RIDGE * scale * np.eye(gram.shape[1])
-    with np.errstate(invalid="ignore", over="ignore"):  # J == 0 gives NaN steps; callers drop them
+    trace = np.einsum("nij,nij->n", jacobians, jacobians)
+    gram = gram + RIDGE * np.maximum(trace, _TINY)[:, None, None] * np.eye(gram.shape[1])
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         weights = np.linalg.solve(gram, values[..., None])  # (N, l, 1)
-        return (np.swapaxes(jacobians, 1, 2) @ weights)[..., 0]
+        steps = (np.swapaxes(jacobians, 1, 2) @ weights)[..., 0]
+    steps[~((trace > _TINY) & np.isfinite(steps).all(axis=1))] = np.nan
+    return steps
 
 
 def project_points(
@@ -55,13 +50,13 @@ def project_points(
     X: np.ndarray,
     tol: float = 1e-5,
     max_iter: int = 200,
-    max_halvings: int = 6,
     bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Project every point onto ``h = 0`` by Gauss-Newton steps with backtracking.
+    """Project every point onto ``h = 0`` by the Newton rule of :mod:`learned_constraints.newton.rule`.
 
-    A step is halved (up to ``max_halvings`` times) while it does not reduce ||h||; a point
-    whose step cannot reduce ||h|| stops and is reported as not converged.
+    Minimum-norm Gauss-Newton steps, each halved (up to :data:`.rule.MAX_HALVINGS` times) while it
+    does not reduce ||h||; a point whose step cannot reduce ||h|| stops and is reported as not
+    converged. Only finite trial points are evaluated.
 
     With ``bounds`` the projection stays in the box: start points are clipped into it, a
     coordinate that sits on a bound and whose step would leave the box is held there (its
@@ -82,10 +77,11 @@ def project_points(
     if bounds is not None:
         lower, upper = bounds
         X = np.clip(X, lower, upper)
+    squared_tolerance = tol * tol
     values, jacobians = value_and_jacobian(X)
-    norms = np.linalg.norm(values, axis=1)
-    converged = norms <= tol
-    active = ~converged
+    squared_norms = _squared_norms(values)
+    active = ~(squared_norms <= squared_tolerance)  # NaN: not converged, and no step either
+    active &= np.isfinite(squared_norms)
     for _ in range(max_iter):
         if not active.any():
             break
@@ -94,33 +90,44 @@ def project_points(
             step = gauss_newton_step(values[index], jacobians[index])
         else:
             step = _step_within(values[index], jacobians[index], X[index], lower, upper)
-        step[~np.isfinite(step).all(axis=1)] = 0.0  # J == 0 (e.g. saturated tanh): the point is stuck
+        has_step = np.isfinite(step).all(axis=1)
+        active[index[~has_step]] = False
+        index, step = index[has_step], step[has_step]
         step_size = np.ones(index.size)
         pending = np.ones(index.size, dtype=bool)
-        for _ in range(max_halvings + 1):
-            rows = index[pending]
-            trial = X[rows] - step_size[pending, None] * step[pending]
+        for _ in range(MAX_HALVINGS + 1):
+            trying = np.flatnonzero(pending)
+            with np.errstate(over="ignore", invalid="ignore"):
+                trial = X[index[trying]] - step_size[trying, None] * step[trying]
             if bounds is not None:
                 trial = np.clip(trial, lower, upper)
-            trial_values, trial_jacobians = value_and_jacobian(trial)
-            trial_norms = np.linalg.norm(trial_values, axis=1)
-            better = np.isfinite(trial_norms) & (trial_norms < norms[rows])
-            accepted = rows[better]
-            X[accepted] = trial[better]
-            values[accepted] = trial_values[better]
-            jacobians[accepted] = trial_jacobians[better]
-            norms[accepted] = trial_norms[better]
-            still = np.flatnonzero(pending)[~better]
-            pending[:] = False
-            pending[still] = True
-            step_size[still] *= 0.5
+            finite = np.isfinite(trial).all(axis=1)
+            trying, trial = trying[finite], trial[finite]
+            if trying.size:
+                trial_values, trial_jacobians = value_and_jacobian(trial)
+                trial_squared_norms = _squared_norms(trial_values)
+                better = trial_squared_norms < squared_norms[index[trying]]  # False for NaN
+                rows = index[trying[better]]
+                X[rows] = trial[better]
+                values[rows] = trial_values[better]
+                jacobians[rows] = trial_jacobians[better]
+                squared_norms[rows] = trial_squared_norms[better]
+                pending[trying[better]] = False
+            step_size *= 0.5
             if not pending.any():
                 break
-        stuck = index[pending]
-        active[stuck] = False
-        converged = norms <= tol
-        active &= ~converged
-    return X, converged
+        active[index[pending]] = False  # no halving reduced ||h||: stop where it is
+        active &= ~(squared_norms <= squared_tolerance)
+    return X, squared_norms <= squared_tolerance
+
+
+def _squared_norms(values: np.ndarray) -> np.ndarray:
+    """||h||^2 per row, shape (N,), summed in the order of the numba and C++ loops."""
+    squared = values * values
+    total = squared[:, 0].copy()
+    for r in range(1, values.shape[1]):
+        total += squared[:, r]
+    return total
 
 
 def _step_within(
@@ -134,13 +141,15 @@ def _step_within(
         inside ``[lower, upper]`` (each (d,)).
 
     Returns:
-        Steps to subtract from the points, shape (N, d); 0 in the held coordinates.
+        Steps to subtract from the points, shape (N, d); 0 in the held coordinates, NaN rows where
+        there is no step.
     """
     at_lower, at_upper = X <= lower, X >= upper
     held = np.zeros(X.shape, dtype=bool)
     step = gauss_newton_step(values, jacobians)
     for _ in range(X.shape[1]):
-        leaving = ~held & ((at_lower & (step > 0)) | (at_upper & (step < 0)))  # X - step leaves the box
+        with np.errstate(invalid="ignore"):
+            leaving = ~held & ((at_lower & (step > 0)) | (at_upper & (step < 0)))  # X - step leaves the box
         rows = np.flatnonzero(leaving.any(axis=1))
         if not rows.size:
             break
