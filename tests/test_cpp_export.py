@@ -17,11 +17,14 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import ompl.base as ob
 import pytest
 import torch
 
 import learned_constraints as lc
+from learned_constraints.constraint.compiled_mlp import NOT_CONVERGED, OK, mlp_kernels
 from learned_constraints.export.cpp import export_cpp
+from learned_constraints.newton import project_points
 from learned_constraints_cli.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -216,6 +219,50 @@ def _cpp_value_and_jacobian(program: Path, X: np.ndarray, codim: int) -> tuple[n
     return numbers[:, :codim], numbers[:, codim:].reshape(len(X), codim, d)
 
 
+def _cpp_project(program: Path, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The header's project() at every row of X (N, d): (landing points (N, d), converged (N,))."""
+    text = "\n".join(" ".join(repr(float(v)) for v in row) for row in X)
+    result = subprocess.run([str(program), "project"], input=text, capture_output=True, text=True, check=True)
+    numbers = np.loadtxt(result.stdout.splitlines(), ndmin=2)
+    assert numbers.shape == (len(X), 1 + X.shape[1])
+    return numbers[:, 1:], numbers[:, 0] == 1
+
+
+def _python_projections(model, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The Python Newton projection of every row of X (N, d) with the header's default limits (OMPL's):
+    batched in numpy on the model's own h, and the numba routine that LearnedConstraint runs."""
+    tolerance, max_iterations = ob.CONSTRAINT_PROJECTION_TOLERANCE, ob.CONSTRAINT_PROJECTION_MAX_ITERATIONS
+    batched = project_points(model.value_and_jacobian, X, tol=tolerance, max_iter=max_iterations)
+    _, kernels = mlp_kernels(model.mlp_layers())
+    landed, statuses = X.copy(), []
+    cache_x, cache_h = np.full(model.ambient_dim, np.nan), np.empty(model.codim)
+    cache_J = np.empty((model.codim, model.ambient_dim))
+    for x in landed:
+        statuses.append(kernels.project(x, tolerance, max_iterations, cache_x, cache_h, cache_J))
+    assert set(statuses) <= {OK, NOT_CONVERGED}
+    return [batched, (landed, np.array(statuses) == OK)]
+
+
+def _assert_projections_equal_python(
+    program: Path, model, X: np.ndarray, exact: np.ndarray | None = None
+) -> np.ndarray:
+    """The header's project() succeeds where the Python routine does and lands where it does; returns
+    the successes, shape (N,) bool.
+
+    The landings of the rows ``exact`` (N,) bool (default: the successes) agree to 1e-12, the others
+    to a relative 1e-3: a projection that walks far through a region where h is flat (or where the
+    rows of J are nearly dependent) amplifies at every step the rounding differences of h (the
+    C++ exp against numba's) and of the solve (numpy's LU against Cholesky).
+    """
+    cpp_landed, cpp_converged = _cpp_project(program, X)
+    exact = cpp_converged if exact is None else exact
+    for landed, converged in _python_projections(model, X):
+        np.testing.assert_array_equal(cpp_converged, converged)
+        np.testing.assert_allclose(cpp_landed[exact], landed[exact], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(cpp_landed[~exact], landed[~exact], rtol=1e-3, atol=1e-12)
+    return cpp_converged
+
+
 # -- the header itself -------------------------------------------------------------------------
 def test_header_weights_round_trip_bit_exactly(sphere_model, sphere_export):
     header = (sphere_export / f"{CLASS_NAME}.h").read_text()
@@ -227,6 +274,7 @@ def test_header_weights_round_trip_bit_exactly(sphere_model, sphere_export):
         assert int(size) == array.size == parsed.size
         assert np.array_equal(parsed, array.ravel()), "a weight does not parse back to the same double"
     assert f"class {CLASS_NAME} : public ompl::base::Constraint" in header
+    assert "mirrors learned_constraints.newton.point.project_point" in header
     readme = (sphere_export / "README.md").read_text()
     assert "find_package(ompl REQUIRED)" in readme and f"{CLASS_NAME}.h" in readme
 
@@ -247,6 +295,13 @@ def test_cpp_value_and_jacobian_equal_python(plan_sphere, sphere_model):
     np.testing.assert_allclose(cpp_values, values, rtol=0, atol=1e-9)
     np.testing.assert_allclose(cpp_jacobians, jacobians, rtol=0, atol=1e-9)
     assert np.abs(jacobians).max() > 1e-2  # a comparison of zeros would prove nothing
+
+
+def test_cpp_project_lands_where_the_python_newton_projection_does(plan_sphere, sphere_model):
+    X = np.random.default_rng(11).uniform(-2.0, 2.0, size=(200, 3))
+    X[:5] = [[20.0, 0.0, 0.0], [0.0, -30.0, 5.0], [1e-3, 2e-3, 0.0], [0.0, 0.0, 0.0], [50.0, 50.0, 50.0]]
+    converged = _assert_projections_equal_python(plan_sphere, sphere_model, X)
+    assert 150 <= converged.sum() < len(X)  # successes and failures both compared
 
 
 def test_cpp_planner_finds_a_path_on_the_learned_sphere(plan_sphere, sphere_model):
@@ -305,6 +360,13 @@ def test_cpp_handles_several_constraints(toolchain, planner_object, two_constrai
     values, jacobians = model.value_and_jacobian(X)
     np.testing.assert_allclose(cpp_values, values, rtol=0, atol=1e-9)
     np.testing.assert_allclose(cpp_jacobians, jacobians, rtol=0, atol=1e-9)
+    rng = np.random.default_rng(4)
+    on_manifold, converged = project_points(model.value_and_jacobian, rng.uniform(-1.0, 1.0, size=(200, 3)), tol=1e-12)
+    near = on_manifold[converged][:50] + rng.normal(scale=0.05, size=(50, 3))
+    starts = np.concatenate([near, rng.uniform(-2.0, 2.0, size=(100, 3))])
+    is_near = np.arange(len(starts)) < len(near)
+    converged = _assert_projections_equal_python(program, model, starts, exact=is_near)
+    assert converged[is_near].all() and 0 < converged[~is_near].sum() < (~is_near).sum()
 
 
 # -- bad input ----------------------------------------------------------------------------------

@@ -25,6 +25,9 @@
 //                                   projections made; benchmarks/cpp_vs_python.py)
 //   plan_sphere eval                reads points (d numbers each) from stdin; prints one line per point:
 //                                   h (l numbers) then J row by row (l * d numbers), 17 significant digits
+//   plan_sphere project             reads points (d numbers each) from stdin; projects each with the
+//                                   constraint's project() (its default tolerance and iteration limit) and
+//                                   prints one line per point: 1 or 0 (converged), then the landing point
 
 #include "make_constraint.h"
 
@@ -56,7 +59,8 @@ namespace
     int usage(const std::string &message)
     {
         std::cerr << "plan_sphere: " << message
-                  << " (usage: plan_sphere plan SEED SECONDS | plan_sphere serve SEED SECONDS | plan_sphere eval)\n";
+                  << " (usage: plan_sphere plan SEED SECONDS | plan_sphere serve SEED SECONDS | plan_sphere eval | "
+                     "plan_sphere project)\n";
         return 2;
     }
 
@@ -110,6 +114,33 @@ namespace
             std::printf(i + 1 < count || !last ? "%.17g " : "%.17g\n", values[i]);
     }
 
+    /** Whitespace-separated numbers from stdin into numbers; false unless they are whole points of d numbers. */
+    bool readPoints(unsigned int d, std::vector<double> &numbers)
+    {
+        double number;
+        while (std::cin >> number)
+            numbers.push_back(number);
+        return std::cin.eof() && numbers.size() % d == 0;
+    }
+
+    int projectPoints()
+    {
+        const ob::ConstraintPtr constraint = makeLearnedConstraint();
+        const ob::Constraint &base = *constraint;  // through the OMPL interface, as a planner calls it
+        const unsigned int d = base.getAmbientDimension();
+        std::vector<double> numbers;
+        if (!readPoints(d, numbers))
+            return usage("project expects whitespace-separated numbers, " + std::to_string(d) + " per point");
+        Eigen::VectorXd x(d);
+        for (std::size_t start = 0; start < numbers.size(); start += d)
+        {
+            x = Eigen::Map<const Eigen::VectorXd>(numbers.data() + start, d);
+            std::printf("%d ", base.project(x) ? 1 : 0);
+            printRow(x.data(), d, true);
+        }
+        return 0;
+    }
+
     int evaluatePoints()
     {
         const ob::ConstraintPtr constraint = makeLearnedConstraint();
@@ -117,10 +148,7 @@ namespace
         const unsigned int d = base.getAmbientDimension();
         const unsigned int l = base.getCoDimension();
         std::vector<double> numbers;
-        double number;
-        while (std::cin >> number)
-            numbers.push_back(number);
-        if (!std::cin.eof() || numbers.size() % d != 0)
+        if (!readPoints(d, numbers))
             return usage("eval expects whitespace-separated numbers, " + std::to_string(d) + " per point");
         Eigen::VectorXd x(d), h(l);
         Eigen::MatrixXd J(l, d);
@@ -201,6 +229,8 @@ int main(int argc, char **argv)
     const std::string mode = argc > 1 ? argv[1] : "";
     if (mode == "eval" && argc == 2)
         return evaluatePoints();
+    if (mode == "project" && argc == 2)
+        return projectPoints();
     if ((mode == "plan" || mode == "serve") && argc == 4)
     {
         char *seedEnd = nullptr, *secondsEnd = nullptr;

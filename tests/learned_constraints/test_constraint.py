@@ -193,6 +193,25 @@ def test_project_converges_from_far_outside_the_training_data(which, compiled, a
         assert np.all(np.abs(x) < 2.0)
 
 
+@pytest.mark.parametrize("which", ["compiled", "autograd"])
+def test_model_project_and_the_constraint_land_at_the_same_points(which, compiled, autograd, sphere_model):
+    """One Newton projection: the model's batched ``project`` (numpy, the model's torch h) and the OMPL
+    constraint's (numba kernels, or the batched routine on the torch h one point at a time)."""
+    constraint = {"compiled": compiled, "autograd": autograd}[which]
+    X = random_points(60, seed=9) * 1.3
+    X[:4] = [[0.0, 0.0, 0.0], [30.0, 0.0, 0.0], [0.0, 1e-3, 0.0], [-8.0, 9.0, 7.0]]
+    limits = {"tol": constraint.getTolerance(), "max_iter": constraint.getMaxIterations()}
+    landed, converged = sphere_model.project(X, bounds=None, **limits)
+    for start, model_landing, model_converged in zip(X, landed, converged):
+        x = start.copy()
+        assert constraint.project(x) is bool(model_converged)
+        if model_converged:
+            np.testing.assert_allclose(x, model_landing, rtol=0, atol=1e-12)
+        else:  # walked through the flat far field, where rounding differences of h grow
+            np.testing.assert_allclose(x, model_landing, rtol=1e-3)
+    assert 40 <= converged.sum() < len(X)
+
+
 def test_project_accepts_an_ompl_state(compiled):
     space, si = lc.constrained_state_space([-2] * 3, [2] * 3, compiled)
     state = si.allocState()

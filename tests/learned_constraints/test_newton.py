@@ -1,12 +1,14 @@
-"""Batched Gauss-Newton projection onto analytic zero sets, and the one ridge of every minimum-norm step."""
+"""The Newton projection: batched onto analytic zero sets, its halving limit in numpy and numba alike, and the
+one ridge of every minimum-norm step."""
 
 import numpy as np
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from learned_constraints.constraint.compiled_mlp import OK, mlp_kernels
 from learned_constraints.ecomann.losses import gauss_newton_steps
-from learned_constraints.newton import RIDGE, gauss_newton_step, project_points
+from learned_constraints.newton import MAX_HALVINGS, RIDGE, gauss_newton_step, project_points
 from learned_constraints.newton.point import min_norm_step
 from problems.analytic import Sphere, UnitCircle3D
 
@@ -105,3 +107,31 @@ def test_numpy_numba_and_torch_steps_use_the_same_ridge():
     torch_step = gauss_newton_steps(torch.from_numpy(values[None]), torch.from_numpy(jacobian[None]))[0].numpy()
     for step in (gauss_newton_step(values[None], jacobian[None])[0], numba_step, torch_step):
         np.testing.assert_allclose(step, expected, rtol=1e-3)
+
+
+def test_a_step_is_halved_at_most_max_halvings_times_in_numpy_and_numba():
+    # h(x) = tanh(x), compiled as a tanh MLP: from x = 5 the full step (5507) overshoots to where
+    # |h| = 1 and 2^-10 of it is the first to reduce |h|; from x = 5.5 it would take 2^-11.
+    _, kernels = mlp_kernels([(np.ones((1, 1)), np.zeros(1)), (np.ones((1, 1)), np.zeros(1))])
+    batch_sizes = []
+
+    def value_and_jacobian(X):
+        values, jacobians = np.empty((len(X), 1)), np.empty((len(X), 1, 1))
+        assert kernels.evaluate_many(np.ascontiguousarray(X), values, jacobians) < 0
+        batch_sizes.append(len(X))
+        return values, jacobians
+
+    starts = np.array([[5.0], [5.5], [-5.5], [0.3]])
+    landed, converged = project_points(value_and_jacobian, starts, tol=1e-9, max_iter=50)
+    assert MAX_HALVINGS == 10 and converged.tolist() == [True, False, False, True]
+    np.testing.assert_array_equal(landed[1:3], starts[1:3])  # no step reduced |h|: the start is kept
+    assert np.abs(np.tanh(landed[converged])).max() <= 1e-9
+    batch_sizes.clear()
+    project_points(value_and_jacobian, starts[1:2], tol=1e-9, max_iter=50)
+    assert batch_sizes == [1] * (1 + MAX_HALVINGS + 1)  # the start, then 2^0 ... 2^-MAX_HALVINGS
+    cache_x, cache_h, cache_J = np.full(1, np.nan), np.empty(1), np.empty((1, 1))
+    for start, batched_landing, batched_converged in zip(starts, landed, converged):
+        x = start.copy()
+        status = kernels.project(x, 1e-9, 50, cache_x, cache_h, cache_J)
+        assert (status == OK) == batched_converged
+        np.testing.assert_allclose(x, batched_landing, rtol=0, atol=1e-12)
