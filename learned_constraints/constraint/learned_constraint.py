@@ -107,9 +107,12 @@ class _AutogradKernels:
         status = self._load(x, cache_x, cache_h, cache_J)
         if status != OK:
             return status
-        landed, converged = project_points(
-            self.model.value_and_jacobian, cache_x[None], tol=tolerance, max_iter=max_iterations
-        )
+        at_start = [(cache_h[None].copy(), cache_J[None].copy())]
+
+        def value_and_jacobian(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return at_start.pop() if at_start else self.model.value_and_jacobian(X)  # the start: loaded
+
+        landed, converged = project_points(value_and_jacobian, cache_x[None], tol=tolerance, max_iter=max_iterations)
         x[:] = landed[0]
         cache_x[0] = np.nan  # the cache holds the start: empty it
         return OK if converged[0] else NOT_CONVERGED
