@@ -20,7 +20,7 @@ import numpy.typing as npt
 import ompl.base as ob
 
 from .exceptions import InvalidOption
-from .projection import project_points
+from .newton import project_points
 
 
 @runtime_checkable
@@ -64,7 +64,7 @@ class BatchedConstraint(Protocol):
         max_iter: int = ...,
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Batched Gauss-Newton onto h = 0 (:func:`~learned_constraints.projection.project_points` on
+        """Batched Gauss-Newton onto h = 0 (:func:`~learned_constraints.newton.batched.project_points` on
         :meth:`value_and_jacobian`), kept inside ``bounds`` (``(lower (d,), upper (d,))``) if given.
         X: shape (N, d) -> (X_projected (N, d), converged (N,) bool)."""
         ...
@@ -247,7 +247,7 @@ class PointwiseConstraint(ob.Constraint):
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Batched Gauss-Newton on :meth:`value_and_jacobian` (see
-        :func:`~learned_constraints.projection.project_points`), inside ``bounds``
+        :func:`~learned_constraints.newton.batched.project_points`), inside ``bounds``
         (``(lower (d,), upper (d,))``) if given. X: (N, d) -> (X_projected (N, d), converged (N,))."""
         return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=bounds)
 

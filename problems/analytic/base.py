@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
 
-from learned_constraints.projection import project_points
+from learned_constraints.newton import project_points
 from learned_constraints.validation import check_samples
 
 
@@ -64,7 +64,7 @@ class AnalyticManifold(ob.Constraint):
         bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Batched Gauss-Newton projection, inside ``bounds`` (``(lower (d,), upper (d,))``) if given
-        (see :func:`~learned_constraints.projection.project_points`).
+        (see :func:`~learned_constraints.newton.batched.project_points`).
         X: (N, d) -> (X_projected (N, d), converged (N,))."""
         X = check_samples(X, ambient_dim=self.ambient_dim)
         return project_points(self.value_and_jacobian, X, tol=tol, max_iter=max_iter, bounds=bounds)
