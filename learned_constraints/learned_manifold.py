@@ -2,9 +2,10 @@
 
 A subclass supplies the constraint as a torch function ``_h_torch`` (N, d) -> (N, l); this class
 derives the public numpy API from it: ``h``, ``jacobian`` (torch autograd), ``project`` (batched
-Gauss-Newton) and ``save``. Models are scikit-learn estimators (``BaseEstimator``): the
+Gauss-Newton), ``save`` and loading. Models are scikit-learn estimators (``BaseEstimator``): the
 constructor stores its arguments as given, ``get_params``/``set_params`` and ``sklearn.clone``
-work, and what ``fit`` learns ends in ``_``.
+work, and what ``fit`` learns ends in ``_``, as the subclass's ``fitted_state`` declares it
+(:mod:`.model_states`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from sklearn.base import BaseEstimator
 
 from .checkpoints import save_checkpoint
 from .exceptions import NotFitted
+from .fitted_state import JSON, Fitted, FittedState
+from .networks import TanhMLP
 from .projection import project_with_options
 from .validation import check_samples
 
@@ -30,27 +33,47 @@ MIN_DOMAIN_WIDTH = 0.01
 class LearnedManifold(BaseEstimator):
     """Base class of fitted models: h(q) = 0 describes the learned manifold.
 
-    Subclasses implement ``_h_torch``, ``_checkpoint_meta``, ``_checkpoint_arrays`` and the
-    classmethod ``_from_checkpoint``, and set ``ambient_dim_`` and ``codim_`` when fitted.
+    Subclasses implement ``_h_torch`` and declare what ``fit`` sets in ``fitted_state``; a model that
+    is saved also names its ``checkpoint_kind``. The declaration drives :meth:`save`, loading and the
+    fitted check; ``NETWORK`` entries are :class:`~learned_constraints.networks.TanhMLP` networks here.
     """
 
     checkpoint_kind = "abstract"
+    fitted_state = FittedState(Fitted("ambient_dim_", JSON, int), Fitted("codim_", JSON, int))
+    """The fitted attributes (see :mod:`.fitted_state`); a subclass declares its own."""
+    domain_: tuple[np.ndarray, np.ndarray] | None = None
+    """The training data's bounding box ``(lower (d,), upper (d,))``, no side narrower than
+    :data:`MIN_DOMAIN_WIDTH` of the widest; ``None`` for a model without one (saved before checkpoints
+    stored it)."""
 
     # -- subclass hooks -------------------------------------------------------------------
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
         """Q: points, shape (N, d), float64 -> h, shape (N, l)."""
         raise NotImplementedError
 
-    def _checkpoint_meta(self) -> dict:
-        raise NotImplementedError
+    def _json_params(self) -> dict:
+        """:meth:`get_params` in JSON types, as the checkpoint stores them."""
+        return self.get_params()
 
-    def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        raise NotImplementedError
+    @classmethod
+    def _params_from_json(cls, params: dict, fitted: dict) -> dict:
+        """The constructor arguments of a checkpoint's ``params`` (and its ``fitted`` values)."""
+        return dict(params)
 
     # -- fitted attributes ----------------------------------------------------------------
     def _check_fitted(self) -> None:
-        if not hasattr(self, "codim_"):
+        if self.fitted_state.missing(self):
             raise NotFitted(f"This {type(self).__name__} is not fitted yet; call fit(X) first.")
+
+    @property
+    def n_features_in_(self) -> int:
+        """d, scikit-learn's name for the number of input features (set by ``fit``)."""
+        return self.ambient_dim_
+
+    @property
+    def n_demonstrations_(self) -> int:
+        """The number of demonstrations fitted on (1 without ``demonstrations``)."""
+        return max(1, len(self.demonstration_names_))
 
     @property
     def ambient_dim(self) -> int:
@@ -134,14 +157,6 @@ class LearnedManifold(BaseEstimator):
         """
         return project_with_options(self.value_and_jacobian, self._points(X), tol, max_iter, bounds, self.domain_)
 
-    @property
-    def domain_(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The training data's bounding box ``(lower (d,), upper (d,))``, no side narrower than
-        :data:`MIN_DOMAIN_WIDTH` of the widest; ``None`` for a model saved before checkpoints
-        stored it."""
-        self._check_fitted()
-        return getattr(self, "_domain", None)
-
     def _set_domain(self, X: np.ndarray) -> None:
         """Record the bounding box of the training data X (N, d), each side at least
         :data:`MIN_DOMAIN_WIDTH` of the widest: data with no spread in a coordinate (a curve in
@@ -149,32 +164,25 @@ class LearnedManifold(BaseEstimator):
         lower, upper = X.min(axis=0), X.max(axis=0)
         widths = upper - lower
         grow = np.maximum(MIN_DOMAIN_WIDTH * widths.max() - widths, 0.0) / 2
-        self._domain = (lower - grow, upper + grow)
-
-    def _domain_meta(self) -> dict:
-        if self.domain_ is None:
-            return {}
-        lower, upper = self.domain_
-        return {"domain": {"lower": lower.tolist(), "upper": upper.tolist()}}
-
-    def _read_domain(self, meta: dict) -> None:
-        """Set the domain from a checkpoint's metadata (absent in older checkpoints)."""
-        if "domain" not in meta:
-            return
-        lower = np.asarray(meta["domain"]["lower"], dtype=np.float64)
-        upper = np.asarray(meta["domain"]["upper"], dtype=np.float64)
-        if lower.shape != (self.ambient_dim_,) or upper.shape != lower.shape or not (lower <= upper).all():
-            raise ValueError(f"domain bounds of shapes {lower.shape}, {upper.shape} do not fit d = {self.ambient_dim_}")
-        self._domain = (lower, upper)
+        self.domain_ = (lower - grow, upper + grow)
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the model to ``path`` atomically; ``lc.load(path)`` reads it back."""
         self._check_fitted()
-        meta = {
-            "kind": self.checkpoint_kind,
-            "ambient_dim": int(self.ambient_dim_),
-            "codim": int(self.codim_),
-            **self._domain_meta(),
-            **self._checkpoint_meta(),
-        }
-        save_checkpoint(path, meta, self._checkpoint_arrays())
+        fitted, arrays = self.fitted_state.write(self)
+        save_checkpoint(path, {"kind": self.checkpoint_kind, "params": self._json_params(), "fitted": fitted}, arrays)
+
+    @classmethod
+    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> LearnedManifold:
+        """The fitted model of a checkpoint's ``meta`` and ``arrays`` (what :func:`.checkpoints.read_checkpoint` gives).
+
+        Raises:
+            KeyError, ValueError, TypeError: A missing or inconsistent entry (the loader reports it as a
+                :class:`CheckpointError`).
+        """
+        params, fitted = cls.fitted_state.read(meta, arrays)
+        model = cls(**cls._params_from_json(params, fitted))
+        networks = cls.fitted_state.networks()
+        for name, value in fitted.items():
+            setattr(model, name, TanhMLP.from_numpy_weights(value) if name in networks else value)
+        return model

@@ -36,6 +36,16 @@ class TanhMLP(nn.Module):
         self.layers = nn.ModuleList(nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes[:-1], sizes[1:]))
         self.reset_parameters(generator)
 
+    @classmethod
+    def from_numpy_weights(cls, layers: Sequence[tuple[np.ndarray, np.ndarray]]) -> TanhMLP:
+        """The network of :meth:`numpy_weights`'s ``[(W (out, in), b (out,)), ...]``, first layer first."""
+        network = cls(layers[0][0].shape[1], [weight.shape[0] for weight, _ in layers[:-1]], layers[-1][0].shape[0])
+        with torch.no_grad():
+            for layer, (weight, bias) in zip(network.layers, layers):
+                layer.weight.copy_(torch.from_numpy(np.asarray(weight, dtype=np.float64)))
+                layer.bias.copy_(torch.from_numpy(np.asarray(bias, dtype=np.float64)))
+        return network
+
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         """Gaussian weights with every row scaled to unit norm, zero biases (as the authors do)."""
         with torch.no_grad():

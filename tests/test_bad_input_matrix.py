@@ -803,14 +803,14 @@ def _write_checkpoint_variant(path, source, case):
         meta["format_version"] = 99
     elif case == "no_arrays":
         arrays = {}
-    elif case == "meta_says_d5":  # torch's load_state_dict error spans several lines
-        meta["ambient_dim"] = 5
+    elif case == "meta_says_d5":
+        meta["fitted"]["ambient_dim_"] = 5
     elif case == "codim_not_int":
-        meta["codim"] = "x"
+        meta["fitted"]["codim_"] = "x"
     elif case == "array_shape":
-        arrays["array/input_offset"] = np.zeros((2, 2, 2))
+        arrays["array/input_offset_"] = np.zeros((2, 2, 2))
     elif case == "nan_weights":
-        arrays["array/layer0_weight"] = np.full_like(arrays["array/layer0_weight"], np.nan)
+        arrays["array/network_/0/weight"] = np.full_like(arrays["array/network_/0/weight"], np.nan)
     elif case == "meta_is_a_list":
         text = "[1, 2]"
     elif case == "meta_not_json":
@@ -821,12 +821,12 @@ def _write_checkpoint_variant(path, source, case):
 
 CORRUPT_CHECKPOINTS = {
     "unknown_kind": r"kind 'svm', which this version cannot load \(known: .*ecomann",
-    "newer_format": r"newer than this library's 1\. Upgrade",
-    "no_arrays": r"incomplete or corrupt",
-    "meta_says_d5": r"incomplete or corrupt: Error\(s\) in loading state_dict .*size mismatch",
-    "codim_not_int": r"incomplete or corrupt",
-    "array_shape": r"incomplete or corrupt: input_offset has shape \(2, 2, 2\), expected \(3,\)",
-    "nan_weights": r"holds NaN or inf in 'layer0_weight': the training diverged or the file is corrupt",
+    "newer_format": r"newer than this library's 2\. Upgrade",
+    "no_arrays": r"incomplete or corrupt: the checkpoint has no 'network_'",
+    "meta_says_d5": r"incomplete or corrupt: domain_ has shape \(2, 3\), expected \(2, 5\)",
+    "codim_not_int": r"incomplete or corrupt: codim_ holds 'x', expected a JSON int",
+    "array_shape": r"incomplete or corrupt: input_offset_ has shape \(2, 2, 2\), expected \(3,\)",
+    "nan_weights": r"holds NaN or inf in 'network_/0/weight': the training diverged or the file is corrupt",
     "meta_is_a_list": r"not a learned-constraints model \(format None",
     "meta_not_json": r"Cannot read model file .*corrupt, truncated",
 }

@@ -10,28 +10,31 @@ gives the same numbers (``h``, ``jacobian``, ``value_and_jacobian``, ``project``
     model = lc.load_for_planning("upright.npz")      # numpy + numba only
     constraint = lc.LearnedConstraint(model)          # the same compiled kernels as lc.load's
 
-The reader mirrors each estimator's ``_checkpoint_arrays``/``_from_checkpoint`` and the constants
-its planning methods use; a test holds them to the estimators' own.
+Both read the entries of the model's declared fitted state that are marked ``planning``
+(:data:`~learned_constraints.model_states.ECOMANN_STATE`, :data:`~learned_constraints.model_states.VAE_STATE`),
+from the file or from a fitted estimator, and hold them as attributes of the same names
+(``input_offset_``, ``network_``, ...). The VAE's view mirrors the constants of its evaluator; a test
+holds them to the estimator's own.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
-from ..checkpoints import MODEL_KINDS, read_checkpoint
+from ..checkpoints import checked_kind, corrupt_model_error, read_checkpoint
 from ..data_coverage import DataCoverage
-from ..data_files import data_hash
-from ..exceptions import CheckpointError, InvalidOption
+from ..exceptions import InvalidOption
+from ..fitted_state import FittedState, Layers
+from ..model_states import ECOMANN_STATE, VAE_STATE
 from ..projection import project_with_options
 from ..validation import check_samples
-
-Layers = list[tuple[np.ndarray, np.ndarray]]
 
 RETRY_REACH_SHARE = 0.5
 """A projection that lands farther than this share of ECoMaNN's augmentation reach (its
@@ -46,8 +49,6 @@ Transition points of a free stage drawn anywhere on the learned constraint may l
 extrapolation, and the plans from them fail; drawn within this radius of the data they plan.
 Chosen by measurement on the Panda example (``python -m benchmarks.own_robot`` plans it); see the
 commit history."""
-FEATURE_ARRAY_PREFIX = "features_"
-"""Checkpoint arrays of ECoMaNN's kinematic features carry this prefix."""
 # Mirrors of the VAE's constants (tests/learned_constraints/test_planning_model.py holds them equal).
 VAE_EVALUATOR_CONSTANTS = {
     "damping": 1e-10,  # vae.GRAM_DAMPING
@@ -69,58 +70,61 @@ def load_for_planning(path: str | os.PathLike) -> PlanningECoMaNN | PlanningVAE:
         CheckpointError: The file is missing, corrupt, not ours, or of a kind this version cannot read.
     """
     meta, arrays = read_checkpoint(path)
-    kind = meta.get("kind")
-    readers = {"ecomann": PlanningECoMaNN, "vae": PlanningVAE}
-    if kind not in readers:
-        raise CheckpointError(
-            f"'{path}' holds a model of kind {kind!r}, which this version cannot load "
-            f"(known: {', '.join(sorted(MODEL_KINDS))})."
-        )
+    view = {"ecomann": PlanningECoMaNN, "vae": PlanningVAE}[checked_kind(path, meta)]
     try:
-        return readers[kind].from_checkpoint(meta, arrays, Path(path))
+        return view.from_checkpoint(meta, arrays, Path(path))
     except (KeyError, ValueError, TypeError, IndexError) as error:
-        detail = " ".join(str(error).split())
-        raise CheckpointError(f"Model file '{path}' is incomplete or corrupt: {detail}.") from None
+        raise corrupt_model_error(path, error) from None
 
 
-def _domain(meta: dict, ambient_dim: int) -> tuple[np.ndarray, np.ndarray] | None:
-    """The projection box of ``LearnedManifold._read_domain``; ``None`` for a checkpoint without one."""
-    if "domain" not in meta:
-        return None
-    lower = np.asarray(meta["domain"]["lower"], dtype=np.float64)
-    upper = np.asarray(meta["domain"]["upper"], dtype=np.float64)
-    if lower.shape != (ambient_dim,) or upper.shape != lower.shape or not (lower <= upper).all():
-        raise ValueError(f"domain bounds of shapes {lower.shape}, {upper.shape} do not fit d = {ambient_dim}")
-    return lower, upper
-
-
-def _numbered_layers(arrays: dict[str, np.ndarray], name: str) -> Layers:
-    """``[(arrays[name(0, "weight")], arrays[name(0, "bias")]), ...]`` for as many layers as there are."""
-    layers, index = [], 0
-    while name.format(index=index, part="weight") in arrays:
-        weight = np.asarray(arrays[name.format(index=index, part="weight")], dtype=np.float64)
-        bias = np.asarray(arrays[name.format(index=index, part="bias")], dtype=np.float64)
-        if (
-            weight.ndim != 2
-            or bias.shape != (weight.shape[0],)
-            or (layers and layers[-1][0].shape[0] != weight.shape[1])
-        ):
-            raise ValueError(f"layer {index} has a weight of shape {weight.shape} and a bias of shape {bias.shape}")
-        layers.append((weight, bias))
-        index += 1
-    if not layers:
-        raise ValueError(f"no network layers ({name.format(index=0, part='weight')})")
-    return layers
-
-
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class _PlanningModel:
-    """What every model read for planning has: d, l, the source file, the box and the projection."""
+    """What every model read for planning has: its fitted values, parameters, source file and projection.
 
-    ambient_dim: int
-    codim: int
-    path: Path | None
-    domain_: tuple[np.ndarray, np.ndarray] | None
+    Attributes:
+        fitted: The planning entries of the model's declared fitted state; each is also an attribute
+            of this view (``view.domain_``, ``view.ambient_dim_``, ...). Not to be changed.
+        params: The model's constructor arguments.
+        path: The model file, or ``None`` for the view of an estimator in memory.
+    """
+
+    fitted: Mapping[str, Any]
+    params: Mapping[str, Any]
+    path: Path | None = None
+
+    state: ClassVar[FittedState]
+    """The declaration this view reads its part of: its model's."""
+
+    @classmethod
+    def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray], path: Path | None = None) -> _PlanningModel:
+        """The view of a checkpoint's ``meta`` and ``arrays`` (as ``read_checkpoint`` gives them).
+
+        Raises:
+            ValueError, KeyError, TypeError: A missing or inconsistent entry.
+        """
+        params, fitted = cls.state.read(meta, arrays, planning=True)
+        return cls(fitted, params, path)
+
+    @classmethod
+    def from_estimator(cls, model) -> _PlanningModel:
+        """The view of a fitted estimator (its values as they are now)."""
+        return cls(cls.state.planning_values(model), model.get_params())
+
+    def __getattr__(self, name: str) -> Any:
+        fitted = self.__dict__.get("fitted")  # absent while unpickling
+        if fitted is not None and name in fitted:
+            return fitted[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def ambient_dim(self) -> int:
+        """d."""
+        return self.ambient_dim_
+
+    @property
+    def codim(self) -> int:
+        """l."""
+        return self.codim_
 
     def _points(self, X: npt.ArrayLike) -> np.ndarray:
         return check_samples(X, ambient_dim=self.ambient_dim)
@@ -155,7 +159,7 @@ class _PlanningModel:
         return f"{type(self).__name__}(d={self.ambient_dim}, l={self.codim}, path={str(self.path)!r})"
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class PlanningECoMaNN(_PlanningModel):
     """A saved ECoMaNN for planning: h(q) = output_scale * MLP((q - offset) / scale), or of the
     normalised site-pose features phi(q) (``features_``), as ``lc.ECoMaNN`` evaluates it.
@@ -163,102 +167,23 @@ class PlanningECoMaNN(_PlanningModel):
     Attributes:
         ambient_dim, codim: d and l.
         path: The model file.
-        domain_: The training data's box ``(lower (d,), upper (d,))``, or ``None``.
-        layers: The network as saved, ``[(W (out, in), b (out,)), ...]`` (normalised units).
-        input_offset_, input_scale_, output_scale_: The normalisation (see ``lc.ECoMaNN``).
-        features_: The :class:`~learned_constraints.kinematic_features.KinematicFeatures`, or ``None``.
-        feature_offset_, feature_scale_: Their normalisation (``None`` without features).
-        samples_: The training samples, shape (N, d), or ``None`` for a model saved without them.
+        fitted: The planning entries of :data:`~learned_constraints.model_states.ECOMANN_STATE`, each also
+            an attribute: ``network_`` (the layers as saved, ``[(W (out, in), b (out,)), ...]``, in
+            normalised units), ``input_offset_``, ``samples_``, ``affine_fit_``, ... (see ``lc.ECoMaNN``).
         coverage: Distances to ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`),
-            or ``None``.
-        affine_fit_: The :class:`~learned_constraints.constraint.affine.AffineFit` ECoMaNN tried,
-            or ``None``.
+            or ``None`` for a model saved without them.
     """
 
-    layers: Layers = ()
-    input_offset_: np.ndarray | None = None
-    input_scale_: float = 1.0
-    output_scale_: float = 1.0
-    features_: Any = None
-    feature_offset_: np.ndarray | None = None
-    feature_scale_: float | None = None
-    samples_: np.ndarray | None = None
-    coverage: DataCoverage | None = None
-    affine_fit_: Any = None
+    state = ECOMANN_STATE
+    coverage: DataCoverage | None = field(init=False, default=None)
 
-    @classmethod
-    def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray], path: Path | None = None) -> PlanningECoMaNN:
-        """Mirror of ``ECoMaNN._from_checkpoint`` for what planning uses."""
-        ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
-        layers = _numbered_layers(arrays, "layer{index}_{part}")
-        features = feature_offset = feature_scale = None
-        if meta.get("features") is not None:
-            from ..kinematic_features import KinematicFeatures  # mujoco: only for models on site poses
-
-            prefix = FEATURE_ARRAY_PREFIX
-            feature_arrays = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-            features = KinematicFeatures.from_checkpoint(meta["features"], feature_arrays)
-            feature_offset = np.asarray(arrays["feature_offset"], dtype=np.float64)
-            feature_scale = float(meta["feature_scale"])
-            if feature_offset.shape != (features.n_features,):
-                raise ValueError(f"feature_offset has shape {feature_offset.shape}, expected ({features.n_features},)")
-        n_inputs = ambient_dim if features is None else features.n_features
-        if layers[0][0].shape[1] != n_inputs or layers[-1][0].shape[0] != codim:
-            raise ValueError(f"the network maps {layers[0][0].shape[1]} inputs to {layers[-1][0].shape[0]} outputs")
-        offset = np.asarray(arrays["input_offset"], dtype=np.float64)
-        if offset.shape != (ambient_dim,):
-            raise ValueError(f"input_offset has shape {offset.shape}, expected ({ambient_dim},)")
-        samples = None
-        if "samples" in arrays:
-            samples = np.asarray(arrays["samples"], dtype=np.float64)
-            if data_hash(samples) != str(meta["data_hash"]):
-                raise ValueError("the stored training samples do not match the data hash")
-        affine_fit = None
-        if meta.get("affine_fit") is not None:
-            from .affine import AffineFit
-
-            affine_fit = AffineFit.from_json(meta["affine_fit"])
-        return cls(
-            affine_fit_=affine_fit,
-            ambient_dim=ambient_dim,
-            codim=codim,
-            path=path,
-            domain_=_domain(meta, ambient_dim),
-            layers=layers,
-            input_offset_=offset,
-            input_scale_=float(meta["normalisation"]["scale"]),
-            output_scale_=float(meta["normalisation"]["output_scale"]),
-            features_=features,
-            feature_offset_=feature_offset,
-            feature_scale_=feature_scale,
-            samples_=samples,
-            coverage=None if samples is None else DataCoverage(samples),
-        )
-
-    @classmethod
-    def from_estimator(cls, model) -> PlanningECoMaNN:
-        """The planning view of a fitted ``lc.ECoMaNN`` (its weights as they are now)."""
-        samples = model.samples_
-        return cls(
-            affine_fit_=model.affine_fit_,
-            ambient_dim=model.ambient_dim_,
-            codim=model.codim_,
-            path=None,
-            domain_=model.domain_,
-            layers=model.network_.numpy_weights(),
-            input_offset_=model.input_offset_,
-            input_scale_=model.input_scale_,
-            output_scale_=model.output_scale_,
-            features_=model.features_,
-            feature_offset_=model.feature_offset_,
-            feature_scale_=model.feature_scale_,
-            samples_=samples,
-            coverage=None if samples is None else DataCoverage(samples),
-        )
+    def __post_init__(self) -> None:
+        if self.samples_ is not None:
+            object.__setattr__(self, "coverage", DataCoverage(self.samples_))
 
     def mlp_layers(self) -> Layers:
         """The network with the normalisation folded in, as ``ECoMaNN.mlp_layers`` (float64 copies)."""
-        layers = [(weight.copy(), bias.copy()) for weight, bias in self.layers]
+        layers = [(weight.copy(), bias.copy()) for weight, bias in self.network_]
         offset, scale = self.input_offset_, self.input_scale_
         if self.features_ is not None:
             offset, scale = self.feature_offset_, self.feature_scale_
@@ -284,10 +209,10 @@ class PlanningECoMaNN(_PlanningModel):
             tangents = feature_jacobians * (self.input_scale_ / self.feature_scale_)
         # tangents: d(layer input)/dx, (N, width, d), carried through the layers.
         hidden = inputs
-        for weight, bias in self.layers[:-1]:
+        for weight, bias in self.network_[:-1]:
             hidden = np.tanh(hidden @ weight.T + bias)
             tangents = (weight @ tangents) * (1.0 - hidden**2)[:, :, None]
-        weight, bias = self.layers[-1]
+        weight, bias = self.network_[-1]
         values, jacobians = hidden @ weight.T + bias, weight @ tangents
         return self.output_scale_ * values, (self.output_scale_ / self.input_scale_) * jacobians
 
@@ -362,50 +287,48 @@ class PlanningECoMaNN(_PlanningModel):
         :meth:`~learned_constraints.constraint.affine.AffineFit.off_constraint`), shape (N,) bool; all
         ``False`` for a network."""
         points = self._points(X)
-        if len(self.layers) != 1 or self.affine_fit_ is None:
+        if len(self.network_) != 1 or self.affine_fit_ is None:
             return np.zeros(len(points), dtype=bool)
         inputs = points if self.features_ is None else self.features_.value_and_jacobian(points)[0]
         return self.affine_fit_.off_constraint(inputs)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class PlanningVAE(_PlanningModel):
     """A saved VAE for planning: its constraint (normal-space residual to the decoded foot point) by
     the numba evaluator ``VAE.compiled_evaluator`` builds, from the same weights.
 
     Attributes:
-        ambient_dim, codim, path, domain_: As :class:`PlanningECoMaNN`'s.
-        evaluator_arguments: The keyword arguments of
-            :func:`~learned_constraints.constraint.compiled_vae.build_vae_evaluator`.
+        ambient_dim, codim, path: As :class:`PlanningECoMaNN`'s.
+        fitted: The planning entries of :data:`~learned_constraints.model_states.VAE_STATE` (``encoder_``,
+            ``decoder_`` as layers, ``mean_``, ``scale_``, ...), each also an attribute.
     """
 
-    evaluator_arguments: dict | None = None
+    state = VAE_STATE
 
-    @classmethod
-    def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray], path: Path | None = None) -> PlanningVAE:
-        """Mirror of ``VAE._from_checkpoint`` and ``VAE.compiled_evaluator``."""
-        d, m, codim = int(meta["ambient_dim"]), int(meta["latent_dim"]), int(meta["codim"])
-        if codim != d - m:
-            raise ValueError(f"codim {codim} != ambient_dim {d} - latent_dim {m}")
-        if codim == 0:
+    def __post_init__(self) -> None:
+        if self.codim == 0:
             raise InvalidOption(
-                f"This VAE has latent_dim = d = {d}: it generates a full-dimensional region, not a manifold, "
-                "so it has no equality constraint to plan on. Refit with latent_dim < d."
+                f"This VAE has latent_dim = d = {self.ambient_dim}: it generates a full-dimensional region, not a "
+                "manifold, so it has no equality constraint to plan on. Refit with latent_dim < d."
             )
-        arguments = {
-            "encoder": _numbered_layers(arrays, "encoder/{index}/{part}"),
-            "decoder": _numbered_layers(arrays, "decoder/{index}/{part}"),
-            "mean": np.asarray(arrays["mean"], dtype=np.float64),
-            "scale": np.asarray(arrays["scale"], dtype=np.float64),
+        object.__setattr__(self, "_evaluator", None)
+
+    @property
+    def evaluator_arguments(self) -> dict:
+        """The keyword arguments of :func:`~learned_constraints.constraint.compiled_vae.build_vae_evaluator`."""
+        m = int(self.params["latent_dim"])
+        return {
+            "encoder": self.encoder_,
+            "decoder": self.decoder_,
+            "mean": self.mean_,
+            "scale": self.scale_,
             "latent_dim": m,
-            "refinement_steps": int(meta["refinement_steps"]),
-            "reference_normals": np.asarray(arrays["reference_normals"], dtype=np.float64),
+            "refinement_steps": int(self.params["refinement_steps"]),
+            "reference_normals": self.reference_normals_,
             "radius": float(np.sqrt(m) + 4.0),
             **VAE_EVALUATOR_CONSTANTS,
         }
-        model = cls(ambient_dim=d, codim=codim, path=path, domain_=_domain(meta, d), evaluator_arguments=arguments)
-        object.__setattr__(model, "_evaluator", None)
-        return model
 
     def compiled_evaluator(self):
         """The numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` of ``VAE.compiled_evaluator``, built once."""

@@ -28,12 +28,14 @@ import numpy.typing as npt
 import torch
 from scipy.spatial import cKDTree
 
-from ..constraint.planning_model import FEATURE_ARRAY_PREFIX, NEAR_DATA_SPACINGS, PlanningECoMaNN
+from ..constraint.planning_model import NEAR_DATA_SPACINGS, PlanningECoMaNN
 from ..data_files import data_hash
 from ..exceptions import DimensionMismatch, InvalidData, InvalidOption
 from ..kinematic_features import KinematicFeatures
 from ..learned_manifold import EVALUATION_CHUNK, LearnedManifold
+from ..model_states import ECOMANN_STATE
 from ..networks import TanhMLP
+from ..projection import project_points
 from ..training import TrainingOptions, resolve_device, train_module
 from ..validation import check_demonstration_labels, check_samples
 from .affine_fit import AffineFit, fit_affine_constraint
@@ -41,7 +43,7 @@ from .augmentation import AugmentedData, augment, far_field_points, nearest_samp
 from .local_pca import LocalPCA, check_codim, default_n_neighbors, feature_normal_bases
 from .losses import ECoMaNNLossWeights, ecomann_loss, mlp_value_and_jacobian
 from .normal_alignment import align_normal_bases, align_to_feature_directions
-from .zero_set_refinement import RefinementReport, refine_zero_set
+from .zero_set_refinement import refine_zero_set
 
 AUGMENTATION_REACH = 1.0
 """Default reach of the off-manifold copies, n_levels * epsilon, in normalised units (the data's
@@ -149,7 +151,10 @@ class ECoMaNN(LearnedManifold):
         output_scale_: The network output is multiplied by it, n_levels * epsilon [data units].
         ambient_dim_: d.
         codim_: l.
-        n_neighbors_: K used.
+        n_neighbors_: K used (0 for the affine h).
+        codim_scores_: Local PCA's log-gap score of each l (the affine fit's rank values for the affine
+            h), ``None`` for a model saved before checkpoints stored them.
+        augmentation_kept_fraction_: Share of the off-manifold copies kept (``None`` likewise).
         epsilon_: Level step used [data units].
         n_levels_: Levels used.
         hidden_sizes_: The hidden widths used (``hidden_sizes`` or the default for d).
@@ -170,9 +175,14 @@ class ECoMaNN(LearnedManifold):
         n_features_in_: d (scikit-learn's name).
         samples_: The training samples, shape (N, d) [data units]; ``project`` retries landings
             far from them. ``None`` for a model saved before checkpoints stored them.
+        domain_: The training data's box (see :class:`LearnedManifold`).
+
+    :data:`~learned_constraints.model_states.ECOMANN_STATE` declares these attributes: what a
+    checkpoint holds, and what ``lc.load_for_planning`` reads of it.
     """
 
     checkpoint_kind = "ecomann"
+    fitted_state = ECOMANN_STATE
 
     def __init__(
         self,
@@ -240,8 +250,18 @@ class ECoMaNN(LearnedManifold):
             params["hidden_sizes"] = [int(size) for size in params["hidden_sizes"]]
         if params["loss_weights"] is not None:
             params["loss_weights"] = asdict(params["loss_weights"])
-        params.pop("features")  # stored apart, as arrays (see _checkpoint_arrays)
+        params.pop("features")  # stored as the fitted features_
         return params
+
+    @classmethod
+    def _params_from_json(cls, params: dict, fitted: dict) -> dict:
+        """The constructor arguments of :meth:`_json_params`'s output, ``features`` from the fitted ``features_``."""
+        params = dict(params)
+        if params.get("hidden_sizes") is not None:
+            params["hidden_sizes"] = tuple(params["hidden_sizes"])
+        if params.get("loss_weights") is not None:
+            params["loss_weights"] = ECoMaNNLossWeights(**params["loss_weights"])
+        return {**params, "features": fitted["features_"]}
 
     # -- fitting ----------------------------------------------------------------------------
     def _hidden_sizes_for(self, ambient_dim: int):
@@ -329,8 +349,6 @@ class ECoMaNN(LearnedManifold):
             raise InvalidData(f"X has d={ambient_dim}; learning a constraint needs d >= 2.")
         groups, names = check_demonstration_labels(demonstrations, n_points)
         self.demonstration_names_ = names if demonstrations is not None else ()
-        self.n_demonstrations_ = len(names)
-        self.n_features_in_ = ambient_dim
         training_options = self._check_options(n_points, ambient_dim)
         device = resolve_device(self.device)
         offset, scale, normalised = _normalise(X)
@@ -630,7 +648,7 @@ class ECoMaNN(LearnedManifold):
         lower, upper = X.min(axis=0), X.max(axis=0)
         probes = rng.uniform(lower, upper, size=(MINING_PROBES, X.shape[1]))
         # The plain Gauss-Newton projection, no box and no retry: the spurious zeros it finds anywhere.
-        projected, converged = LearnedManifold.project(self, probes, max_iter=50, bounds=None)
+        projected, converged = project_points(self._network_h_and_jacobian, probes, max_iter=50)
         spots = (projected[converged] - self.input_offset_) / self.input_scale_
         offsets = nearest_sample_offsets(tree, normalised, spots)
         far = np.linalg.norm(offsets, axis=1) > far_radius
@@ -705,7 +723,10 @@ class ECoMaNN(LearnedManifold):
         :meth:`LearnedManifold.value_and_jacobian` to rounding, at a fraction of its cost (which
         takes l backward passes).
         """
-        X = self._points(X)
+        return self._network_h_and_jacobian(self._points(X))
+
+    def _network_h_and_jacobian(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`value_and_jacobian` of validated points X (N, d), with the network as it is (during ``fit`` too)."""
         values, jacobians = [], []
         with torch.no_grad():
             for start in range(0, len(X), EVALUATION_CHUNK):
@@ -745,120 +766,6 @@ class ECoMaNN(LearnedManifold):
         last_weight, last_bias = layers[-1]
         layers[-1] = (last_weight * self.output_scale_, last_bias * self.output_scale_)
         return layers
-
-    # -- checkpoints ---------------------------------------------------------------------------
-    def _checkpoint_meta(self) -> dict:
-        return {
-            "hyperparameters": self._json_params(),
-            "network_hidden_sizes": list(self.hidden_sizes_),
-            "mined_points": list(self.mined_points_),
-            "refinement": None if self.refinement_ is None else asdict(self.refinement_),
-            "normalisation": {
-                "offset": self.input_offset_.tolist(),
-                "scale": self.input_scale_,
-                "output_scale": self.output_scale_,
-            },
-            "n_neighbors": self.n_neighbors_,
-            "epsilon": self.epsilon_,
-            "n_levels": self.n_levels_,
-            "n_samples": self.n_samples_,
-            "data_hash": self.data_hash_,
-            "best_epoch": self.best_epoch_,
-            "interrupted": self.interrupted_,
-            "training_seconds": self.training_seconds_,
-            "history": self.history_,
-            "demonstration_names": list(self.demonstration_names_),
-            "n_set_aside": int(self.set_aside_.sum()),
-            "affine_fit": None if self.affine_fit_ is None else self.affine_fit_.to_json(),
-            **self._features_meta(),
-        }
-
-    def _features_meta(self) -> dict:
-        if self.features_ is None:
-            return {}
-        meta, _ = self.features_.to_checkpoint()
-        return {"features": meta, "feature_scale": self.feature_scale_}
-
-    def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        arrays = {"input_offset": self.input_offset_}
-        if self.features_ is not None:
-            arrays["feature_offset"] = self.feature_offset_
-            arrays.update({FEATURE_ARRAY_PREFIX + k: v for k, v in self.features_.to_checkpoint()[1].items()})
-        if self.samples_ is not None:
-            arrays["samples"] = self.samples_
-        arrays["set_aside"] = self.set_aside_
-        for index, (weight, bias) in enumerate(self.network_.numpy_weights()):
-            arrays[f"layer{index}_weight"] = weight
-            arrays[f"layer{index}_bias"] = bias
-        return arrays
-
-    @classmethod
-    def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> ECoMaNN:
-        params = dict(meta["hyperparameters"])
-        # Options and terms that earlier versions had, at the values they always held (Adam, weight 0).
-        params.pop("optimizer", None)
-        if params.get("hidden_sizes") is not None:
-            params["hidden_sizes"] = tuple(params["hidden_sizes"])
-        stored_sizes = meta.get("network_hidden_sizes")
-        hidden_sizes = tuple(params["hidden_sizes"] if stored_sizes is None else stored_sizes)
-        if params.get("loss_weights") is not None:
-            weights = {name: value for name, value in params["loss_weights"].items() if name != "far_step"}
-            params["loss_weights"] = ECoMaNNLossWeights(**weights)
-        features = None
-        if meta.get("features") is not None:
-            prefix = FEATURE_ARRAY_PREFIX
-            feature_arrays = {k[len(prefix) :]: v for k, v in arrays.items() if k.startswith(prefix)}
-            features = KinematicFeatures.from_checkpoint(meta["features"], feature_arrays)
-        model = cls(**params, features=features)
-        ambient_dim, codim = int(meta["ambient_dim"]), int(meta["codim"])
-        n_inputs = ambient_dim if features is None else features.n_features
-        network = TanhMLP(n_inputs, hidden_sizes, codim)
-        state = {}
-        for index in range(len(network.layers)):
-            state[f"layers.{index}.weight"] = torch.from_numpy(np.asarray(arrays[f"layer{index}_weight"], np.float64))
-            state[f"layers.{index}.bias"] = torch.from_numpy(np.asarray(arrays[f"layer{index}_bias"], np.float64))
-        network.load_state_dict(state)
-        offset = np.asarray(arrays["input_offset"], dtype=np.float64)
-        if offset.shape != (ambient_dim,):
-            raise ValueError(f"input_offset has shape {offset.shape}, expected ({ambient_dim},)")
-        model.network_ = network
-        model.features_ = features
-        model.feature_offset_ = model.feature_scale_ = None
-        if features is not None:
-            model.feature_offset_ = np.asarray(arrays["feature_offset"], dtype=np.float64)
-            model.feature_scale_ = float(meta["feature_scale"])
-            if model.feature_offset_.shape != (features.n_features,):
-                raise ValueError(f"feature_offset has shape {model.feature_offset_.shape}, expected ({n_inputs},)")
-        model.hidden_sizes_ = hidden_sizes
-        model.mined_points_ = list(meta.get("mined_points") or [])
-        refinement = meta.get("refinement")
-        model.refinement_ = None if refinement is None else RefinementReport(**refinement)
-        model.input_offset_ = offset
-        model.input_scale_ = float(meta["normalisation"]["scale"])
-        model.output_scale_ = float(meta["normalisation"]["output_scale"])
-        model.ambient_dim_ = ambient_dim
-        model.codim_ = codim
-        model.n_neighbors_ = int(meta["n_neighbors"])
-        model.epsilon_ = float(meta["epsilon"])
-        model.n_levels_ = int(meta["n_levels"])
-        model.n_samples_ = int(meta["n_samples"])
-        model.data_hash_ = str(meta["data_hash"])
-        model.samples_ = None
-        if "samples" in arrays:
-            samples = np.asarray(arrays["samples"], dtype=np.float64)
-            if data_hash(samples) != model.data_hash_:
-                raise ValueError("the stored training samples do not match the data hash")
-            model.samples_ = samples
-        model.best_epoch_ = int(meta["best_epoch"])
-        model.interrupted_ = bool(meta.get("interrupted", False))
-        model.training_seconds_ = float(meta["training_seconds"])
-        model.history_ = list(meta.get("history") or [])
-        model.demonstration_names_ = tuple(meta.get("demonstration_names") or ())
-        model.n_demonstrations_ = max(1, len(model.demonstration_names_))
-        model.set_aside_ = np.asarray(arrays.get("set_aside", np.zeros(model.n_samples_, dtype=bool)), dtype=bool)
-        model.affine_fit_ = None if meta.get("affine_fit") is None else AffineFit.from_json(meta["affine_fit"])
-        model.n_features_in_ = ambient_dim
-        return model
 
 
 @dataclass(frozen=True)

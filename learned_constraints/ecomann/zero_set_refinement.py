@@ -22,7 +22,7 @@ where scipy's ``least_squares`` factors the m x P matrix itself (QR or SVD) at e
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 import scipy.linalg
@@ -73,6 +73,15 @@ class RefinementReport:
     median_after: float
     seconds: float
     interrupted: bool = False
+
+    def to_json(self) -> dict:
+        """This report as JSON types, for a checkpoint."""
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict) -> RefinementReport:
+        """The report of :meth:`to_json`."""
+        return cls(**data)
 
 
 def refine_zero_set(

@@ -24,6 +24,7 @@ from ..constraint.compiled_vae import build_vae_evaluator
 from ..data_files import data_hash
 from ..exceptions import InvalidData, InvalidOption, unknown_name_error
 from ..learned_manifold import LearnedManifold
+from ..model_states import VAE_STATE
 from ..networks import TanhMLP
 from ..training import TrainingOptions, train_module
 from ..validation import check_demonstration_labels, check_samples
@@ -235,6 +236,8 @@ class VAE(LearnedManifold):
     """
 
     checkpoint_kind = "vae"
+    fitted_state = VAE_STATE
+    """What ``fit`` sets: :data:`~learned_constraints.model_states.VAE_STATE`."""
 
     def __init__(
         self,
@@ -412,8 +415,6 @@ class VAE(LearnedManifold):
             raise InvalidData("All points of X are equal; a manifold cannot be learned from one point.")
         _, names = check_demonstration_labels(demonstrations, len(X))
         self.demonstration_names_ = names if demonstrations is not None else ()
-        self.n_demonstrations_ = len(names)
-        self.n_features_in_ = X.shape[1]
         d = X.shape[1]
         m = _check_latent_dim(self.latent_dim, d, bool(self.allow_full_latent))
         if self.latent_prior == "mixture":
@@ -658,94 +659,15 @@ class VAE(LearnedManifold):
         return self._compiled_evaluator
 
     # -- checkpoints ----------------------------------------------------------------------
-    def _checkpoint_meta(self) -> dict:
-        return {
-            "latent_dim": int(self.latent_dim),
-            "hidden_sizes": [
-                int(width)
-                for width in (self.encoder_.layers[i].out_features for i in range(len(self.encoder_.layers) - 1))
-            ],
-            "beta": None if self.beta is None else float(self.beta),
-            "epochs": None if self.epochs is None else int(self.epochs),
-            "batch_size": int(self.batch_size),
-            "learning_rate": float(self.learning_rate),
-            "lr_patience": None if self.lr_patience is None else int(self.lr_patience),
-            "validation_fraction": float(self.validation_fraction),
-            "refinement_steps": int(self.refinement_steps),
-            "seed": int(self.seed),
-            "allow_full_latent": bool(self.allow_full_latent),
-            "decoder_variance": self.decoder_variance,
-            "latent_prior": self.latent_prior,
-            "mixture_components": None if self.mixture_components is None else int(self.mixture_components),
-            "round_trips": int(self.round_trips),
-            "average_decay": None if self.average_decay is None else float(self.average_decay),
-            "sample_in_box": bool(self.sample_in_box),
-            "decoder_std": self.decoder_std_,
-            "best_epoch": int(self.best_epoch_),
-            "best_validation_loss": float(self.best_validation_loss_),
-            "data_hash": self.data_hash_,
-            "demonstration_names": list(getattr(self, "demonstration_names_", ())),
-        }
-
-    def _checkpoint_arrays(self) -> dict[str, np.ndarray]:
-        arrays = {"mean": self.mean_, "scale": self.scale_, "reference_normals": self.reference_normals_}
-        for part, network in (("encoder", self.encoder_), ("decoder", self.decoder_)):
-            for index, (weight, bias) in enumerate(network.numpy_weights()):
-                arrays[f"{part}/{index}/weight"] = weight
-                arrays[f"{part}/{index}/bias"] = bias
-        if self.latent_mixture_ is not None:
-            arrays.update(self.latent_mixture_.to_arrays("latent_mixture"))
-        return arrays
+    @classmethod
+    def _params_from_json(cls, params: dict, fitted: dict) -> dict:
+        """The constructor arguments of a checkpoint's ``params`` (JSON keeps ``hidden_sizes`` as a list)."""
+        hidden_sizes = params.get("hidden_sizes")
+        return {**params, "hidden_sizes": None if hidden_sizes is None else tuple(hidden_sizes)}
 
     @classmethod
     def _from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> VAE:
-        """Rebuild a fitted VAE (the training-time attributes ``training_seconds_`` and
-        ``interrupted_`` are not stored)."""
-        model = cls(
-            latent_dim=int(meta["latent_dim"]),
-            hidden_sizes=tuple(meta["hidden_sizes"]),
-            beta=meta["beta"],
-            epochs=meta["epochs"],
-            batch_size=meta["batch_size"],
-            learning_rate=meta["learning_rate"],
-            lr_patience=meta.get("lr_patience"),
-            validation_fraction=meta["validation_fraction"],
-            refinement_steps=int(meta["refinement_steps"]),
-            seed=meta["seed"],
-            progress=False,
-            allow_full_latent=bool(meta.get("allow_full_latent", False)),
-            # Checkpoints from before these options were trained the paper's way.
-            decoder_variance=meta.get("decoder_variance", "fixed"),
-            latent_prior=meta.get("latent_prior", "standard"),
-            mixture_components=meta.get("mixture_components"),
-            round_trips=meta.get("round_trips", 0),
-            average_decay=meta.get("average_decay"),
-            sample_in_box=bool(meta.get("sample_in_box", False)),
-        )
+        """:meth:`LearnedManifold._from_checkpoint`, with the stored choices checked."""
+        model = super()._from_checkpoint(meta, arrays)
         model._check_choices()
-        d, m = int(meta["ambient_dim"]), int(meta["latent_dim"])
-        hidden = model.hidden_sizes
-        model.ambient_dim_, model.codim_ = d, int(meta["codim"])
-        if model.codim_ != d - m:
-            raise ValueError(f"codim {model.codim_} != ambient_dim {d} - latent_dim {m}")
-        model.mean_ = np.asarray(arrays["mean"], dtype=np.float64)
-        model.scale_ = np.asarray(arrays["scale"], dtype=np.float64)
-        model.reference_normals_ = np.asarray(arrays["reference_normals"], dtype=np.float64)
-        model.encoder_ = TanhMLP(d, hidden, 2 * m)
-        model.decoder_ = TanhMLP(m, tuple(reversed(hidden)), d)
-        for part, network in (("encoder", model.encoder_), ("decoder", model.decoder_)):
-            with torch.no_grad():
-                for index, layer in enumerate(network.layers):
-                    layer.weight.copy_(torch.from_numpy(arrays[f"{part}/{index}/weight"]))
-                    layer.bias.copy_(torch.from_numpy(arrays[f"{part}/{index}/bias"]))
-        model.latent_mixture_ = (
-            LatentMixture.from_arrays(arrays, "latent_mixture") if model.latent_prior == "mixture" else None
-        )
-        model.decoder_std_ = meta.get("decoder_std")
-        model.best_epoch_ = int(meta["best_epoch"])
-        model.best_validation_loss_ = float(meta["best_validation_loss"])
-        model.data_hash_ = meta["data_hash"]
-        model.demonstration_names_ = tuple(meta.get("demonstration_names") or ())
-        model.n_demonstrations_ = max(1, len(model.demonstration_names_))
-        model.n_features_in_ = int(meta["ambient_dim"])
         return model

@@ -124,15 +124,18 @@ class LatentMixture:
         noise = rng.standard_normal((n, self.means.shape[1]))
         return self.means[component] + np.einsum("nij,nj->ni", self._factors[component], noise)
 
-    def to_arrays(self, prefix: str) -> dict[str, np.ndarray]:
-        """The parameters as checkpoint arrays named ``prefix/weights`` etc."""
-        return {
-            f"{prefix}/weights": self.weights,
-            f"{prefix}/means": self.means,
-            f"{prefix}/covariances": self.covariances,
-        }
+    def to_checkpoint(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """No metadata, and the parameters as the arrays ``weights``, ``means`` and ``covariances``."""
+        return {}, {"weights": self.weights, "means": self.means, "covariances": self.covariances}
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str) -> LatentMixture:
-        """Inverse of :meth:`to_arrays`."""
-        return cls(arrays[f"{prefix}/weights"], arrays[f"{prefix}/means"], arrays[f"{prefix}/covariances"])
+    def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray]) -> LatentMixture:
+        """Inverse of :meth:`to_checkpoint`.
+
+        Raises:
+            ValueError: An array is missing or malformed.
+        """
+        missing = sorted({"weights", "means", "covariances"} - set(arrays))
+        if missing:
+            raise ValueError(f"the latent mixture has no {', '.join(missing)}")
+        return cls(arrays["weights"], arrays["means"], arrays["covariances"])

@@ -2,7 +2,6 @@
 
 import json
 import zipfile
-from dataclasses import asdict
 from functools import partial
 
 import numpy as np
@@ -106,9 +105,21 @@ def test_save_and_load_round_trip(sphere_model, tmp_path):
     assert loaded.best_epoch_ == model.best_epoch_ and loaded.get_params() == model.get_params()
     with zipfile.ZipFile(path) as archive, archive.open("meta.npy") as handle:
         meta = json.loads(str(np.lib.format.read_array(handle, allow_pickle=False)))
-    assert meta["kind"] == "ecomann" and meta["ambient_dim"] == 3 and meta["codim"] == 1
-    assert len(meta["data_hash"]) == 64 and meta["training_seconds"] > 0
-    assert meta["normalisation"]["scale"] == model.input_scale_
+    fitted = meta["fitted"]
+    assert meta["kind"] == "ecomann" and meta["format_version"] == 2 and meta["params"]["seed"] == model.seed
+    assert fitted["ambient_dim_"] == 3 and fitted["codim_"] == 1 and fitted["input_scale_"] == model.input_scale_
+    assert len(fitted["data_hash_"]) == 64 and fitted["training_seconds_"] > 0
+    with np.load(path, allow_pickle=False) as archive:  # plain float64 arrays, named by the fitted state
+        assert {archive[name].dtype for name in archive.files if name != "meta"} == {np.dtype(np.float64)}
+        assert {"array/input_offset_", "array/network_/0/weight", "array/samples_"} <= set(archive.files)
+    for name in lc.ECoMaNN.fitted_state.names:  # every fitted attribute survives
+        mine, theirs = getattr(loaded, name), getattr(model, name)
+        if name in ("network_", "features_", "domain_", "affine_fit_"):
+            continue  # compared through h, or elsewhere
+        if isinstance(theirs, np.ndarray):
+            np.testing.assert_array_equal(mine, theirs)
+        else:
+            assert mine == theirs, name
 
 
 def test_projection_keeps_to_the_training_data_box_unless_told_otherwise(sphere_model):
@@ -168,27 +179,12 @@ def test_the_data_box_survives_a_checkpoint_and_an_older_checkpoint_projects_wit
     for mine, theirs in zip(loaded.domain_, model.domain_):
         np.testing.assert_array_equal(mine, theirs)
     meta, arrays = read_checkpoint(path)
-    del meta["domain"]
+    del arrays["domain_"]
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
     assert older.domain_ is None
     starts = np.random.default_rng(3).normal(size=(50, 3)) * 4.0
     np.testing.assert_array_equal(older.project(starts)[0], model.project(starts, bounds=None)[0])
-
-
-def test_a_checkpoint_with_the_options_of_earlier_versions_loads(sphere_model, tmp_path):
-    from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
-
-    model, X = sphere_model
-    path = tmp_path / "sphere.npz"
-    model.save(path)
-    meta, arrays = read_checkpoint(path)
-    meta["hyperparameters"]["optimizer"] = "adam"
-    meta["hyperparameters"]["loss_weights"] = {**asdict(ECoMaNNLossWeights()), "far_step": 0.0}
-    save_checkpoint(path, meta, arrays)
-    older = lc.load(path)
-    assert "optimizer" not in older.get_params()
-    np.testing.assert_array_equal(older.h(X[:20]), model.h(X[:20]))
 
 
 @pytest.fixture(scope="module")
@@ -236,11 +232,11 @@ def test_the_samples_survive_a_checkpoint_an_older_one_projects_without_retry_an
     starts = np.random.default_rng(9).uniform(-1.5, 1.5, size=(100, 3))
     np.testing.assert_array_equal(lc.load(path).project(starts)[0], model.project(starts)[0])
     meta, arrays = read_checkpoint(path)
-    tampered = dict(arrays, samples=arrays["samples"][::-1].copy())
+    tampered = dict(arrays, samples_=arrays["samples_"][::-1].copy())
     save_checkpoint(tmp_path / "tampered.npz", meta, tampered)
     with pytest.raises(CheckpointError, match="do not match the data hash"):
         lc.load(tmp_path / "tampered.npz")
-    del arrays["samples"]
+    del arrays["samples_"]
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
     assert older.samples_ is None

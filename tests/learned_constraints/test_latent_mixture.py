@@ -39,11 +39,13 @@ def test_samples_come_from_the_clusters_and_repeat_by_seed():
     np.testing.assert_array_equal(draws, mixture.sample(4000, np.random.default_rng(3)))
 
 
-def test_arrays_round_trip():
+def test_checkpoint_round_trip():
     mixture = LatentMixture.fit(two_clusters(500), n_components=3, seed=0)
-    arrays = mixture.to_arrays("prior")
-    assert set(arrays) == {"prior/weights", "prior/means", "prior/covariances"}
-    again = LatentMixture.from_arrays(arrays, "prior")
+    meta, arrays = mixture.to_checkpoint()
+    assert meta == {} and set(arrays) == {"weights", "means", "covariances"}
+    with pytest.raises(ValueError, match="has no covariances"):
+        LatentMixture.from_checkpoint(meta, {"weights": arrays["weights"], "means": arrays["means"]})
+    again = LatentMixture.from_checkpoint(meta, arrays)
     np.testing.assert_array_equal(
         again.sample(50, np.random.default_rng(0)), mixture.sample(50, np.random.default_rng(0))
     )

@@ -187,7 +187,7 @@ def test_a_round_trip_reconstructs_the_decoded_draws(sphere_vae):
 def test_samples_keep_to_the_data_box_and_stay_decoded_points(sphere_vae):
     boxed = copy.copy(sphere_vae)
     lower, upper = np.array([-1.0, -1.0, -0.5]), np.array([1.0, 1.0, 1.0])  # cuts off a cap of the sphere
-    boxed._domain = (lower, upper)
+    boxed.domain_ = (lower, upper)
     free = copy.copy(boxed)
     free.sample_in_box = False
     drawn = free.sample(4000, random_state=3)
@@ -196,7 +196,7 @@ def test_samples_keep_to_the_data_box_and_stay_decoded_points(sphere_vae):
     assert inside.shape == (4000, 3) and ((inside >= lower) & (inside <= upper)).all()
     assert np.abs(boxed.h(inside)).max() < 1e-6  # on the decoded manifold, as the free draws are
     np.testing.assert_array_equal(boxed.sample(50, random_state=5), boxed.sample(50, random_state=5))
-    boxed._domain = (np.full(3, 5.0), np.full(3, 6.0))  # nothing decodes there
+    boxed.domain_ = (np.full(3, 5.0), np.full(3, 6.0))  # nothing decodes there
     with pytest.raises(lc.InvalidOption, match="fell inside the training data's box; set sample_in_box=False"):
         boxed.sample(100, random_state=0)
 
@@ -227,32 +227,6 @@ def test_the_learned_decoder_variance_tracks_the_reconstruction_error():
     rms = np.sqrt(np.mean(((model.reconstruct(X) - X) / model.scale_) ** 2))
     assert 0.3 * rms < model.decoder_std_ < 3.0 * rms
     assert lc.VAE.from_preset("sphere", epochs=2, progress=False).fit(X).decoder_std_ is None
-
-
-def test_an_older_checkpoint_loads_as_the_papers_vae(sphere_vae, tmp_path):
-    from learned_constraints.checkpoints import read_checkpoint, save_checkpoint
-
-    path = tmp_path / "vae.npz"
-    sphere_vae.save(path)
-    meta, arrays = read_checkpoint(path)
-    for key in ("decoder_variance", "latent_prior", "mixture_components", "decoder_std", "lr_patience", "round_trips",
-                "average_decay", "sample_in_box"):  # fmt: skip
-        del meta[key]
-    arrays = {name: value for name, value in arrays.items() if not name.startswith("latent_mixture/")}
-    save_checkpoint(path, meta, arrays)
-    older = lc.load(path)
-    assert (older.decoder_variance, older.latent_prior, older.latent_mixture_, older.round_trips) == (
-        "fixed",
-        "standard",
-        None,
-        0,
-    )
-    assert (older.average_decay, older.sample_in_box) == (None, False)
-    X = sphere_points(20, seed=4)
-    np.testing.assert_array_equal(older.h(X), sphere_vae.h(X))
-    np.testing.assert_array_equal(
-        older.sample(5, random_state=1), sphere_vae.decode(np.random.default_rng(1).standard_normal((5, 2)))
-    )
 
 
 def test_beta_defaults_to_0_1_with_the_learned_variance_and_to_the_papers_0_25_with_the_fixed_one():
