@@ -475,7 +475,7 @@ class VAE(LearnedManifold):
         with torch.no_grad():
             return self._decode_torch(torch.from_numpy(Z)).numpy()
 
-    def sample(self, n: int, random_state: int | np.random.Generator | None = None) -> np.ndarray:
+    def sample(self, n: int, seed: int | np.random.Generator | None = None) -> np.ndarray:
         """Generate configurations by decoding latent draws: of the fitted latent mixture
         (``latent_prior="mixture"``) or of the prior N(0, I) (``"standard"``); then
         ``round_trips`` encoder-decoder round trips of each. With ``sample_in_box``, draws that
@@ -483,7 +483,7 @@ class VAE(LearnedManifold):
 
         Args:
             n: Number of samples.
-            random_state: Seed or generator; None draws fresh randomness.
+            seed: Seed or generator; None draws fresh randomness.
 
         Returns:
             Generated configurations, shape (n, d).
@@ -495,7 +495,7 @@ class VAE(LearnedManifold):
         self._check_fitted()
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise InvalidOption(f"n must be an integer >= 0, got {n!r}.")
-        rng = np.random.default_rng(random_state)
+        rng = np.random.default_rng(seed)
         box = self.domain_ if self.sample_in_box else None
         if box is None or not n:
             return self._generate(int(n), rng)

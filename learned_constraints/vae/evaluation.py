@@ -131,7 +131,7 @@ def evaluate_vae(
     X = check_samples(X, min_samples=2, ambient_dim=model.ambient_dim)
     reconstructions = model.reconstruct(X)
     reconstruction_error = np.linalg.norm(ground_truth.h(reconstructions), axis=1)
-    generated = model.sample(int(n_generated), random_state=seed)
+    generated = model.sample(int(n_generated), seed=seed)
     generated_error = np.linalg.norm(ground_truth.h(generated), axis=1)
     range_ratio, coverage, radius = coverage_of(X, reconstructions, generated)
     inequality = kind == "inequality"

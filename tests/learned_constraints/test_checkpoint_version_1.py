@@ -159,7 +159,7 @@ def test_a_version_1_file_loads_to_the_same_model_and_planning_view(models, name
         assert (loaded.codim_scores_, loaded.augmentation_kept_fraction_) == (None, None)  # version 1 lacks them
         np.testing.assert_array_equal(planning.near_data(X), model.near_data(X))
     else:
-        np.testing.assert_array_equal(loaded.sample(9, random_state=2), model.sample(9, random_state=2))
+        np.testing.assert_array_equal(loaded.sample(9, seed=2), model.sample(9, seed=2))
         assert (loaded.training_seconds_, loaded.interrupted_) == (None, False)  # version 1 lacks them
     resaved = tmp_path / "resaved.npz"
     loaded.save(resaved)  # in the current format
@@ -201,7 +201,7 @@ def test_a_version_1_vae_from_before_its_options_loads_as_the_papers_vae(models,
     assert (older.average_decay, older.sample_in_box, older.domain_) == (None, False, None)
     np.testing.assert_array_equal(older.h(X), model.h(X))
     np.testing.assert_array_equal(
-        older.sample(5, random_state=1), model.decode(np.random.default_rng(1).standard_normal((5, 2)))
+        older.sample(5, seed=1), model.decode(np.random.default_rng(1).standard_normal((5, 2)))
     )
 
 

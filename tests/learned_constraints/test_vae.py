@@ -42,7 +42,7 @@ def surface_vae():
 def test_shapes(sphere_vae):
     X = sphere_points(7, seed=1)
     assert (sphere_vae.ambient_dim, sphere_vae.codim) == (3, 1)
-    assert sphere_vae.sample(11, random_state=0).shape == (11, 3)
+    assert sphere_vae.sample(11, seed=0).shape == (11, 3)
     assert sphere_vae.sample(0).shape == (0, 3)
     assert sphere_vae.reconstruct(X).shape == (7, 3)
     assert sphere_vae.encode(X).shape == (7, 2)
@@ -54,16 +54,16 @@ def test_shapes(sphere_vae):
 
 def test_learns_the_sphere(sphere_vae):
     truth = Sphere()
-    generated = sphere_vae.sample(5000, random_state=0)
+    generated = sphere_vae.sample(5000, seed=0)
     assert np.abs(truth.h(generated)).mean() < 0.25
     assert np.abs(truth.h(sphere_vae.reconstruct(sphere_points(500, seed=2)))).mean() < 0.25
     # no collapse: the samples span most of the data's extent in every coordinate
     assert (np.ptp(generated, axis=0) > 1.2).all()
 
 
-def test_sample_is_reproducible_by_random_state(sphere_vae):
-    np.testing.assert_array_equal(sphere_vae.sample(5, random_state=3), sphere_vae.sample(5, random_state=3))
-    assert not np.array_equal(sphere_vae.sample(5, random_state=3), sphere_vae.sample(5, random_state=4))
+def test_sample_is_reproducible_by_seed(sphere_vae):
+    np.testing.assert_array_equal(sphere_vae.sample(5, seed=3), sphere_vae.sample(5, seed=3))
+    assert not np.array_equal(sphere_vae.sample(5, seed=3), sphere_vae.sample(5, seed=4))
 
 
 def test_fit_is_deterministic_by_seed():
@@ -71,15 +71,15 @@ def test_fit_is_deterministic_by_seed():
     first = lc.VAE(2, hidden_sizes=(8,), epochs=3, seed=5, progress=False).fit(X)
     second = lc.VAE(2, hidden_sizes=(8,), epochs=3, seed=5, progress=False).fit(X)
     other = lc.VAE(2, hidden_sizes=(8,), epochs=3, seed=6, progress=False).fit(X)
-    np.testing.assert_array_equal(first.sample(20, random_state=0), second.sample(20, random_state=0))
+    np.testing.assert_array_equal(first.sample(20, seed=0), second.sample(20, seed=0))
     np.testing.assert_array_equal(first.h(X[:20]), second.h(X[:20]))
-    assert not np.allclose(first.sample(20, random_state=0), other.sample(20, random_state=0))
+    assert not np.allclose(first.sample(20, seed=0), other.sample(20, seed=0))
 
 
 @pytest.mark.parametrize("model_name", ["sphere_vae", "surface_vae"])
 def test_h_is_zero_on_decoded_points(model_name, request):
     model = request.getfixturevalue(model_name)
-    decoded = model.reconstruct(model.sample(300, random_state=1))  # points D(E(.)) on the decoded manifold
+    decoded = model.reconstruct(model.sample(300, seed=1))  # points D(E(.)) on the decoded manifold
     assert np.abs(model.h(decoded)).max() < 1e-7
     # and the Jacobian has full rank l there
     singular_values = np.linalg.svd(model.jacobian(decoded), compute_uv=False)
@@ -143,7 +143,7 @@ def test_save_load_round_trip(sphere_vae, tmp_path):
     X = sphere_points(30, seed=5)
     np.testing.assert_array_equal(loaded.h(X), sphere_vae.h(X))
     np.testing.assert_array_equal(loaded.reconstruct(X), sphere_vae.reconstruct(X))
-    np.testing.assert_array_equal(loaded.sample(9, random_state=2), sphere_vae.sample(9, random_state=2))
+    np.testing.assert_array_equal(loaded.sample(9, seed=2), sphere_vae.sample(9, seed=2))
     for mine, theirs in zip(loaded.domain_, sphere_vae.domain_):  # the box projections keep to
         np.testing.assert_array_equal(mine, theirs)
 
@@ -167,7 +167,7 @@ def test_the_latent_mixture_keeps_generated_points_out_of_the_gap_the_prior_fall
         return np.mean(np.abs(points[:, 0]) < np.cos(np.radians(70)))
 
     np.testing.assert_array_equal(mixture.reconstruct(X), standard.reconstruct(X))  # same training
-    from_prior, from_mixture = standard.sample(5000, random_state=0), mixture.sample(5000, random_state=0)
+    from_prior, from_mixture = standard.sample(5000, seed=0), mixture.sample(5000, seed=0)
     assert in_the_gap(from_prior) > 0.01
     assert in_the_gap(from_mixture) < 0.25 * in_the_gap(from_prior)
     off_circle = [np.abs(np.linalg.norm(points, axis=1) - 1).mean() for points in (from_prior, from_mixture)]
@@ -178,9 +178,9 @@ def test_a_round_trip_reconstructs_the_decoded_draws(sphere_vae):
     direct, once, twice = (copy.copy(sphere_vae) for _ in range(3))
     for model, trips in ((direct, 0), (once, 1), (twice, 2)):
         model.round_trips, model.sample_in_box = trips, False  # the same draws for all three
-    decoded, reconstructed = direct.sample(4000, random_state=3), once.sample(4000, random_state=3)
+    decoded, reconstructed = direct.sample(4000, seed=3), once.sample(4000, seed=3)
     np.testing.assert_allclose(reconstructed, sphere_vae.reconstruct(decoded), atol=1e-12)
-    np.testing.assert_allclose(twice.sample(4000, random_state=3), sphere_vae.reconstruct(reconstructed), atol=1e-12)
+    np.testing.assert_allclose(twice.sample(4000, seed=3), sphere_vae.reconstruct(reconstructed), atol=1e-12)
     assert (sphere_vae.round_trips, sphere_vae.sample_in_box) == (2, True)  # the defaults
 
 
@@ -190,15 +190,15 @@ def test_samples_keep_to_the_data_box_and_stay_decoded_points(sphere_vae):
     boxed.domain_ = (lower, upper)
     free = copy.copy(boxed)
     free.sample_in_box = False
-    drawn = free.sample(4000, random_state=3)
+    drawn = free.sample(4000, seed=3)
     assert (~((drawn >= lower) & (drawn <= upper)).all(1)).mean() > 0.2
-    inside = boxed.sample(4000, random_state=3)
+    inside = boxed.sample(4000, seed=3)
     assert inside.shape == (4000, 3) and ((inside >= lower) & (inside <= upper)).all()
     assert np.abs(boxed.h(inside)).max() < 1e-6  # on the decoded manifold, as the free draws are
-    np.testing.assert_array_equal(boxed.sample(50, random_state=5), boxed.sample(50, random_state=5))
+    np.testing.assert_array_equal(boxed.sample(50, seed=5), boxed.sample(50, seed=5))
     boxed.domain_ = (np.full(3, 5.0), np.full(3, 6.0))  # nothing decodes there
     with pytest.raises(lc.InvalidOption, match="fell inside the training data's box; set sample_in_box=False"):
-        boxed.sample(100, random_state=0)
+        boxed.sample(100, seed=0)
 
 
 def test_round_trips_bring_draws_off_the_codes_back_to_the_data():
@@ -217,7 +217,7 @@ def test_round_trips_bring_draws_off_the_codes_back_to_the_data():
     errors = []
     for trips in (0, 1):
         model.round_trips = trips
-        errors.append(off_curve(model.sample(4000, random_state=3)))
+        errors.append(off_curve(model.sample(4000, seed=3)))
     assert errors[1] < 0.2 * errors[0]
 
 
@@ -284,7 +284,7 @@ def test_latent_dim_equal_to_d_raises_unless_allowed():
 def test_full_latent_model_generates_but_is_no_constraint():
     X = np.random.default_rng(0).uniform(-1, 1, (200, 2))
     model = lc.VAE.from_preset("nav", epochs=2, progress=False).fit(X)
-    assert model.codim == 0 and model.sample(4, random_state=0).shape == (4, 2)
+    assert model.codim == 0 and model.sample(4, seed=0).shape == (4, 2)
     for call in (lambda: model.h(X), lambda: model.project(X), model.compiled_evaluator):
         with pytest.raises(lc.InvalidOption, match="latent_dim = d = 2: it generates a full-dimensional region"):
             call()

@@ -27,7 +27,7 @@ def model(data):
 
 def test_statistics_match_a_direct_computation(model, data):
     report = evaluate_vae(model, data, Sphere(), n_generated=2000, seed=3)
-    generated_error = np.abs(Sphere().h(model.sample(2000, random_state=3)))[:, 0]
+    generated_error = np.abs(Sphere().h(model.sample(2000, seed=3)))[:, 0]
     reconstruction_error = np.abs(Sphere().h(model.reconstruct(data)))[:, 0]
     assert report.generated_mean == pytest.approx(generated_error.mean())
     assert report.generated_std == pytest.approx(generated_error.std())
@@ -40,7 +40,7 @@ def test_statistics_match_a_direct_computation(model, data):
 
 def test_inequality_reports_the_share_inside(model, data):
     report = evaluate_vae(model, data, WithinBall((0, 0, 0), 1.0), kind="inequality", n_generated=2000)
-    samples = model.sample(2000, random_state=0)
+    samples = model.sample(2000, seed=0)
     assert report.generated_inside == pytest.approx(np.mean(np.linalg.norm(samples, axis=1) <= 1.0))
     assert 0.0 < report.generated_inside <= 1.0
 
