@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from .fitted_state import pack_layers
+
 VERSION = 1
 
 
@@ -31,8 +33,7 @@ def upgrade(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> tuple[dict[s
     params, fitted, upgraded = reader(meta, arrays)
     header = {key: meta[key] for key in ("format", "versions", "kind") if key in meta}
     box = meta.get("domain")
-    if box is not None:
-        upgraded["domain_"] = np.stack([np.asarray(box["lower"], np.float64), np.asarray(box["upper"], np.float64)])
+    fitted["domain_"] = None if box is None else [box["lower"], box["upper"]]
     fitted |= {"ambient_dim_": _entry(meta, "ambient_dim"), "codim_": _entry(meta, "codim")}
     fitted["demonstration_names_"] = list(meta.get("demonstration_names") or [])
     fitted["data_hash_"] = _entry(meta, "data_hash")
@@ -45,15 +46,16 @@ def _entry(meta: dict[str, Any], key: str) -> Any:
     return meta[key]
 
 
-def _layers(arrays: dict[str, np.ndarray], old: Callable[[int, str], str], new: str) -> dict[str, np.ndarray]:
-    """The layers ``old(i, "weight")`` and ``old(i, "bias")``, renamed ``new/<i>/weight`` and ``new/<i>/bias``."""
-    renamed, index = {}, 0
+def _network(arrays: dict[str, np.ndarray], old: Callable[[int, str], str]) -> tuple[dict | None, np.ndarray]:
+    """The version-1 layers ``old(i, "weight")``, ``old(i, "bias")`` packed as a ``NETWORK`` entry
+    (``None`` and no parameters for a file without them)."""
+    layers, index = [], 0
     while old(index, "weight") in arrays:
-        for part in ("weight", "bias"):
-            if old(index, part) in arrays:
-                renamed[f"{new}/{index}/{part}"] = arrays[old(index, part)]
+        if old(index, "bias") not in arrays:
+            raise ValueError(f"its version-1 arrays have no '{old(index, 'bias')}'")
+        layers.append((arrays[old(index, "weight")], arrays[old(index, "bias")]))
         index += 1
-    return renamed
+    return pack_layers(layers) if layers else (None, np.zeros(0))
 
 
 def _ecomann(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> tuple[dict, dict, dict]:
@@ -62,16 +64,16 @@ def _ecomann(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> tuple[dict,
     if params.get("loss_weights") is not None:  # far_step: a term of earlier versions, always weight 0
         params["loss_weights"] = {name: value for name, value in params["loss_weights"].items() if name != "far_step"}
     normalisation = _entry(meta, "normalisation")
-    upgraded = _layers(arrays, lambda index, part: f"layer{index}_{part}", "network_")
-    n_layers = sum(name.endswith("/weight") for name in upgraded)
-    widths = [np.shape(upgraded[f"network_/{index}/weight"])[0] for index in range(n_layers - 1)]
+    network, parameters = _network(arrays, lambda index, part: f"layer{index}_{part}")
     fitted = {
+        "network_": network,
         "features_": meta.get("features"),
         "input_scale_": normalisation["scale"],
         "output_scale_": normalisation["output_scale"],
         "feature_scale_": meta.get("feature_scale"),
         "affine_fit_": meta.get("affine_fit"),
-        "hidden_sizes_": meta.get("network_hidden_sizes", widths),  # the network's, for files without them
+        # The network's hidden widths, for files without them.
+        "hidden_sizes_": meta.get("network_hidden_sizes", None if network is None else network["widths"][1:-1]),
         "n_samples_": _entry(meta, "n_samples"),
         "n_neighbors_": _entry(meta, "n_neighbors"),
         "epsilon_": _entry(meta, "epsilon"),
@@ -84,7 +86,7 @@ def _ecomann(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> tuple[dict,
         "training_seconds_": _entry(meta, "training_seconds"),
     }
     renames = {"input_offset": "input_offset_", "feature_offset": "feature_offset_", "samples": "samples_"}
-    upgraded |= {new: arrays[old] for old, new in renames.items() if old in arrays}
+    upgraded = {new: arrays[old] for old, new in renames.items() if old in arrays} | {"network_": parameters}
     upgraded["set_aside_"] = arrays.get("set_aside", np.zeros(int(fitted["n_samples_"]), dtype=bool))
     prefix = "features_"  # version 1's prefix of the kinematic features' arrays
     upgraded |= {f"features_/{name[len(prefix) :]}": a for name, a in arrays.items() if name.startswith(prefix)}
@@ -122,7 +124,9 @@ def _vae(meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> tuple[dict, dic
     }
     upgraded = {f"{name}_": arrays[name] for name in ("mean", "scale", "reference_normals") if name in arrays}
     for network in ("encoder", "decoder"):
-        upgraded |= _layers(arrays, lambda index, part, network=network: f"{network}/{index}/{part}", f"{network}_")
+        fitted[f"{network}_"], upgraded[f"{network}_"] = _network(
+            arrays, lambda index, part, network=network: f"{network}/{index}/{part}"
+        )
     if mixture:
         prefix = "latent_mixture/"
         upgraded |= {

@@ -5,11 +5,15 @@ list the model is saved (:meth:`FittedState.write`), loaded (:meth:`FittedState.
 being fitted (:meth:`FittedState.missing`) and read for planning (the entries marked ``planning``).
 An entry's ``kind`` says where its value lives in a checkpoint:
 
-* ``ARRAY``: a numpy array, stored as the float64 array named like the attribute;
+* ``ARRAY``: a numpy array, stored as the float64 array named like the attribute, or, ``in_table``,
+  as a nested list in the ``fitted`` table (for arrays of a few numbers: each array of an ``.npz``
+  costs about 0.1 ms to open);
 * ``JSON``: a value in the metadata's ``fitted`` table under the attribute's name;
-* ``NETWORK``: a tanh MLP, stored as its layers ``<name>/<i>/weight`` (out, in) and
-  ``<name>/<i>/bias`` (out,); it reads as the list of ``(W, b)`` pairs, which the estimator turns
-  into a torch network and the planning view evaluates as it is;
+* ``NETWORK``: a tanh MLP, stored as its layer widths ``{"widths": [in, ..., out]}`` in the
+  ``fitted`` table and one array of all its parameters, ``W_1`` (row by row), ``b_1``, ``W_2``, ...
+  (one array, not two per layer: each array of an ``.npz`` costs a fraction of a millisecond to
+  open); it reads as the list of ``(W (out, in), b (out,))`` pairs, which the estimator turns into a
+  torch network and the planning view evaluates as it is;
 * ``NESTED``: an object that saves itself: its ``to_checkpoint() -> (meta, arrays)`` goes to the
   ``fitted`` table and to arrays ``<name>/<key>``, its class's ``from_checkpoint(meta, arrays)`` reads
   them back.
@@ -49,6 +53,7 @@ class Fitted:
         planning: The planning view (``lc.load_for_planning``) reads it.
         check: ``check(value, values)`` raises ValueError when the value disagrees with ``values`` (the
             ones read before it, and the parameters).
+        in_table: ``ARRAY``: stored in the ``fitted`` table, not as an array of its own.
     """
 
     name: str
@@ -58,6 +63,7 @@ class Fitted:
     optional: bool = False
     planning: bool = False
     check: Callable[[Any, Mapping[str, Any]], None] | None = None
+    in_table: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -71,11 +77,13 @@ class Fitted:
         elif value is None:
             meta[self.name] = None
         elif self.kind == ARRAY:
-            arrays[self.name] = np.asarray(np.stack(value) if self.type is tuple else value, dtype=np.float64)
+            array = np.asarray(np.stack(value) if self.type is tuple else value, dtype=np.float64)
+            if self.in_table:
+                meta[self.name] = array.tolist()
+            else:
+                arrays[self.name] = array
         elif self.kind == NETWORK:
-            for index, (weight, bias) in enumerate(layers_of(value)):
-                arrays[f"{self.name}/{index}/weight"] = np.asarray(weight, dtype=np.float64)
-                arrays[f"{self.name}/{index}/bias"] = np.asarray(bias, dtype=np.float64)
+            meta[self.name], arrays[self.name] = pack_layers(layers_of(value))
         else:
             nested_meta, nested_arrays = value.to_checkpoint()
             meta[self.name] = nested_meta
@@ -90,12 +98,16 @@ class Fitted:
         Raises:
             ValueError: The entry is missing (and not optional), malformed, of the wrong shape, or fails ``check``.
         """
-        if self.kind == ARRAY:
+        if self.kind == ARRAY and not self.in_table:
             value = None if self.name not in arrays else self._array(arrays[self.name], values)
-        elif self.kind == NETWORK:
-            value = None if f"{self.name}/0/weight" not in arrays else self._layers(arrays, values)
         elif meta.get(self.name) is None:
             value = None
+        elif self.kind == ARRAY:
+            value = self._array(meta[self.name], values)
+        elif self.kind == NETWORK:
+            if self.name not in arrays:
+                raise ValueError(f"the checkpoint has no '{self.name}' parameters")
+            value = self._layers(meta[self.name], arrays[self.name], values)
         elif self.kind == JSON:
             value = _from_json(meta[self.name], self.type, self.name)
         else:
@@ -114,6 +126,8 @@ class Fitted:
         array = np.asarray(stored)
         if array.dtype.kind not in "biuf":
             raise ValueError(f"{self.name} has dtype {array.dtype}, expected a real array")
+        if self.in_table and not np.isfinite(array).all():  # the .npz arrays are checked on reading
+            raise ValueError(f"{self.name} holds NaN or inf")
         if self.shape is not None:
             _check_shape(self.name, array.shape, self.shape(values))
         if self.type is bool:
@@ -123,21 +137,8 @@ class Fitted:
         array = np.asarray(array, dtype=np.float64)
         return tuple(array) if self.type is tuple else array
 
-    def _layers(self, arrays: Mapping[str, np.ndarray], values: Mapping[str, Any]) -> Layers:
-        layers: Layers = []
-        while f"{self.name}/{len(layers)}/weight" in arrays:
-            index = len(layers)
-            weight = np.asarray(arrays[f"{self.name}/{index}/weight"], dtype=np.float64)
-            bias = np.asarray(arrays.get(f"{self.name}/{index}/bias", np.zeros((0, 0))), dtype=np.float64)
-            if (
-                weight.ndim != 2
-                or bias.shape != (weight.shape[0],)
-                or (layers and layers[-1][0].shape[0] != weight.shape[1])
-            ):
-                raise ValueError(
-                    f"{self.name} layer {index} has a weight of shape {weight.shape} and a bias of shape {bias.shape}"
-                )
-            layers.append((weight, bias))
+    def _layers(self, table: Any, parameters: np.ndarray, values: Mapping[str, Any]) -> Layers:
+        layers = unpack_layers(self.name, table, parameters)
         if self.shape is not None:
             expected = self.shape(values)
             found = (layers[0][0].shape[1], layers[-1][0].shape[0])
@@ -219,6 +220,54 @@ def layers_of(network: Any) -> Layers:
     return network.numpy_weights() if hasattr(network, "numpy_weights") else list(network)
 
 
+def pack_layers(layers: Layers) -> tuple[dict[str, list[int]], np.ndarray]:
+    """A network's ``{"widths": [in, ..., out]}`` and all its parameters in one float64 array (see ``NETWORK``).
+
+    Raises:
+        ValueError: The layers do not chain (a weight of shape (out, in), a bias of shape (out,), each
+            layer's input the previous one's output).
+    """
+    widths = [int(np.shape(layers[0][0])[1])] if layers else []
+    for index, (weight, bias) in enumerate(layers):
+        if np.ndim(weight) != 2 or np.shape(weight)[1] != widths[-1] or np.shape(bias) != (np.shape(weight)[0],):
+            raise ValueError(
+                f"layer {index} has a weight of shape {np.shape(weight)} and a bias of shape {np.shape(bias)}, "
+                f"which do not follow a layer of {widths[-1]} outputs"
+            )
+        widths.append(int(np.shape(weight)[0]))
+    parameters = [np.ravel(np.asarray(part, dtype=np.float64)) for layer in layers for part in layer]
+    return {"widths": widths}, np.concatenate(parameters) if parameters else np.zeros(0)
+
+
+def unpack_layers(name: str, table: Any, parameters: np.ndarray) -> Layers:
+    """The ``(W, b)`` pairs of :func:`pack_layers`'s output (views of ``parameters``).
+
+    Raises:
+        ValueError: ``widths`` is not a list of at least two integers >= 1, or ``parameters`` does not
+            hold exactly their weights and biases.
+    """
+    widths = table.get("widths") if isinstance(table, Mapping) else None
+    if not (
+        isinstance(widths, list)
+        and len(widths) >= 2
+        and all(isinstance(width, int) and not isinstance(width, bool) and width >= 1 for width in widths)
+    ):
+        raise ValueError(f"{name} has widths {widths!r}, expected a list of at least two integers >= 1")
+    parameters = np.asarray(parameters, dtype=np.float64)
+    expected = sum(n_out * (n_in + 1) for n_in, n_out in zip(widths[:-1], widths[1:]))
+    if parameters.shape != (expected,):
+        raise ValueError(
+            f"{name} holds parameters of shape {parameters.shape}, expected ({expected},) for widths {widths}"
+        )
+    layers, start = [], 0
+    for n_in, n_out in zip(widths[:-1], widths[1:]):
+        weight = parameters[start : start + n_out * n_in].reshape(n_out, n_in)
+        bias = parameters[start + n_out * n_in : start + n_out * (n_in + 1)]
+        layers.append((weight, bias))
+        start += n_out * (n_in + 1)
+    return layers
+
+
 def _check_shape(name: str, shape: tuple[int, ...], expected: tuple) -> None:
     if len(shape) != len(expected) or any(size is not None and size != got for size, got in zip(expected, shape)):
         sizes = ", ".join("*" if size is None else str(size) for size in expected)
@@ -252,4 +301,4 @@ def _from_json(data: Any, kind: Any, name: str) -> Any:
     return kind(data)
 
 
-__all__ = ["ARRAY", "JSON", "NESTED", "NETWORK", "Fitted", "FittedState", "layers_of"]
+__all__ = ["ARRAY", "JSON", "NESTED", "NETWORK", "Fitted", "FittedState", "layers_of", "pack_layers", "unpack_layers"]

@@ -58,6 +58,7 @@ def _common_entries(check_codim=None) -> tuple[Fitted, ...]:
             optional=True,
             planning=True,
             check=_check_box,
+            in_table=True,
         ),
     )
 
@@ -84,7 +85,7 @@ ECOMANN_STATE = FittedState(
     Fitted("n_neighbors_", JSON, int),
     Fitted("epsilon_", JSON, float),
     Fitted("n_levels_", JSON, int),
-    Fitted("codim_scores_", ARRAY, shape=lambda v: (None,), optional=True),
+    Fitted("codim_scores_", ARRAY, shape=lambda v: (None,), optional=True, in_table=True),
     Fitted("augmentation_kept_fraction_", JSON, float, optional=True),
     Fitted("mined_points_", JSON, list),
     Fitted("refinement_", JSON, "learned_constraints.ecomann.zero_set_refinement:RefinementReport", optional=True),

@@ -810,7 +810,7 @@ def _write_checkpoint_variant(path, source, case):
     elif case == "array_shape":
         arrays["array/input_offset_"] = np.zeros((2, 2, 2))
     elif case == "nan_weights":
-        arrays["array/network_/0/weight"] = np.full_like(arrays["array/network_/0/weight"], np.nan)
+        arrays["array/network_"] = np.full_like(arrays["array/network_"], np.nan)
     elif case == "meta_is_a_list":
         text = "[1, 2]"
     elif case == "meta_not_json":
@@ -826,7 +826,7 @@ CORRUPT_CHECKPOINTS = {
     "meta_says_d5": r"incomplete or corrupt: domain_ has shape \(2, 3\), expected \(2, 5\)",
     "codim_not_int": r"incomplete or corrupt: codim_ holds 'x', expected a JSON int",
     "array_shape": r"incomplete or corrupt: input_offset_ has shape \(2, 2, 2\), expected \(3,\)",
-    "nan_weights": r"holds NaN or inf in 'network_/0/weight': the training diverged or the file is corrupt",
+    "nan_weights": r"holds NaN or inf in 'network_': the training diverged or the file is corrupt",
     "meta_is_a_list": r"not a learned-constraints model \(format None",
     "meta_not_json": r"Cannot read model file .*corrupt, truncated",
 }

@@ -111,7 +111,7 @@ def test_save_and_load_round_trip(sphere_model, tmp_path):
     assert len(fitted["data_hash_"]) == 64 and fitted["training_seconds_"] > 0
     with np.load(path, allow_pickle=False) as archive:  # plain float64 arrays, named by the fitted state
         assert {archive[name].dtype for name in archive.files if name != "meta"} == {np.dtype(np.float64)}
-        assert {"array/input_offset_", "array/network_/0/weight", "array/samples_"} <= set(archive.files)
+        assert {"array/input_offset_", "array/network_", "array/samples_"} <= set(archive.files)
     for name in lc.ECoMaNN.fitted_state.names:  # every fitted attribute survives
         mine, theirs = getattr(loaded, name), getattr(model, name)
         if name in ("network_", "features_", "domain_", "affine_fit_"):
@@ -179,7 +179,7 @@ def test_the_data_box_survives_a_checkpoint_and_an_older_checkpoint_projects_wit
     for mine, theirs in zip(loaded.domain_, model.domain_):
         np.testing.assert_array_equal(mine, theirs)
     meta, arrays = read_checkpoint(path)
-    del arrays["domain_"]
+    del meta["fitted"]["domain_"]
     save_checkpoint(path, meta, arrays)
     older = lc.load(path)
     assert older.domain_ is None
