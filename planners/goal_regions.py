@@ -22,6 +22,19 @@ from .constraint_stack import StackedConstraint
 from .ompl_setup import write_state
 
 
+def near_every_data(constraints: Sequence[ob.Constraint | None], X: np.ndarray) -> np.ndarray:
+    """Whether each point of X (N, d) lies near the training data of every learned constraint among
+    ``constraints`` (None and analytic ones ask nothing; the others through their
+    :func:`~learned_constraints.batched_constraint.data_support`), shape (N,) bool: a learned
+    constraint's zeros far from its data may be spurious, so no goal or transition point is drawn or
+    slid there. Each constraint is asked only about the points the ones before it kept."""
+    near = np.ones(len(X), dtype=bool)
+    for constraint in constraints:
+        if constraint is not None:
+            near[near] = data_support(constraint).near_data(X[near])
+    return near
+
+
 def sample_intersection(
     constraints: Sequence[ob.Constraint],
     lower: np.ndarray,
@@ -57,8 +70,7 @@ def sample_intersection(
         # projection rarely ends there.
         X, converged = stack.project_points(X, bounds=(lower, upper))
         usable = converged & np.all(((X > lower) & (X < upper)) | (lower == upper), axis=1)
-        for constraint in constraints:
-            usable[usable] &= data_support(constraint).near_data(X[usable])
+        usable[usable] = near_every_data(constraints, X[usable])
         for x in X[usable]:
             if is_valid(x):
                 found.append(x)

@@ -25,7 +25,7 @@ from learned_constraints.exceptions import DimensionMismatch, InvalidOption
 from problems.problem import Problem
 
 from .constraint_stack import StackedConstraint
-from .goal_regions import IntersectionGoal, sample_intersection
+from .goal_regions import IntersectionGoal, near_every_data, sample_intersection
 from .ompl_setup import (
     array_to_path,
     free_space,
@@ -427,7 +427,7 @@ class SequentialManifoldPlanner:
             return None
         # The stage's free space from this start checks the target, the motion and its points.
         here, there = problem.validity[index](start), problem.validity[index + 1]()
-        valid = _near_every_data(constraints, target[None])[0] and here.is_valid(target) and there.is_valid(target)
+        valid = near_every_data(constraints, target[None])[0] and here.is_valid(target) and there.is_valid(target)
         if valid:
             si = self._space(index)
             si.setStateValidityChecker(here)
@@ -579,7 +579,7 @@ class SequentialManifoldPlanner:
             problem.lower,
             problem.upper,
             lambda i, x: (
-                _near_every_data(self.constraints[i : i + 2], x[None])[0]
+                near_every_data(self.constraints[i : i + 2], x[None])[0]
                 and transition_checkers[i][0].is_valid(x)
                 and transition_checkers[i][1].is_valid(x)
             ),
@@ -667,18 +667,6 @@ class SequentialManifoldPlanner:
             hit_time_cap=self.hit_time_cap,
             warnings=list(self.warnings),
         )
-
-
-def _near_every_data(constraints, X: np.ndarray) -> np.ndarray:
-    """Whether each point of X (N, d) lies near the training data of every learned constraint among
-    ``constraints`` (None ones ask nothing; the others through their
-    :func:`~learned_constraints.batched_constraint.data_support`), shape (N,) bool: a learned
-    constraint's zeros far from its data may be spurious, so no transition point is drawn or slid there."""
-    near = np.ones(len(X), dtype=bool)
-    for constraint in constraints:
-        if constraint is not None:
-            near &= data_support(constraint).near_data(X)
-    return near
 
 
 def plan(
