@@ -7,8 +7,9 @@ far below torch's own import time, and so should the planning load path of a lea
 (``lc.load_for_planning`` and its ``LearnedConstraint``, with the model's compiled kernels in the
 cache, and on the model's first use, with an empty cache), which the estimator's ``lc.load`` is
 timed against. The model is a small ECoMaNN trained here first. ``--kernels`` adds a table of the
-time to build one network's compiled kernels against its size, cold (an empty kernel cache: numba
-compiles) and warm (the next process: numba loads them).
+time to build a network's compiled kernels by its size: with an empty kernel cache (numba compiles
+the kernels every tanh MLP shares), then in the next process for the same network and for a new
+one of the same widths (numba loads the kernels; the new weights are only arguments).
 """
 
 from __future__ import annotations
@@ -78,14 +79,14 @@ import numpy as np
 from learned_constraints.constraint import compiled_mlp
 sizes = [int(size) for size in sys.argv[1].split(",") if size]
 widths = [7, *sizes, 2]
-rng = np.random.default_rng(0)
+rng = np.random.default_rng(int(sys.argv[2]))
 layers = [(rng.standard_normal((n_out, n_in)) / np.sqrt(n_in), rng.standard_normal(n_out))
           for n_in, n_out in zip(widths[:-1], widths[1:])]
 started = time.perf_counter()
 compiled_mlp.mlp_kernels(layers)
 print(time.perf_counter() - started)
 """
-"""Prints the seconds ``mlp_kernels`` takes for a random network of the hidden widths ``argv[1]``."""
+"""Prints the seconds ``mlp_kernels`` takes for a random network (seed ``argv[2]``) of the hidden widths ``argv[1]``."""
 
 
 def time_case(
@@ -107,11 +108,16 @@ def time_case(
     return statistics.median(seconds), done.stderr.strip().endswith("True")
 
 
-def kernel_build_seconds(sizes: tuple[int, ...], environment: dict) -> float:
-    """Seconds to build the kernels of a network of hidden widths ``sizes`` in a fresh interpreter."""
+def kernel_build_seconds(sizes: tuple[int, ...], environment: dict, seed: int = 0) -> float:
+    """Seconds to build the kernels of a random network (``seed``) of hidden widths ``sizes`` in a
+    fresh interpreter."""
     argument = ",".join(str(size) for size in sizes)
     done = subprocess.run(
-        [sys.executable, "-c", BUILD_KERNELS, argument], capture_output=True, text=True, check=True, env=environment
+        [sys.executable, "-c", BUILD_KERNELS, argument, str(seed)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=environment,
     )
     return float(done.stdout.split()[-1])
 
@@ -136,21 +142,26 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(f"| {name} | {seconds:.2f} s | {'yes' if imported_torch else 'no'} |")
         kernel_rows = []
         if args.kernels:
-            kernel_rows = ["| hidden widths (d = 7, l = 2) | cold: numba compiles | warm: the next process |"]
-            kernel_rows.append("|---|---|---|")
+            kernel_rows = [
+                "| hidden widths (d = 7, l = 2) | empty cache: numba compiles | next process, the same network "
+                "| next process, a new network |",
+                "|---|---|---|---|",
+            ]
             for sizes in KERNEL_SIZES:
                 with tempfile.TemporaryDirectory() as cache:
                     env = {**os.environ, KERNEL_CACHE_VARIABLE: cache}
                     cold, warm = kernel_build_seconds(sizes, env), kernel_build_seconds(sizes, env)
+                    new = kernel_build_seconds(sizes, env, seed=1)
                 label = f"({', '.join(str(size) for size in sizes)})"
-                print(f"kernels of hidden widths {label:14s} cold {cold:6.2f} s   warm {warm:6.2f} s", flush=True)
-                kernel_rows.append(f"| {label} | {cold:.2f} s | {warm:.2f} s |")
+                print(f"kernels of hidden widths {label:14s} cold {cold:6.2f} s   warm {warm:6.2f} s   new network "
+                      f"{new:6.2f} s", flush=True)  # fmt: skip
+                kernel_rows.append(f"| {label} | {cold:.2f} s | {warm:.2f} s | {new:.2f} s |")
     if args.write:
         body = f"## Start-up\n\nFresh interpreters, median of {args.repeats}; the model: {MODEL_NOTE}.\n\n"
         body += "\n".join(rows)
         if kernel_rows:
             body += (
-                "\n\nBuilding one network's compiled kernels (`compiled_mlp.mlp_kernels`), in a fresh interpreter:\n\n"
+                "\n\nBuilding a network's compiled kernels (`compiled_mlp.mlp_kernels`), in a fresh interpreter:\n\n"
             )
             body += "\n".join(kernel_rows)
         command = f"python -m benchmarks.startup --repeats {args.repeats}{' --kernels' if args.kernels else ''} --write"

@@ -26,7 +26,12 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
-from learned_constraints.constraint.compiled_mlp import NOT_CONVERGED, OK, ConstraintKernels, feature_function_kernels
+from learned_constraints.constraint.compiled_mlp import (
+    NOT_CONVERGED,
+    OK,
+    ConstraintKernels,
+    feature_function_kernels,
+)
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints.newton import project_points
@@ -81,6 +86,7 @@ class RobotManifold(AnalyticManifold):
         super().__init__(kinematics.ambient_dim, codim, name)
         self.kinematics = kinematics
         self._kernels: ConstraintKernels | None = None
+        self._kernel_arguments: tuple[np.ndarray, ...] = ()
         self._cache_x = np.full(kinematics.ambient_dim, np.nan)
         self._cache_h = np.zeros(codim)
         self._cache_J = np.zeros((codim, kinematics.ambient_dim))
@@ -97,28 +103,28 @@ class RobotManifold(AnalyticManifold):
 
     @property
     def kernels(self) -> ConstraintKernels:
-        """The compiled OMPL callbacks of this constraint (compiled, or loaded from numba's cache, once)."""
+        """The compiled OMPL callbacks of this constraint (loaded from numba's cache, or compiled on
+        a machine's first use), built once per process; they take :attr:`_kernel_arguments` last."""
         if self._kernels is None:
             model, d = self.kinematics.model, self.ambient_dim
             joints = [model.joint(j).name for j in range(model.njnt) if model.jnt_qposadr[j] < d]
             features = KinematicFeatures.from_model(model, joints, self.kinematics.site_names)
             function, parameters = self._feature_function()
-            self._kernels = feature_function_kernels(function, parameters, features, self.codim)[1]
+            evaluator, self._kernels = feature_function_kernels(function, parameters, features, self.codim)
+            self._kernel_arguments = (self._cache_x, self._cache_h, self._cache_J, evaluator.floats, evaluator.ints)
         return self._kernels
 
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
-        self._check(self.kernels.function(x, out, self._cache_x, self._cache_h, self._cache_J), x)
+        self._check(self.kernels.function(x, out, *self._kernel_arguments), x)
 
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
-        self._check(self.kernels.jacobian(x, out, self._cache_x, self._cache_h, self._cache_J), x)
+        self._check(self.kernels.jacobian(x, out, *self._kernel_arguments), x)
 
     def project(self, x: np.ndarray) -> bool:
         """OMPL's projection, whole in one callback: the project's one Newton projection
         (:func:`learned_constraints.newton.point.project_point`) with OMPL's tolerance and iteration
         limit, x modified in place; whether ||h|| <= tolerance there."""
-        status = self.kernels.project(
-            x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
-        )
+        status = self.kernels.project(x, self.getTolerance(), self.getMaxIterations(), *self._kernel_arguments)
         if status > NOT_CONVERGED:
             self._check(status, x)
         return status == OK
@@ -144,7 +150,8 @@ class RobotManifold(AnalyticManifold):
         if X.ndim != 2 or X.shape[1] != self.ambient_dim:
             raise DimensionMismatch(f"Expected points of shape (N, {self.ambient_dim}) for {self.name}, got {X.shape}.")
         values, jacobians = np.empty((len(X), self.codim)), np.empty((len(X), self.codim, self.ambient_dim))
-        self.kernels.evaluate_many(X, values, jacobians)
+        kernels = self.kernels
+        kernels.evaluate_many(X, values, jacobians, *self._kernel_arguments[3:])
         return values, jacobians
 
 

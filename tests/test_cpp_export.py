@@ -233,12 +233,14 @@ def _python_projections(model, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarr
     batched in numpy on the model's own h, and the numba routine that LearnedConstraint runs."""
     tolerance, max_iterations = ob.CONSTRAINT_PROJECTION_TOLERANCE, ob.CONSTRAINT_PROJECTION_MAX_ITERATIONS
     batched = project_points(model.value_and_jacobian, X, tol=tolerance, max_iter=max_iterations)
-    _, kernels = mlp_kernels(model.mlp_layers())
+    evaluator, kernels = mlp_kernels(model.mlp_layers())
     landed, statuses = X.copy(), []
     cache_x, cache_h = np.full(model.ambient_dim, np.nan), np.empty(model.codim)
     cache_J = np.empty((model.codim, model.ambient_dim))
     for x in landed:
-        statuses.append(kernels.project(x, tolerance, max_iterations, cache_x, cache_h, cache_J))
+        statuses.append(
+            kernels.project(x, tolerance, max_iterations, cache_x, cache_h, cache_J, evaluator.floats, evaluator.ints)
+        )
     assert set(statuses) <= {OK, NOT_CONVERGED}
     return [batched, (landed, np.array(statuses) == OK)]
 

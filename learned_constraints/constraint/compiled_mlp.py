@@ -1,26 +1,26 @@
-"""Numba-compiled constraint callbacks: a tanh MLP's value and Jacobian at one point, and Newton.
+"""Numba-compiled constraint callbacks: h and its Jacobian at one point, Newton, batches.
 
 OMPL calls a constraint about 10^5 times per solve, one point at a time, so the cost of a call is
-what matters (``benchmarks/constraint_speed.py`` measures it). This module turns the layers of a tanh MLP
-(tanh on the hidden layers, linear output) into a jitted ``evaluate(x, h_out, J_out)`` computing
-h (l,) and J (l, d) in one pass (forward, then reverse mode over the l outputs), and wraps any
-such evaluator into the kernels a :class:`~learned_constraints.constraint.learned_constraint.LearnedConstraint` calls:
-``function`` and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of
-the preceding ``function`` call), ``project``, the whole Newton projection in one call (the
-project's one rule, :func:`learned_constraints.newton.point.project_point`), and ``evaluate_many``
-for batches. A constraint known in closed form on a robot's site poses
-is compiled the same way (:func:`feature_function_kernels`).
+what matters (``benchmarks/constraint_speed.py`` measures it). A compiled constraint is a jitted
+``evaluate(x (d,), h_out (l,), J_out (l, d), floats, ints)`` that writes h and dh/dx at one point
+for the model packed in ``floats`` and ``ints`` (:mod:`learned_constraints.constraint.packed_arrays`),
+and the kernels around it that a
+:class:`~learned_constraints.constraint.learned_constraint.LearnedConstraint` calls: ``function``
+and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the x of the preceding
+``function`` call), ``project``, the whole Newton projection in one call (the project's one rule,
+:func:`learned_constraints.newton.point.project_point`), and ``evaluate_many`` for batches.
 
-Each network gets its own generated source: one loop nest per layer with the layer sizes as
-literals and the weights as frozen constant arrays, each accumulating into a vector along
-contiguous rows (which vectorises); tanh is written as
-``1 - 2 / (exp(2 z) + 1)`` (cheaper than ``np.tanh`` in numba, the same value to float64 rounding).
-Kernels are compiled once per network and reused (keyed by a hash of the weights). Across
-processes, the network's source (weights included, as exact bytes, and the digests of the code it
-calls, :func:`jitted_source_digests`) is written as a module to :func:`kernel_cache_folder` and
-compiled there with numba's ``cache=True``, so the next process loads the machine code instead of
-compiling again (see ``tests/learned_constraints/test_compiled_mlp.py``). The numba cache is this
-machine's own; a checkpoint never carries code.
+The kernels are compiled once per kind of ``evaluate``, never per model, since the weights are
+arguments: a tanh MLP (:func:`mlp_evaluate`: forward, then reverse mode over the l outputs; tanh
+as ``1 - 2 / (exp(2 z) + 1)``, cheaper than ``np.tanh`` in numba and the same to float64
+rounding), a tanh MLP of a robot's kinematic features (:func:`mlp_kernels` with ``features``), a
+function of the features known in closed form (:func:`feature_function_kernels`), or any jitted
+``evaluate`` defined at the top level of a module (:func:`evaluator_kernels`, e.g. the VAE's).
+Each kind's kernels are written as a module to :func:`kernel_cache_folder` and compiled there with
+numba's ``cache=True``, so only the first process on a machine compiles them (see
+``tests/learned_constraints/test_compiled_mlp.py``); the module holds the digests of the code it
+calls (:func:`jitted_source_digests`), so that a change of that code compiles it afresh. The numba
+cache is this machine's own; a checkpoint never carries code.
 """
 
 from __future__ import annotations
@@ -30,7 +30,6 @@ import importlib.util
 import inspect
 import os
 import sys
-from collections import OrderedDict
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,13 +37,22 @@ from types import CodeType
 
 import numba
 import numpy as np
-from numba import types
 from numba.core.dispatcher import Dispatcher
 
 from ..atomic_files import atomic_write
-from ..exceptions import DimensionMismatch, InvalidData
+from ..exceptions import DimensionMismatch, InvalidData, InvalidOption
 from ..newton.point import project_point
 from ..newton.rule import MAX_HALVINGS, RIDGE
+from .packed_arrays import (
+    float_cube,
+    float_matrix,
+    float_vector,
+    int_matrix,
+    int_vector,
+    pack_arrays,
+    slot_count,
+    slot_shape,
+)
 
 OK = 0
 """Kernel status: success (``project``: converged)."""
@@ -57,26 +65,29 @@ NONFINITE_OUTPUT = 3
 WRONG_SHAPE = 4
 """Kernel status: the state or output buffer does not have the constraint's shape."""
 
-_MAX_CACHED_KERNELS = 16
-
 Layers = Sequence[tuple[np.ndarray, np.ndarray]]
 """A tanh MLP as ``[(W_1 (n_1, d), b_1 (n_1,)), ..., (W_L (l, n_{L-1}), b_L (l,))]``."""
 
 
 @dataclass(frozen=True)
 class CompiledEvaluator:
-    """A jitted constraint evaluator for one point.
+    """A jitted constraint evaluator for one point, and the model it evaluates.
 
     Attributes:
         ambient_dim: d, the ambient dimension.
         codim: l, the number of constraints.
-        evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d))`` writing h(x) and
-            dh/dx in place (C-contiguous float64 buffers).
+        evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d), floats, ints)``
+            writing h(x) and dh/dx in place (C-contiguous float64 buffers) for the model in
+            ``floats`` and ``ints``; defined at the top level of a module.
+        floats: The model's float64 array (:func:`~learned_constraints.constraint.packed_arrays.pack_arrays`).
+        ints: The model's int64 array.
     """
 
     ambient_dim: int
     codim: int
     evaluate: Callable
+    floats: np.ndarray
+    ints: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -84,19 +95,20 @@ class ConstraintKernels:
     """The jitted callbacks of a compiled constraint; each returns a status code (``OK``, ...).
 
     ``cache_x`` (d,), ``cache_h`` (l,) and ``cache_J`` (l, d) are the caller's C-contiguous
-    buffers holding the last point evaluated; fill ``cache_x`` with NaN to start empty.
+    buffers holding the last point evaluated, of the evaluator's d and l; fill ``cache_x`` with
+    NaN to start empty. ``floats`` and ``ints`` are the evaluator's (:class:`CompiledEvaluator`).
 
     Attributes:
-        function: ``function(x (d,), out (l,), cache_x, cache_h, cache_J) -> status``.
-        jacobian: ``jacobian(x (d,), out (l, d), cache_x, cache_h, cache_J) -> status``.
-        project: ``project(x (d,), tolerance, max_iterations, cache_x, cache_h, cache_J) -> status``,
-            the Newton projection of :mod:`learned_constraints.newton.rule` (at most
+        function: ``function(x (d,), out (l,), cache_x, cache_h, cache_J, floats, ints) -> status``.
+        jacobian: ``jacobian(x (d,), out (l, d), cache_x, cache_h, cache_J, floats, ints) -> status``.
+        project: ``project(x (d,), tolerance, max_iterations, cache_x, cache_h, cache_J, floats, ints)
+            -> status``, the Newton projection of :mod:`learned_constraints.newton.rule` (at most
             ``max_iterations`` minimum-norm steps while ||h|| > tolerance, each halved up to
             ``MAX_HALVINGS`` times while it does not reduce ||h||; OK iff ||h|| <= tolerance),
             modifying ``x`` in place, by :func:`~learned_constraints.newton.point.project_point`.
-        evaluate_many: ``evaluate_many(X (N, d), H_out (N, l), J_out (N, l, d)) -> row``: h and J
-            at every row of X (C-contiguous float64), NaN rows where X has NaN or inf; returns -1,
-            or the first row where the constraint itself gave NaN or inf (later rows unset).
+        evaluate_many: ``evaluate_many(X (N, d), H_out (N, l), J_out (N, l, d), floats, ints) -> row``:
+            h and J at every row of X (C-contiguous float64), NaN rows where X has NaN or inf;
+            returns -1, or the first row where the constraint itself gave NaN or inf (later rows unset).
     """
 
     function: Callable
@@ -140,64 +152,82 @@ def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
     return checked
 
 
-def _mlp_source(layers: list[tuple[np.ndarray, np.ndarray]]) -> str:
-    """Source of ``evaluate(x, h_out, J_out)`` for these layer sizes; the weights are globals W0, b0,
-    ... and their transposes WT0, ... (the forward pass reads a column of W as a row of WT).
+def mlp_arrays(layers: Layers) -> list[np.ndarray]:
+    """The arrays :func:`mlp_layers_evaluate` reads, three slots per layer: W (out, in), its
+    transpose (the forward pass reads a column of W as a row of W^T) and b (out,).
 
-    Every loop nest runs its innermost loop along a contiguous row, accumulating into a vector
-    (``z[i] += WT[j, i] * x[j]``) rather than into one sum: independent accumulators that the
-    compiler vectorises, where a single running sum is one chain of dependent additions."""
-    n_layers = len(layers)
-    codim = layers[-1][0].shape[0]
-    lines = ["def evaluate(x, h_out, J_out):"]
-    previous = "x"
-    for k, (weight, _) in enumerate(layers):
-        n_out, n_in = weight.shape
-        last = k == n_layers - 1
-        target = "h_out" if last else f"a{k}"
-        if not last:
-            lines.append(f"    a{k} = np.empty({n_out})")
-        lines += [
-            f"    for i in range({n_out}):",
-            f"        {target}[i] = b{k}[i]",
-            f"    for j in range({n_in}):",
-            f"        v = {previous}[j]",
-            f"        for i in range({n_out}):",
-            f"            {target}[i] += WT{k}[j, i] * v",
-        ]
-        if not last:
-            lines += [f"    for i in range({n_out}):", f"        a{k}[i] = 1.0 - 2.0 / (np.exp(2.0 * a{k}[i]) + 1.0)"]
-        previous = target
-    # Reverse mode for all l outputs at once: G = dh/d(input of layer k), shape (l, n_in).
-    lines += [f"    G = np.zeros(({codim}, {codim}))", f"    for r in range({codim}):", "        G[r, r] = 1.0"]
-    for k in range(n_layers - 1, -1, -1):
-        n_out, n_in = layers[k][0].shape
-        target = "J_out" if k == 0 else "H"
-        if k > 0:
-            lines.append(f"    H = np.empty(({codim}, {n_in}))")
-        lines += [
-            f"    for r in range({codim}):",
-            f"        for j in range({n_in}):",
-            f"            {target}[r, j] = 0.0",
-            f"        for i in range({n_out}):",
-            "            g = G[r, i]",
-            f"            for j in range({n_in}):",
-            f"                {target}[r, j] += g * W{k}[i, j]",
-        ]
-        if k > 0:
-            lines += [
-                f"        for j in range({n_in}):",
-                f"            a = a{k - 1}[j]",
-                "            H[r, j] *= 1.0 - a * a",
-                "    G = H",
-            ]
-    return "\n".join(lines) + "\n"
+    Raises:
+        InvalidData, DimensionMismatch: See :func:`check_mlp_layers`.
+    """
+    return [array for weight, bias in check_mlp_layers(layers) for array in (weight, weight.T.copy(), bias)]
 
 
 MLP_FASTMATH = {"contract"}
-"""numba's ``fastmath`` flags of the MLP's ``evaluate``: multiplies and adds may fuse (FMA), nothing
+"""numba's ``fastmath`` flags of the MLP's evaluation: multiplies and adds may fuse (FMA), nothing
 else (no reassociation, NaN and inf kept), so h and J agree with the plain loops to float64
 rounding."""
+
+
+@numba.njit(cache=True, fastmath=MLP_FASTMATH)
+def mlp_layers_evaluate(x, h_out, J_out, floats, ints, first_slot):
+    """h and dh/dx at x of the tanh MLP whose layers are the slots from ``first_slot`` on, in the
+    layout of :func:`mlp_arrays`.
+
+    Every loop nest runs its innermost loop along a contiguous row, accumulating into a vector
+    (``z[i] += WT[j, i] * x[j]``) rather than into one sum: independent accumulators that the
+    compiler vectorises, where a single running sum is one chain of dependent additions. Reverse
+    mode runs for all l outputs at once: G = dh/d(input of layer k), shape (l, n_in)."""
+    n_layers = (slot_count(ints) - first_slot) // 3
+    width = x.shape[0]
+    for k in range(n_layers):
+        width = max(width, slot_shape(ints, first_slot + 3 * k)[0])
+    activations = np.empty((n_layers, width))
+    z = np.empty(width)
+    for k in range(n_layers):
+        transposed = float_matrix(floats, ints, first_slot + 3 * k + 1)
+        bias = float_vector(floats, ints, first_slot + 3 * k + 2)
+        n_in, n_out = transposed.shape
+        for i in range(n_out):
+            z[i] = bias[i]
+        for j in range(n_in):
+            v = x[j] if k == 0 else activations[k - 1, j]
+            for i in range(n_out):
+                z[i] += transposed[j, i] * v
+        if k == n_layers - 1:
+            for i in range(n_out):
+                h_out[i] = z[i]
+        else:
+            for i in range(n_out):
+                activations[k, i] = 1.0 - 2.0 / (np.exp(2.0 * z[i]) + 1.0)
+    codim = h_out.shape[0]
+    G = np.zeros((codim, width))
+    H = np.empty((codim, width))
+    for r in range(codim):
+        G[r, r] = 1.0
+    for k in range(n_layers - 1, -1, -1):
+        weight = float_matrix(floats, ints, first_slot + 3 * k)
+        n_out, n_in = weight.shape
+        for r in range(codim):
+            for j in range(n_in):
+                H[r, j] = 0.0
+            for i in range(n_out):
+                g = G[r, i]
+                for j in range(n_in):
+                    H[r, j] += g * weight[i, j]
+            if k > 0:
+                for j in range(n_in):
+                    a = activations[k - 1, j]
+                    H[r, j] *= 1.0 - a * a
+        G, H = H, G
+    for r in range(codim):
+        for j in range(x.shape[0]):
+            J_out[r, j] = G[r, j]
+
+
+@numba.njit(cache=True)
+def mlp_evaluate(x, h_out, J_out, floats, ints):
+    """``evaluate`` of a tanh MLP of x packed from :func:`mlp_arrays`."""
+    mlp_layers_evaluate(x, h_out, J_out, floats, ints, 0)
 
 
 _KERNELS_SOURCE = """
@@ -209,159 +239,117 @@ cache_1d = types.Array(types.float64, 1, "C")
 cache_2d = types.Array(types.float64, 2, "C")
 points_in = types.Array(types.float64, 2, "C", readonly=True)
 points_out_3d = types.Array(types.float64, 3, "C")
+floats_in = types.Array(types.float64, 1, "C", readonly=True)
+ints_in = types.Array(types.int64, 1, "C", readonly=True)
 
 
 @numba.njit(cache=CACHE)
-def load(x, cache_x, cache_h, cache_J):
+def load(x, cache_x, cache_h, cache_J, floats, ints):
     same = True
-    for i in range(D):
+    for i in range(cache_x.shape[0]):
         if x[i] != cache_x[i]:  # NaN in the cache (empty) never compares equal
             same = False
             break
     if same:
         return OK
-    for i in range(D):
+    for i in range(cache_x.shape[0]):
         value = x[i]
         if not np.isfinite(value):
             cache_x[0] = np.nan
             return NONFINITE_INPUT
         cache_x[i] = value
-    evaluate(cache_x, cache_h, cache_J)
-    for r in range(L):
+    evaluate(cache_x, cache_h, cache_J, floats, ints)
+    for r in range(cache_h.shape[0]):
         if not np.isfinite(cache_h[r]):
             cache_x[0] = np.nan
             return NONFINITE_OUTPUT
     return OK
 
 
-@numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
-def function(x, out, cache_x, cache_h, cache_J):
-    if x.shape[0] != D or out.shape[0] != L:
+@numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d, floats_in, ints_in)], cache=CACHE)
+def function(x, out, cache_x, cache_h, cache_J, floats, ints):
+    if x.shape[0] != cache_x.shape[0] or out.shape[0] != cache_h.shape[0]:
         return WRONG_SHAPE
-    status = load(x, cache_x, cache_h, cache_J)
+    status = load(x, cache_x, cache_h, cache_J, floats, ints)
     if status != OK:
         return status
-    for r in range(L):
+    for r in range(cache_h.shape[0]):
         out[r] = cache_h[r]
     return OK
 
 
-@numba.njit([types.int64(state_in, out_2d, cache_1d, cache_1d, cache_2d)], cache=CACHE)
-def jacobian(x, out, cache_x, cache_h, cache_J):
-    if x.shape[0] != D or out.shape[0] != L or out.shape[1] != D:
+@numba.njit([types.int64(state_in, out_2d, cache_1d, cache_1d, cache_2d, floats_in, ints_in)], cache=CACHE)
+def jacobian(x, out, cache_x, cache_h, cache_J, floats, ints):
+    d, l = cache_x.shape[0], cache_h.shape[0]
+    if x.shape[0] != d or out.shape[0] != l or out.shape[1] != d:
         return WRONG_SHAPE
-    status = load(x, cache_x, cache_h, cache_J)
+    status = load(x, cache_x, cache_h, cache_J, floats, ints)
     if status != OK:
         return status
-    for r in range(L):
-        for j in range(D):
+    for r in range(l):
+        for j in range(d):
             out[r, j] = cache_J[r, j]
     return OK
 
 
-@numba.njit([types.int64(state_inout, types.float64, types.int64, cache_1d, cache_1d, cache_2d)], cache=CACHE)
-def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J):
-    if x.shape[0] != D:
+@numba.njit(
+    [types.int64(state_inout, types.float64, types.int64, cache_1d, cache_1d, cache_2d, floats_in, ints_in)],
+    cache=CACHE,
+)
+def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J, floats, ints):
+    if x.shape[0] != cache_x.shape[0]:
         return WRONG_SHAPE
-    status = load(x, cache_x, cache_h, cache_J)
+    status = load(x, cache_x, cache_h, cache_J, floats, ints)
     if status != OK:
         return status
-    converged = project_point(evaluate, cache_x, cache_h, cache_J, tolerance, max_iterations, MAX_HALVINGS, RIDGE)
-    for j in range(D):
+    converged = project_point(
+        evaluate, floats, ints, cache_x, cache_h, cache_J, tolerance, max_iterations, MAX_HALVINGS, RIDGE
+    )
+    for j in range(cache_x.shape[0]):
         x[j] = cache_x[j]
     return OK if converged else NOT_CONVERGED
 
 
-@numba.njit([types.int64(points_in, cache_2d, points_out_3d)], cache=CACHE)
-def evaluate_many(X, H, J):
-    x = np.empty(D)
+@numba.njit([types.int64(points_in, cache_2d, points_out_3d, floats_in, ints_in)], cache=CACHE)
+def evaluate_many(X, H, J, floats, ints):
+    d, l = X.shape[1], H.shape[1]
+    x = np.empty(d)
     for n in range(X.shape[0]):
         finite = True
-        for i in range(D):
+        for i in range(d):
             x[i] = X[n, i]
             finite = finite and np.isfinite(x[i])
         if not finite:
-            for r in range(L):
+            for r in range(l):
                 H[n, r] = np.nan
-                for i in range(D):
+                for i in range(d):
                     J[n, r, i] = np.nan
             continue
-        evaluate(x, H[n], J[n])
-        for r in range(L):
+        evaluate(x, H[n], J[n], floats, ints)
+        for r in range(l):
             if not np.isfinite(H[n, r]):
                 return n
     return -1
 """
-"""The callbacks around a one-point ``evaluate(x, h_out, J_out)`` (with ``load``, which
-evaluates unless x is the cached point; the Newton projection is
-:func:`~learned_constraints.newton.point.project_point`). Written once as source and compiled in a
-namespace that supplies ``evaluate``, ``project_point``, ``MAX_HALVINGS``, ``RIDGE``, ``D``, ``L``
-and ``CACHE``, either in memory or from a generated module on disk (see :func:`mlp_kernels`)."""
+"""The callbacks around a one-point ``evaluate(x, h_out, J_out, floats, ints)`` (with ``load``,
+which evaluates unless x is the cached point; the Newton projection is
+:func:`~learned_constraints.newton.point.project_point`), written once and compiled in each
+generated kernel module (:func:`_kernel_module_source`), which defines ``evaluate``."""
 
-
-def _kernel_globals(ambient_dim: int, codim: int, cache: bool) -> dict:
-    """What :data:`_KERNELS_SOURCE` needs besides ``evaluate``."""
-    return {
-        "np": np, "numba": numba, "types": types, "project_point": project_point,
-        "D": int(ambient_dim), "L": int(codim), "CACHE": cache, "MAX_HALVINGS": MAX_HALVINGS, "RIDGE": RIDGE,
-        "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
-        "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
-    }  # fmt: skip
-
-
-def compile_constraint_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
-    """Build the jitted ``function``/``jacobian``/``project`` callbacks around an evaluator, in memory.
-
-    Compiles eagerly (seconds, mostly numba's per-function pipeline, not the network's size), so
-    no compilation happens during a solve; nothing is cached across processes.
-
-    Args:
-        evaluator: The constraint at one point.
-
-    Returns:
-        The kernels (see :class:`ConstraintKernels`).
-    """
-    namespace = _kernel_globals(evaluator.ambient_dim, evaluator.codim, cache=False)
-    namespace["evaluate"] = evaluator.evaluate
-    exec(compile(_KERNELS_SOURCE, "<constraint kernels>", "exec"), namespace)
-    return _kernels_of(namespace)
-
-
-def _kernels_of(namespace: dict) -> ConstraintKernels:
-    """The kernels that :data:`_KERNELS_SOURCE` defined in ``namespace``."""
-    return ConstraintKernels(**{name: namespace[name] for name in ConstraintKernels.__dataclass_fields__})
-
+_KERNEL_CONSTANTS = {
+    "CACHE": True, "MAX_HALVINGS": MAX_HALVINGS, "RIDGE": RIDGE, "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
+    "NONFINITE_INPUT": NONFINITE_INPUT, "NONFINITE_OUTPUT": NONFINITE_OUTPUT, "WRONG_SHAPE": WRONG_SHAPE,
+}  # fmt: skip
+"""The constants a kernel module defines for :data:`_KERNELS_SOURCE`, written into its source."""
 
 KERNEL_CACHE_VARIABLE = "LEARNED_CONSTRAINTS_CACHE"
-"""Environment variable naming the folder of compiled networks (default: ``~/.cache/learned-constraints``)."""
-
-_kernel_cache: OrderedDict[object, tuple[CompiledEvaluator, ConstraintKernels]] = OrderedDict()
-
-
-def _remember(
-    key: object, build: Callable[[], tuple[CompiledEvaluator, ConstraintKernels]]
-) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    if key in _kernel_cache:
-        _kernel_cache.move_to_end(key)
-        return _kernel_cache[key]
-    entry = build()
-    _kernel_cache[key] = entry
-    while len(_kernel_cache) > _MAX_CACHED_KERNELS:
-        _kernel_cache.popitem(last=False)
-    return entry
+"""Environment variable naming the folder of compiled kernels (default: ``~/.cache/learned-constraints``)."""
 
 
 def kernel_cache_folder() -> Path:
     """Where generated kernel modules and numba's compiled code are kept (``$LEARNED_CONSTRAINTS_CACHE``)."""
     configured = os.environ.get(KERNEL_CACHE_VARIABLE)
     return Path(configured) if configured else Path.home() / ".cache" / "learned-constraints"
-
-
-def _hex_array(name: str, array: np.ndarray) -> str:
-    """A module line defining ``name`` as ``array`` exactly (its bytes in hex)."""
-    dtype = array.dtype.newbyteorder("<").str
-    data = np.ascontiguousarray(array, dtype=dtype).tobytes().hex()
-    return f'{name} = np.frombuffer(bytes.fromhex("{data}"), dtype="{dtype}").reshape({array.shape}).copy()'
 
 
 def _module_source(module_name: str) -> bytes:
@@ -412,8 +400,9 @@ def _module_header(callees: list[Dispatcher]) -> list[str]:
     their source (:func:`jitted_source_digests`), so that a change to that code gives a new module
     (and numba compiles it afresh) instead of a stale cached kernel.
     """
+    callees = [project_point, *callees]
     return [
-        '"""Generated by learned_constraints.constraint.compiled_mlp: one set of OMPL kernels. Safe to delete."""',
+        '"""Generated by learned_constraints.constraint.compiled_mlp: one kind of OMPL kernels. Safe to delete."""',
         "import numba",
         "import numpy as np",
         "from numba import types",
@@ -422,83 +411,96 @@ def _module_header(callees: list[Dispatcher]) -> list[str]:
         "# numba's cache of this module does not notice changes to the code it calls; these digests do.",
         *(f"# {module}: {digest}" for module, digest in jitted_source_digests(callees).items()),
         "",
+        *(f"{name} = {value!r}" for name, value in _KERNEL_CONSTANTS.items()),
     ]
 
 
-def _constant_lines(ambient_dim: int, codim: int) -> list[str]:
-    constants = _kernel_globals(ambient_dim, codim, cache=True)
-    return [f"{name} = {value!r}" for name, value in constants.items() if isinstance(value, (int, float, bool))]
+def _check_top_level(function: Dispatcher, what: str) -> None:
+    """A generated module imports ``function`` by its module and name: both must lead back to it."""
+    if not isinstance(function, Dispatcher):
+        raise InvalidOption(f"The {what} must be a numba-jitted function (numba.njit), got {function!r}.")
+    module, name = function.py_func.__module__, function.py_func.__name__
+    if getattr(sys.modules.get(module), name, None) is not function:
+        raise InvalidOption(
+            f"The {what} {module}.{name} is not defined at the top level of an importable module: the "
+            "compiled kernels import it from there. Define it at module level (not in a function or __main__)."
+        )
 
 
-def _feature_lines(features, outer_call: str) -> list[str]:
-    """The kinematic chains, and ``evaluate`` = ``outer_call`` (h and dh/dphi at phi) chained with dphi/dq."""
+_VIEW_CALLS = {
+    ("f", 1): "float_vector(floats, ints, {slot})",
+    ("f", 2): "float_matrix(floats, ints, {slot})",
+    ("f", 3): "float_cube(floats, ints, {slot})",
+    ("i", 1): "int_vector(ints, {slot})",
+    ("i", 2): "int_matrix(ints, {slot})",
+}
+"""How generated code reads a slot, by dtype kind and dimensions (:mod:`.packed_arrays`)."""
+_VIEWS = [float_vector, float_matrix, float_cube, int_vector, int_matrix]
+
+
+def _view_call(array: np.ndarray, slot: int) -> str:
+    """The call that reads ``array``, packed in slot ``slot``, in generated code."""
+    kind = "i" if np.issubdtype(array.dtype, np.integer) else "f"
+    return _VIEW_CALLS[(kind, array.ndim)].format(slot=slot)
+
+
+def _feature_evaluate_source(features, outer_call: str) -> list[str]:
+    """``evaluate`` of a function of kinematic features: the chains are slots 0 to 8 (their views
+    named after them), phi and dphi/dq by ``evaluate_point``, h and dh/dphi at phi by
+    ``outer_call``, then J = dh/dphi dphi/dq. The same source for every robot."""
     chain = features.chain_arrays()
-    lines = [_hex_array(name.upper(), array) for name, array in chain.items()]
-    lines += [f"N_FEATURES = {features.n_features}", "", "", "@numba.njit(cache=True)"]
-    source = _FEATURE_EVALUATE_SOURCE.replace("CHAIN", ", ".join(name.upper() for name in chain))
-    return lines + [source.replace("OUTER_CALL", outer_call)]
+    views = [f"    {name} = {_view_call(array, slot)}" for slot, (name, array) in enumerate(chain.items())]
+    return [
+        f"FEATURES_PER_SITE = {features.n_features // len(features.site_names)}",
+        "",
+        "",
+        "@numba.njit(cache=True)",
+        "def evaluate(x, h_out, J_out, floats, ints):",
+        *views,
+        "    d, l = x.shape[0], h_out.shape[0]",
+        "    n_features = FEATURES_PER_SITE * base_position.shape[0]",
+        "    phi = np.empty(n_features)",
+        "    phi_jacobian = np.empty((n_features, d))",
+        "    outer_jacobian = np.empty((l, n_features))",
+        f"    evaluate_point(x, phi, phi_jacobian, {', '.join(chain)})",
+        f"    {outer_call}",
+        "    for r in range(l):",
+        "        for j in range(d):",
+        "            s = 0.0",
+        "            for k in range(n_features):",
+        "                s += outer_jacobian[r, k] * phi_jacobian[k, j]",
+        "            J_out[r, j] = s",
+    ]
 
 
-def _mlp_module_source(layers: list[tuple[np.ndarray, np.ndarray]], features=None) -> str:
-    """A self-contained module: the weights (as exact hex bytes), ``evaluate`` and the kernels.
-
-    With ``features`` (:class:`~learned_constraints.kinematic_features.KinematicFeatures`), the MLP
-    reads phi(q): the module also holds the kinematic chains, and ``evaluate`` chains the features'
-    Jacobian into the MLP's (see :func:`_module_header` for what it imports).
-    """
-    callees = [project_point]
-    if features is not None:
-        from ..kinematic_features import evaluate_point  # features given: the module is loaded already
-
-        callees.append(evaluate_point)
-    ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim
-    lines = _module_header(callees) + _constant_lines(ambient_dim, layers[-1][0].shape[0])
-    for k, (weight, bias) in enumerate(layers):
-        lines += [_hex_array(f"W{k}", weight), _hex_array(f"WT{k}", weight.T), _hex_array(f"b{k}", bias)]
-    flags = ", ".join(repr(flag) for flag in sorted(MLP_FASTMATH))
-    decorator = f"@numba.njit(cache=True, fastmath={{{flags}}})"
-    if features is None:
-        lines += ["", "", decorator, _mlp_source(layers)]
-        return "\n".join(lines) + _KERNELS_SOURCE
-    lines += ["", "", decorator, _mlp_source(layers).replace("def evaluate(", "def mlp_evaluate(", 1)]
-    lines += _feature_lines(features, "mlp_evaluate(phi, h_out, outer_jacobian)")
-    return "\n".join(lines) + _KERNELS_SOURCE
+def _kernel_module_source(evaluate_lines: list[str], callees: list[Dispatcher]) -> str:
+    """A self-contained module: the imports of ``callees``, ``evaluate`` and :data:`_KERNELS_SOURCE`."""
+    return "\n".join(_module_header(callees) + ["", ""] + evaluate_lines) + "\n" + _KERNELS_SOURCE
 
 
-def _feature_function_module_source(function: Dispatcher, parameters: np.ndarray, features, codim: int) -> str:
-    """A self-contained module: h(q) = function(phi(q), PARAMETERS), ``evaluate`` and the kernels."""
-    from ..kinematic_features import evaluate_point  # features given: the module is loaded already
-
-    lines = _module_header([project_point, evaluate_point, function])
-    lines += _constant_lines(features.ambient_dim, codim) + [_hex_array("PARAMETERS", parameters)]
-    lines += _feature_lines(features, f"{function.py_func.__name__}(phi, PARAMETERS, h_out, outer_jacobian)")
-    return "\n".join(lines) + _KERNELS_SOURCE
+_loaded_kernels: dict[str, tuple[Callable, ConstraintKernels]] = {}
+"""The kernel modules of this process, by source: ``(evaluate, kernels)``."""
 
 
-_FEATURE_EVALUATE_SOURCE = """def evaluate(x, h_out, J_out):
-    phi = np.empty(N_FEATURES)
-    phi_jacobian = np.empty((N_FEATURES, D))
-    outer_jacobian = np.empty((L, N_FEATURES))
-    evaluate_point(x, phi, phi_jacobian, CHAIN)
-    OUTER_CALL
-    for r in range(L):
-        for j in range(D):
-            s = 0.0
-            for k in range(N_FEATURES):
-                s += outer_jacobian[r, k] * phi_jacobian[k, j]
-            J_out[r, j] = s
-"""
-"""``evaluate`` of a function of kinematic features: phi and dphi/dq, h and dh/dphi at phi
-(``OUTER_CALL``, e.g. the MLP), then J = dh/dphi dphi/dq."""
+def _kernels_of_source(source: str) -> tuple[Callable, ConstraintKernels]:
+    """``(evaluate, kernels)`` of a generated kernel module, compiled or loaded once per process."""
+    if source not in _loaded_kernels:
+        _loaded_kernels[source] = _cached_kernels(source)
+    return _loaded_kernels[source]
 
 
-def _cached_kernels(source: str) -> tuple[CompiledEvaluator, ConstraintKernels]:
+def _kernels_of(namespace: dict) -> tuple[Callable, ConstraintKernels]:
+    kernels = ConstraintKernels(**{name: namespace[name] for name in ConstraintKernels.__dataclass_fields__})
+    return namespace["evaluate"], kernels
+
+
+def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
     """Import a generated kernel module from the cache folder, writing it first if missing.
 
-    numba caches the compiled code beside the module, so only the first process that meets a
-    constraint compiles it. Where the folder cannot be written, compiles in memory instead.
+    numba caches the compiled code beside the module, so only the first process that meets this
+    kind of constraint compiles it. Where the folder cannot be written, compiles in memory instead.
     """
-    name = "lc_mlp_" + hashlib.sha256(source.encode()).hexdigest()[:32]
+    name = "lc_kernels_" + hashlib.sha256(source.encode()).hexdigest()[:32]
     folder = kernel_cache_folder()
     path = folder / f"{name}.py"
     try:
@@ -507,7 +509,10 @@ def _cached_kernels(source: str) -> tuple[CompiledEvaluator, ConstraintKernels]:
             with atomic_write(path, "w") as handle:
                 handle.write(source)
     except OSError:
-        return _module_in_memory(source)
+        namespace: dict = {}
+        exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
+                     "<constraint kernels>", "exec"), namespace)  # fmt: skip
+        return _kernels_of(namespace)
     module = sys.modules.get(name)
     if module is None:
         spec = importlib.util.spec_from_file_location(name, path)
@@ -519,24 +524,15 @@ def _cached_kernels(source: str) -> tuple[CompiledEvaluator, ConstraintKernels]:
         except BaseException:
             del sys.modules[name]
             raise
-    evaluator = CompiledEvaluator(ambient_dim=module.D, codim=module.L, evaluate=module.evaluate)
-    return evaluator, _kernels_of(vars(module))
-
-
-def _module_in_memory(source: str) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    """The generated module's kernels compiled in memory (where the cache folder cannot be written)."""
-    namespace: dict = {}
-    exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
-                 "<compiled tanh MLP>", "exec"), namespace)  # fmt: skip
-    evaluator = CompiledEvaluator(ambient_dim=namespace["D"], codim=namespace["L"], evaluate=namespace["evaluate"])
-    return evaluator, _kernels_of(namespace)
+    return _kernels_of(vars(module))
 
 
 def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    """Compiled evaluator and kernels of a tanh MLP, reused for identical weights.
+    """Compiled evaluator and kernels of a tanh MLP.
 
-    Within a process the kernels of identical weights are shared; across processes numba's cache
-    in :func:`kernel_cache_folder` spares the compilation (seconds) after the first time.
+    The kernels are those of every tanh MLP (of every robot's features, with ``features``):
+    compiled on a machine's first use, then loaded from numba's cache in
+    :func:`kernel_cache_folder`; the weights are the evaluator's ``floats`` and ``ints``.
 
     Args:
         layers: The MLP (see :data:`Layers`).
@@ -548,25 +544,24 @@ def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, Const
             does not take their n inputs.
     """
     layers = check_mlp_layers(layers)
-    digest = hashlib.sha256()
-    for weight, bias in layers:
-        digest.update(np.asarray(weight.shape, dtype=np.int64).tobytes())
-        digest.update(weight.tobytes())
-        digest.update(bias.tobytes())
-    if features is not None:
-        if layers[0][0].shape[1] != features.n_features:
-            raise DimensionMismatch(
-                f"The MLP takes {layers[0][0].shape[1]} inputs, but there are {features.n_features} features."
-            )
-        for array in features.chain_arrays().values():
-            digest.update(array.tobytes())
-    return _remember(("mlp", digest.hexdigest()), lambda: _cached_kernels(_mlp_module_source(layers, features)))
+    if features is not None and layers[0][0].shape[1] != features.n_features:
+        raise DimensionMismatch(
+            f"The MLP takes {layers[0][0].shape[1]} inputs, but there are {features.n_features} features."
+        )
+    evaluate, kernels = _kernels_of_source(_mlp_module_source(features))
+    arrays = mlp_arrays(layers) if features is None else [*features.chain_arrays().values(), *mlp_arrays(layers)]
+    ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim
+    floats, ints = pack_arrays(arrays)
+    return CompiledEvaluator(ambient_dim, layers[-1][0].shape[0], evaluate, floats, ints), kernels
 
 
-def evaluator_kernels(evaluate: Callable, ambient_dim: int, codim: int) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    """Kernels around a model's own jitted ``evaluate(x, h_out, J_out)``, reused per function."""
-    evaluator = CompiledEvaluator(ambient_dim=int(ambient_dim), codim=int(codim), evaluate=evaluate)
-    return _remember(("evaluator", id(evaluate)), lambda: (evaluator, compile_constraint_kernels(evaluator)))
+def _mlp_module_source(features=None) -> str:
+    """The kernel module of every tanh MLP of x, or with ``features`` of every MLP of phi(q)."""
+    if features is None:
+        return _kernel_module_source(["evaluate = mlp_evaluate"], [mlp_evaluate])
+    first_slot = len(features.chain_arrays())
+    outer_call = f"mlp_layers_evaluate(phi, h_out, outer_jacobian, floats, ints, {first_slot})"
+    return _feature_module_source(features, outer_call, mlp_layers_evaluate)
 
 
 def feature_function_kernels(
@@ -574,16 +569,41 @@ def feature_function_kernels(
 ) -> tuple[CompiledEvaluator, ConstraintKernels]:
     """Compiled evaluator and kernels of h(q) = function(phi(q), parameters), a constraint known in
     closed form on kinematic features (e.g. an end effector on a plane): the same one-callback
-    kernels as a learned network's, cached across processes alike (see :func:`mlp_kernels`).
+    kernels as a learned network's, compiled once per ``function`` (see :func:`mlp_kernels`).
 
     Args:
         function: A numba-jitted function defined at the top level of a module, called as
             ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))``; it writes h and
             dh/dphi in place.
-        parameters: Its constants, shape (p,), frozen into the kernels.
+        parameters: Its constants, shape (p,).
         features: The :class:`~learned_constraints.kinematic_features.KinematicFeatures` phi.
         codim: l, the number of constraints.
+
+    Raises:
+        InvalidOption: ``function`` is not a jitted function at the top level of a module.
     """
+    _check_top_level(function, "feature function")
     parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1)
-    source = _feature_function_module_source(function, parameters, features, int(codim))
-    return _remember(("feature function", source), lambda: _cached_kernels(source))
+    slot = len(features.chain_arrays())
+    outer_call = f"{function.py_func.__name__}(phi, float_vector(floats, ints, {slot}), h_out, outer_jacobian)"
+    evaluate, kernels = _kernels_of_source(_feature_module_source(features, outer_call, function))
+    floats, ints = pack_arrays([*features.chain_arrays().values(), parameters])
+    return CompiledEvaluator(features.ambient_dim, int(codim), evaluate, floats, ints), kernels
+
+
+def _feature_module_source(features, outer_call: str, outer: Dispatcher) -> str:
+    """The kernel module of ``outer_call`` (which calls ``outer`` on the slots after the chains) of phi(q)."""
+    from ..kinematic_features import evaluate_point  # features given: the module is loaded already
+
+    return _kernel_module_source(_feature_evaluate_source(features, outer_call), [evaluate_point, outer, *_VIEWS])
+
+
+def evaluator_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
+    """The kernels around a model's own ``evaluate`` (e.g. the VAE's), compiled once per function.
+
+    Raises:
+        InvalidOption: ``evaluator.evaluate`` is not a jitted function at the top level of a module.
+    """
+    _check_top_level(evaluator.evaluate, "evaluate function")
+    name = evaluator.evaluate.py_func.__name__
+    return _kernels_of_source(_kernel_module_source([f"evaluate = {name}"], [evaluator.evaluate]))[1]

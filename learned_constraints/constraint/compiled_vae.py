@@ -3,16 +3,19 @@
 It runs the same steps as ``VAE._h_torch`` (encoder mean, shrunk and backtracked Gauss-Newton
 to the foot point, normal-space residual) in plain loops, and returns the Jacobian that torch autograd gives
 for that function (the foot point held constant; see :class:`~learned_constraints.vae.estimator.VAE`). The
-weights are packed into flat arrays that the returned closure freezes as constants; the kernel
-itself is compiled once per process (and cached on disk), only the small closure per model.
+weights are packed into two flat arrays (:mod:`learned_constraints.constraint.packed_arrays`), the
+arguments of :func:`vae_evaluate`, which is compiled once per machine (numba's cache), not per model.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numba
 import numpy as np
+
+from .compiled_mlp import CompiledEvaluator
+from .packed_arrays import float_matrix, float_vector, int_matrix, int_vector, pack_arrays
 
 Layers = Sequence[tuple[np.ndarray, np.ndarray]]
 
@@ -176,6 +179,25 @@ def _evaluate(
             h_out[r] = value
 
 
+@numba.njit(cache=True)
+def vae_evaluate(x, h_out, jacobian_out, floats, ints):
+    """``evaluate`` of a VAE constraint packed by :func:`build_vae_evaluator`."""
+    _evaluate(
+        x,
+        h_out,
+        jacobian_out,
+        float_vector(floats, ints, 0),
+        int_matrix(ints, 1),
+        float_vector(floats, ints, 2),
+        int_matrix(ints, 3),
+        float_vector(floats, ints, 4),
+        float_vector(floats, ints, 5),
+        float_matrix(floats, ints, 6),
+        int_vector(ints, 7),
+        float_vector(floats, ints, 8),
+    )
+
+
 def build_vae_evaluator(
     encoder: Layers,
     decoder: Layers,
@@ -190,8 +212,8 @@ def build_vae_evaluator(
     halvings: int,
     radius: float,
     small_step: float,
-) -> Callable[[np.ndarray, np.ndarray, np.ndarray], None]:
-    """Compile ``f(x (d,), h_out (l,), J_out (l, d))`` for one fitted VAE.
+) -> CompiledEvaluator:
+    """The compiled evaluator of one fitted VAE: :func:`vae_evaluate` and its packed arrays.
 
     Args:
         encoder: Encoder layers ``(W, b)``; the first ``latent_dim`` outputs are the mean.
@@ -211,28 +233,10 @@ def build_vae_evaluator(
     encoder_params, encoder_table = _pack(encoder)
     decoder_params, decoder_table = _pack(decoder)
     width = max(int(encoder_table[:, 0].max()), int(decoder_table[:, 0].max()), len(mean), int(latent_dim))
-    mean = np.ascontiguousarray(mean, dtype=np.float64)
-    scale = np.ascontiguousarray(scale, dtype=np.float64)
-    reference = np.ascontiguousarray(reference_normals, dtype=np.float64)
-    # Integers and floats go in arrays: numba would specialise (recompile) the kernel on scalars.
+    reference = np.asarray(reference_normals, dtype=np.float64)
     counts = np.array([latent_dim, refinement_steps, width, halvings], dtype=np.int64)
     constants = np.array([damping, max_step, tolerance, radius, small_step], dtype=np.float64)
-
-    @numba.njit
-    def evaluate(x, h_out, jacobian_out):
-        _evaluate(
-            x,
-            h_out,
-            jacobian_out,
-            encoder_params,
-            encoder_table,
-            decoder_params,
-            decoder_table,
-            mean,
-            scale,
-            reference,
-            counts,
-            constants,
-        )
-
-    return evaluate
+    arrays = [encoder_params, encoder_table, decoder_params, decoder_table, mean, scale, reference, counts, constants]
+    floats, ints = pack_arrays(arrays)
+    d = len(mean)
+    return CompiledEvaluator(d, d - int(latent_dim), vae_evaluate, floats, ints)

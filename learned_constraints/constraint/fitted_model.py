@@ -62,7 +62,9 @@ class EvaluatorModel(Protocol):
     """A model that compiles its own h."""
 
     def compiled_evaluator(self) -> Any:
-        """A numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))``."""
+        """A :class:`~learned_constraints.constraint.compiled_mlp.CompiledEvaluator`: a jitted
+        ``evaluate(x (d,), h_out (l,), J_out (l, d), floats, ints)`` defined at the top level of
+        a module, and the model's arrays it reads."""
         ...
 
 

@@ -54,7 +54,8 @@ SPACE_KINDS = ("projected", "atlas", "tangent_bundle")
 
 class _AutogradKernels:
     """The callbacks of :class:`ConstraintKernels <learned_constraints.constraint.compiled_mlp.ConstraintKernels>`
-    with the model's torch path (``model.value_and_jacobian``) and the same status codes."""
+    with the model's torch path (``model.value_and_jacobian``) and the same status codes; the
+    model's packed arrays (``floats``, ``ints``) are not read: the model itself is."""
 
     def __init__(self, model, ambient_dim: int, codim: int) -> None:
         self.model = model
@@ -79,7 +80,7 @@ class _AutogradKernels:
         cache_J[:, :] = jacobians[0]
         return OK
 
-    def function(self, x, out, cache_x, cache_h, cache_J) -> int:
+    def function(self, x, out, cache_x, cache_h, cache_J, floats, ints) -> int:
         if out.shape != (self.codim,):
             return WRONG_SHAPE
         status = self._load(x, cache_x, cache_h, cache_J)
@@ -87,7 +88,7 @@ class _AutogradKernels:
             out[:] = cache_h
         return status
 
-    def jacobian(self, x, out, cache_x, cache_h, cache_J) -> int:
+    def jacobian(self, x, out, cache_x, cache_h, cache_J, floats, ints) -> int:
         if out.shape != (self.codim, self.ambient_dim):
             return WRONG_SHAPE
         status = self._load(x, cache_x, cache_h, cache_J)
@@ -95,7 +96,7 @@ class _AutogradKernels:
             out[:, :] = cache_J
         return status
 
-    def evaluate_many(self, X, H, J) -> int:
+    def evaluate_many(self, X, H, J, floats, ints) -> int:
         """h and J at every row, NaN rows for NaN or inf ones, as the compiled ``evaluate_many`` kernel."""
         finite = np.isfinite(X).all(axis=1)
         H[~finite], J[~finite] = np.nan, np.nan
@@ -104,7 +105,7 @@ class _AutogradKernels:
         bad = np.flatnonzero(finite & ~np.isfinite(H).all(axis=1))
         return int(bad[0]) if bad.size else -1
 
-    def project(self, x, tolerance, max_iterations, cache_x, cache_h, cache_J) -> int:
+    def project(self, x, tolerance, max_iterations, cache_x, cache_h, cache_J, floats, ints) -> int:
         """The Newton projection as the compiled ``project`` kernel, by the batched routine
         (:func:`~learned_constraints.newton.batched.project_points`) on this one point."""
         status = self._load(x, cache_x, cache_h, cache_J)
@@ -209,12 +210,14 @@ class LearnedConstraint(ob.Constraint):
         self.codim = codim
         self.project_override = bool(project_override)
         self.evaluation = evaluation
-        if evaluation == "compiled":
-            self._kernels = self._compiled_kernels(model, ambient_dim, codim)
-            if self._kernels is None:
-                self.evaluation = "autograd"
-        if self.evaluation == "autograd":
+        compiled = self._compiled_kernels(model, ambient_dim, codim) if evaluation == "compiled" else None
+        if compiled is None:
+            self.evaluation = "autograd"
             self._kernels = _AutogradKernels(model, ambient_dim, codim)
+            self._floats, self._ints = np.zeros(0), np.zeros(0, dtype=np.int64)
+        else:
+            evaluator, self._kernels = compiled
+            self._floats, self._ints = evaluator.floats, evaluator.ints
         self._cache_x = np.full(ambient_dim, np.nan)
         self._cache_h = np.zeros(codim)
         self._cache_J = np.zeros((codim, ambient_dim))
@@ -243,16 +246,23 @@ class LearnedConstraint(ob.Constraint):
 
     @staticmethod
     def _compiled_kernels(model, ambient_dim: int, codim: int):
+        """``(evaluator, kernels)`` of the model, or ``None`` where it offers nothing to compile."""
         if isinstance(model, TanhMLPModel):
             evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers(), mlp_features(model))
+            source = f"{type(model).__name__}.mlp_layers()"
+        elif isinstance(model, EvaluatorModel):
+            evaluator = model.compiled_evaluator()
+            kernels = compiled_mlp.evaluator_kernels(evaluator)
+            source = f"{type(model).__name__}.compiled_evaluator()"
+        else:
+            evaluator = None
+        if evaluator is not None:
             if (evaluator.ambient_dim, evaluator.codim) != (ambient_dim, codim):
                 raise DimensionMismatch(
-                    f"{type(model).__name__}.mlp_layers() maps d={evaluator.ambient_dim} to l={evaluator.codim}, "
-                    f"but the model reports d={ambient_dim}, l={codim}. The model is inconsistent; retrain it."
+                    f"{source} maps d={evaluator.ambient_dim} to l={evaluator.codim}, but the model reports "
+                    f"d={ambient_dim}, l={codim}. The model is inconsistent; retrain it."
                 )
-            return kernels
-        if isinstance(model, EvaluatorModel):
-            return compiled_mlp.evaluator_kernels(model.compiled_evaluator(), ambient_dim, codim)[1]
+            return evaluator, kernels
         warnings.warn(
             f"{type(model).__name__} has neither mlp_layers() nor compiled_evaluator(); LearnedConstraint "
             "falls back to evaluation='autograd' (torch per call, much slower than the compiled kernels).",
@@ -264,13 +274,13 @@ class LearnedConstraint(ob.Constraint):
     # -- OMPL callbacks --------------------------------------------------------------------
     def function(self, x: np.ndarray, out: np.ndarray) -> None:
         """h(x). x: state, shape (d,); out: written in place, shape (l,)."""
-        status = self._kernels.function(x, out, self._cache_x, self._cache_h, self._cache_J)
+        status = self._kernels.function(x, out, self._cache_x, self._cache_h, self._cache_J, self._floats, self._ints)
         if status:
             self._raise(status, x, out)
 
     def jacobian(self, x: np.ndarray, out: np.ndarray) -> None:
         """dh/dx. x: state, shape (d,); out: written in place, shape (l, d) (any memory order)."""
-        status = self._kernels.jacobian(x, out, self._cache_x, self._cache_h, self._cache_J)
+        status = self._kernels.jacobian(x, out, self._cache_x, self._cache_h, self._cache_J, self._floats, self._ints)
         if status:
             self._raise(status, x, out)
 
@@ -300,7 +310,14 @@ class LearnedConstraint(ob.Constraint):
 
     def _project_once(self, x: np.ndarray) -> int:
         status = self._kernels.project(
-            x, self.getTolerance(), self.getMaxIterations(), self._cache_x, self._cache_h, self._cache_J
+            x,
+            self.getTolerance(),
+            self.getMaxIterations(),
+            self._cache_x,
+            self._cache_h,
+            self._cache_J,
+            self._floats,
+            self._ints,
         )
         if status > NOT_CONVERGED:
             self._raise(status, x, None)
@@ -361,7 +378,7 @@ class LearnedConstraint(ob.Constraint):
             )
         values = np.empty((len(X), self.codim))
         jacobians = np.empty((len(X), self.codim, self.ambient_dim))
-        row = self._kernels.evaluate_many(X, values, jacobians)
+        row = self._kernels.evaluate_many(X, values, jacobians, self._floats, self._ints)
         if row >= 0:
             self._raise(NONFINITE_OUTPUT, X[row], None)
         return values, jacobians

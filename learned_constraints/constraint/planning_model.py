@@ -354,7 +354,8 @@ class PlanningVAE(_PlanningModel):
         }
 
     def compiled_evaluator(self):
-        """The numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` of ``VAE.compiled_evaluator``, built once."""
+        """The :class:`~learned_constraints.constraint.compiled_mlp.CompiledEvaluator` of
+        ``VAE.compiled_evaluator``, built once."""
         if self._evaluator is None:
             from .compiled_vae import build_vae_evaluator
 
@@ -364,11 +365,11 @@ class PlanningVAE(_PlanningModel):
     def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """h and dh/dq by the compiled evaluator, point by point. X: (N, d) -> ((N, l), (N, l, d))."""
         X = np.ascontiguousarray(self._points(X))
-        evaluate = self.compiled_evaluator()
+        evaluator = self.compiled_evaluator()
         values = np.empty((len(X), self.codim))
         jacobians = np.empty((len(X), self.codim, self.ambient_dim))
         for row in range(len(X)):
-            evaluate(X[row], values[row], jacobians[row])
+            evaluator.evaluate(X[row], values[row], jacobians[row], evaluator.floats, evaluator.ints)
         return values, jacobians
 
 

@@ -2,7 +2,8 @@
 
 For the per-state OMPL callbacks: the compiled constraint kernels
 (:mod:`learned_constraints.constraint.compiled_mlp`), learned and analytic, run
-:func:`project_point` with their own jitted ``evaluate``. The batched numpy version of the same
+:func:`project_point` with their own jitted ``evaluate`` and the model's packed arrays
+(:mod:`learned_constraints.constraint.packed_arrays`). The batched numpy version of the same
 rule is :func:`learned_constraints.newton.batched.project_points`; numpy's batched solve cannot be
 called inside compiled code, one point at a time. The torch step
 (:func:`learned_constraints.ecomann.losses.gauss_newton_steps`) is the differentiable one.
@@ -23,11 +24,14 @@ _TINY = np.finfo(np.float64).tiny
 
 
 @numba.njit(cache=True, inline="always")
-def project_point(evaluate, x, h, J, tolerance, max_iterations, max_halvings, relative_ridge):
+def project_point(evaluate, floats, ints, x, h, J, tolerance, max_iterations, max_halvings, relative_ridge):
     """Project x onto h = 0 in place by the rule of :mod:`learned_constraints.newton.rule`.
 
     Args:
-        evaluate: A jitted ``evaluate(x (d,), h_out (l,), J_out (l, d))`` writing h and dh/dx at x.
+        evaluate: A jitted ``evaluate(x (d,), h_out (l,), J_out (l, d), floats, ints)`` writing h
+            and dh/dx at x for the model in ``floats`` and ``ints``.
+        floats: The model's float64 array, passed on to ``evaluate``.
+        ints: The model's int64 array, passed on to ``evaluate``.
         x: The start, shape (d,), finite; overwritten with where the projection stops.
         h: h at x, shape (l,); overwritten with h at the landing point.
         J: J at x, shape (l, d); overwritten with J at the landing point.
@@ -61,7 +65,7 @@ def project_point(evaluate, x, h, J, tolerance, max_iterations, max_halvings, re
                 x[j] = previous_x[j] - step_size * step[j]
                 finite = finite and np.isfinite(x[j])
             if finite:
-                evaluate(x, h, J)
+                evaluate(x, h, J, floats, ints)
                 trial_norm = 0.0
                 for r in range(l):
                     trial_norm += h[r] * h[r]

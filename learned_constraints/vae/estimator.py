@@ -631,11 +631,12 @@ class VAE(LearnedManifold):
 
     # -- compiled evaluation --------------------------------------------------------------
     def compiled_evaluator(self):
-        """A numba-jitted ``f(x (d,), h_out (l,), J_out (l, d))`` equal to ``h`` and ``jacobian``.
+        """The :class:`~learned_constraints.constraint.compiled_mlp.CompiledEvaluator` of h: its
+        ``evaluate(x, h_out, J_out, floats, ints)`` equals ``h`` and ``jacobian``.
 
         Same steps and the same Jacobian as :meth:`~.LearnedManifold.h` and
-        :meth:`~.LearnedManifold.jacobian` (see the class docstring), in plain loops with the
-        weights baked in. Built on the first call and reused by the model afterwards.
+        :meth:`~.LearnedManifold.jacobian` (see the class docstring), in plain loops, the weights
+        in ``floats`` and ``ints``. Built on the first call and reused by the model afterwards.
         """
         self._check_fitted()
         self._check_constraint()

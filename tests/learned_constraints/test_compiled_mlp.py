@@ -47,8 +47,10 @@ def torch_value_and_jacobian(layers, x):
     return network(q).detach().numpy(), torch.autograd.functional.jacobian(network, q).numpy()
 
 
-def empty_cache(d, l):
-    return np.full(d, np.nan), np.zeros(l), np.zeros((l, d))
+def buffers(evaluator):
+    """An empty one-point cache, and the model's packed arrays: the kernels' last arguments."""
+    d, l = evaluator.ambient_dim, evaluator.codim
+    return np.full(d, np.nan), np.zeros(l), np.zeros((l, d)), evaluator.floats, evaluator.ints
 
 
 def readonly(x):
@@ -70,7 +72,7 @@ def test_evaluate_equals_torch_autograd(network):
     d, l = evaluator.ambient_dim, evaluator.codim
     for x in 3.0 * rng.standard_normal((20, d)):
         h, J = np.empty(l), np.empty((l, d))
-        evaluator.evaluate(x, h, J)
+        evaluator.evaluate(x, h, J, evaluator.floats, evaluator.ints)
         h_ref, J_ref = torch_value_and_jacobian(layers, x)
         np.testing.assert_allclose(h, h_ref, rtol=0, atol=1e-12)
         np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
@@ -79,7 +81,7 @@ def test_evaluate_equals_torch_autograd(network):
 def test_kernels_write_ompl_buffers_in_place_and_cache(network):
     layers, evaluator, kernels = network
     d, l = evaluator.ambient_dim, evaluator.codim
-    cache = empty_cache(d, l)
+    cache = buffers(evaluator)
     rng = np.random.default_rng(2)
     x1, x2 = readonly(rng.standard_normal(d)), readonly(rng.standard_normal(d))
     out = np.full(l, np.nan)
@@ -101,12 +103,12 @@ def test_kernels_write_ompl_buffers_in_place_and_cache(network):
 
 def test_project_reaches_zero_set_and_first_step_is_min_norm(network):
     layers, evaluator, kernels = network
-    d, l = evaluator.ambient_dim, evaluator.codim
+    d = evaluator.ambient_dim
     rng = np.random.default_rng(3)
     converged = 0
     for _ in range(20):
         x = 0.5 * rng.standard_normal(d)
-        status = kernels.project(x, 1e-10, 100, *empty_cache(d, l))
+        status = kernels.project(x, 1e-10, 100, *buffers(evaluator))
         assert status in (OK, NOT_CONVERGED)
         if status == OK:
             converged += 1
@@ -115,14 +117,14 @@ def test_project_reaches_zero_set_and_first_step_is_min_norm(network):
     x0 = rng.standard_normal(d)
     h, J = torch_value_and_jacobian(layers, x0)
     x = x0.copy()
-    kernels.project(x, 1e-300, 1, *empty_cache(d, l))
+    kernels.project(x, 1e-300, 1, *buffers(evaluator))
     np.testing.assert_allclose(x, x0 - np.linalg.pinv(J) @ h, atol=1e-9)
 
 
 def test_status_codes_for_nan_and_wrong_shapes(network):
     _, evaluator, kernels = network
     d, l = evaluator.ambient_dim, evaluator.codim
-    cache = empty_cache(d, l)
+    cache = buffers(evaluator)
     bad = np.zeros(d)
     bad[-1] = np.nan
     assert kernels.function(readonly(bad), np.zeros(l), *cache) == NONFINITE_INPUT
@@ -136,15 +138,27 @@ def test_project_without_a_usable_step_stops_and_keeps_x():
     layers = random_layers((2, 4, 1), seed=0)
     layers[0] = (np.zeros((4, 2)), np.zeros(4))  # h is the constant b_2 + 0: J = 0 everywhere
     layers[1] = (layers[1][0], np.array([0.5]))
-    _, kernels = mlp_kernels(layers)
+    evaluator, kernels = mlp_kernels(layers)
     x = np.array([0.2, -0.1])
-    assert kernels.project(x, 1e-6, 50, *empty_cache(2, 1)) == NOT_CONVERGED
+    assert kernels.project(x, 1e-6, 50, *buffers(evaluator)) == NOT_CONVERGED
     np.testing.assert_array_equal(x, [0.2, -0.1])
 
 
-def test_kernels_are_reused_for_identical_weights(network):
-    layers, _, kernels = network
-    assert mlp_kernels([(w.copy(), b.copy()) for w, b in layers])[1] is kernels
+def test_every_network_shares_the_kernels_and_carries_its_own_weights(network):
+    layers, evaluator, kernels = network
+    same = mlp_kernels([(w.copy(), b.copy()) for w, b in layers])[0]
+    np.testing.assert_array_equal(same.floats, evaluator.floats)
+    np.testing.assert_array_equal(same.ints, evaluator.ints)
+    other_layers = random_layers((4, 6, 5, 3, 2), seed=11)
+    other, other_kernels = mlp_kernels(other_layers)
+    assert other_kernels is kernels
+    x = np.linspace(-0.5, 0.5, 4)
+    h, J = np.empty(2), np.empty((2, 4))
+    assert other_kernels.jacobian(x, J, *buffers(other)) == OK
+    assert other_kernels.function(x, h, *buffers(other)) == OK
+    h_ref, J_ref = torch_value_and_jacobian(other_layers, x)
+    np.testing.assert_allclose(h, h_ref, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -165,33 +179,40 @@ def test_bad_layers_raise(layers, error, match):
 
 
 _CACHE_PROBE = """
+import sys
 import numpy as np
 from learned_constraints.constraint.compiled_mlp import mlp_kernels
-rng = np.random.default_rng(7)
-layers = [(rng.standard_normal((6, 3)), rng.standard_normal(6)), (rng.standard_normal((1, 6)), rng.standard_normal(1))]
+rng = np.random.default_rng(int(sys.argv[1]))
+width = int(sys.argv[2])
+layers = [(rng.standard_normal((width, 3)), rng.standard_normal(width)),
+          (rng.standard_normal((1, width)), rng.standard_normal(1))]
 evaluator, kernels = mlp_kernels(layers)
 h, J = np.zeros(1), np.zeros((1, 3))
-evaluator.evaluate(np.array([0.1, 0.2, 0.3]), h, J)
+evaluator.evaluate(np.array([0.1, 0.2, 0.3]), h, J, evaluator.floats, evaluator.ints)
 stats = [kernel.stats for kernel in (kernels.function, kernels.jacobian, kernels.project)]
 misses = sum(sum(s.cache_misses.values()) for s in stats)
 print(repr(float(h[0])), misses, sum(sum(s.cache_hits.values()) for s in stats))
 """
 
 
-def _run_cache_probe(folder) -> tuple[float, int, int]:
+def _run_cache_probe(folder, seed=7, width=6) -> tuple[float, int, int]:
+    """h at one point of a random network, and the misses and hits of numba's cache of the kernels."""
     environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(folder)}
-    done = subprocess.run([sys.executable, "-c", _CACHE_PROBE], capture_output=True, text=True, timeout=300,
-                          env=environment, check=True)  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", _CACHE_PROBE, str(seed), str(width)], capture_output=True,
+                          text=True, timeout=300, env=environment, check=True)  # fmt: skip
     value, misses, hits = done.stdout.split()
     return float(value), int(misses), int(hits)
 
 
-def test_a_network_compiled_once_is_loaded_by_the_next_process(tmp_path):
+def test_kernels_compiled_once_are_loaded_by_the_next_process_for_any_network(tmp_path):
     first_value, first_misses, _ = _run_cache_probe(tmp_path)
     second_value, second_misses, second_hits = _run_cache_probe(tmp_path)
     assert first_misses == 3
     assert (second_misses, second_hits) == (0, 3)
     assert second_value == first_value
+    other_value, other_misses, other_hits = _run_cache_probe(tmp_path, seed=8, width=9)  # a new network
+    assert (other_misses, other_hits) == (0, 3)
+    assert other_value != first_value
 
 
 def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path):
@@ -223,12 +244,11 @@ def test_a_kernel_module_changes_with_the_source_of_the_code_it_calls(
     monkeypatch, one_hinge_features, edited, with_features
 ):
     features = one_hinge_features if with_features else None
-    layers = check_mlp_layers(random_layers((12 if with_features else 3, 5, 1), seed=4))
-    before = _mlp_module_source(layers, features)
+    before = _mlp_module_source(features)
     read_source = compiled_mlp._module_source
     monkeypatch.setattr(
         compiled_mlp, "_module_source", lambda name: read_source(name) + b"\n# edited" * (name == edited)
     )
-    changed = _mlp_module_source(layers, features) != before
+    changed = _mlp_module_source(features) != before
     # The module's file name and numba's cache are keyed by its source: a new source is compiled afresh.
     assert changed == (with_features or edited == "learned_constraints.newton.point")

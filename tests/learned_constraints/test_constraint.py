@@ -55,7 +55,7 @@ class EvaluatorSphere(TorchSphere):
     """Brings its own jitted evaluator, as the VAE does."""
 
     def compiled_evaluator(self):
-        return mlp_kernels(self.network_.numpy_weights())[0].evaluate
+        return mlp_kernels(self.network_.numpy_weights())[0]
 
 
 def as_model(cls, fitted):

@@ -112,12 +112,13 @@ def test_numpy_numba_and_torch_steps_use_the_same_ridge():
 def test_a_step_is_halved_at_most_max_halvings_times_in_numpy_and_numba():
     # h(x) = tanh(x), compiled as a tanh MLP: from x = 5 the full step (5507) overshoots to where
     # |h| = 1 and 2^-10 of it is the first to reduce |h|; from x = 5.5 it would take 2^-11.
-    _, kernels = mlp_kernels([(np.ones((1, 1)), np.zeros(1)), (np.ones((1, 1)), np.zeros(1))])
+    evaluator, kernels = mlp_kernels([(np.ones((1, 1)), np.zeros(1)), (np.ones((1, 1)), np.zeros(1))])
+    model = (evaluator.floats, evaluator.ints)
     batch_sizes = []
 
     def value_and_jacobian(X):
         values, jacobians = np.empty((len(X), 1)), np.empty((len(X), 1, 1))
-        assert kernels.evaluate_many(np.ascontiguousarray(X), values, jacobians) < 0
+        assert kernels.evaluate_many(np.ascontiguousarray(X), values, jacobians, *model) < 0
         batch_sizes.append(len(X))
         return values, jacobians
 
@@ -132,6 +133,6 @@ def test_a_step_is_halved_at_most_max_halvings_times_in_numpy_and_numba():
     cache_x, cache_h, cache_J = np.full(1, np.nan), np.empty(1), np.empty((1, 1))
     for start, batched_landing, batched_converged in zip(starts, landed, converged):
         x = start.copy()
-        status = kernels.project(x, 1e-9, 50, cache_x, cache_h, cache_J)
+        status = kernels.project(x, 1e-9, 50, cache_x, cache_h, cache_J, *model)
         assert (status == OK) == batched_converged
         np.testing.assert_allclose(x, batched_landing, rtol=0, atol=1e-12)

@@ -122,16 +122,16 @@ def test_project_converges_onto_the_decoded_manifold(model_name, data, request):
 def test_compiled_evaluator_equals_autograd(model_name, request):
     """Random points in the data's bounding box [-1, 1]^d (both data sets fill it)."""
     model = request.getfixturevalue(model_name)
-    evaluate = model.compiled_evaluator()
+    evaluator = model.compiled_evaluator()
     d, l = model.ambient_dim, model.codim
     points = np.random.default_rng(9).uniform(-1.0, 1.0, (200, d))
     values, jacobians = model.value_and_jacobian(points)
     h_out, J_out = np.empty(l), np.empty((l, d))
     for x, value, jacobian in zip(points, values, jacobians):
-        evaluate(x, h_out, J_out)
+        evaluator.evaluate(x, h_out, J_out, evaluator.floats, evaluator.ints)
         np.testing.assert_allclose(h_out, value, rtol=0, atol=1e-9)
         np.testing.assert_allclose(J_out, jacobian, rtol=0, atol=1e-9)
-    assert model.compiled_evaluator() is evaluate  # compiled once per fitted model
+    assert model.compiled_evaluator() is evaluator  # packed once per fitted model
 
 
 def test_save_load_round_trip(sphere_vae, tmp_path):
