@@ -39,7 +39,6 @@ import numpy.typing as npt
 from learned_constraints.exceptions import InvalidData, InvalidOption, unknown_name_error
 from learned_constraints.validation import check_samples
 
-from . import rendering
 from .validity import MujocoValidityChecker
 
 SUPPORT_TOLERANCE = 1e-3  # [m], extra penetration an attached body may have with its support
@@ -353,7 +352,11 @@ class UserRobot:
             trace = {"trace_body": self.body_name(self.moved_bodies[np.argmax(depth[self.moved_bodies])])}
         else:
             trace = {"site": site}
-        rendering.render_path(
+        # Deferred: the renderer (and the built-in robots it finds sites with), which only pictures
+        # need; planning a task file does not wait for it.
+        from .rendering import render_path
+
+        render_path(
             [model],
             qpos,
             out,
