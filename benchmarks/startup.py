@@ -4,9 +4,9 @@ Run: ``python -m benchmarks.startup [--repeats 5] [--kernels] [--write]``. For e
 median wall time of a fresh ``python -c`` that does it (interpreter start included) and whether torch
 was imported; ``--write`` also puts the table into ``docs/results.md``. The analytic cases should stay
 far below torch's own import time, and so should the planning load path of a learned model
-(``lc.load_for_planning`` and its ``LearnedConstraint``, with the model's compiled kernels in the
-cache, and on the model's first use, with an empty cache), which the estimator's ``lc.load`` is
-timed against. The model is a small ECoMaNN trained here first. ``--kernels`` adds a table of the
+(``lc.load_for_planning`` and its ``LearnedConstraint``, with this machine's kernel cache, and with
+an empty one, as on a machine's first learned model), which the estimator's ``lc.load`` is timed
+against. The model is a small ECoMaNN trained here first. ``--kernels`` adds a table of the
 time to build a network's compiled kernels by its size: with an empty kernel cache (numba compiles
 the kernels every tanh MLP shares), then in the next process for the same network and for a new
 one of the same widths (numba loads the kernels; the new weights are only arguments).
@@ -46,7 +46,7 @@ MODEL_CASES = {
         "import learned_constraints as lc\nlc.LearnedConstraint(lc.load_for_planning(MODEL))",
         False,
     ),
-    "lc.load_for_planning(model) + LearnedConstraint, cold kernel cache (first use)": (
+    "lc.load_for_planning(model) + LearnedConstraint, empty kernel cache (a machine's first model)": (
         "import learned_constraints as lc\nlc.LearnedConstraint(lc.load_for_planning(MODEL))",
         True,
     ),
@@ -130,12 +130,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = ["| case | median wall time | torch imported |", "|---|---|---|"]
     with tempfile.TemporaryDirectory() as folder:
-        environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(Path(folder) / "kernels")}
+        environment = dict(os.environ)  # the kernel cache of this machine, as a user's plan sees it
         model = Path(folder) / "sphere.npz"
         subprocess.run([sys.executable, "-c", TRAIN_MODEL, str(model)], check=True, env=environment)
         cases = {name: (code, False) for name, code in CASES.items()}
         cases |= {name: (code.replace("MODEL", repr(str(model))), cold) for name, (code, cold) in MODEL_CASES.items()}
-        time_case(cases[next(iter(MODEL_CASES))][0], 1, environment)  # the model's kernels, into the cache
+        time_case(cases[next(iter(MODEL_CASES))][0], 1, environment)  # the kernels, into the cache if not there yet
         for name, (code, cold) in cases.items():
             seconds, imported_torch = time_case(code, args.repeats, environment, fresh_cache=cold)
             print(f"{name:80s} {seconds:6.2f} s   torch imported: {imported_torch}", flush=True)

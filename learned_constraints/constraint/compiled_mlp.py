@@ -37,6 +37,7 @@ from types import CodeType
 
 import numba
 import numpy as np
+from filelock import FileLock
 from numba.core.dispatcher import Dispatcher
 
 from ..atomic_files import atomic_write
@@ -498,21 +499,33 @@ def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
     """Import a generated kernel module from the cache folder, writing it first if missing.
 
     numba caches the compiled code beside the module, so only the first process that meets this
-    kind of constraint compiles it. Where the folder cannot be written, compiles in memory instead.
+    kind of constraint compiles it; a process that meets it while another compiles it waits for
+    that one (a file lock) and loads the result. Where the folder cannot be written, compiles in
+    memory instead.
     """
     name = "lc_kernels_" + hashlib.sha256(source.encode()).hexdigest()[:32]
     folder = kernel_cache_folder()
     path = folder / f"{name}.py"
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        if not path.is_file() or path.read_text() != source:
-            with atomic_write(path, "w") as handle:
-                handle.write(source)
+        lock = FileLock(folder / f"{name}.lock")
+        lock.acquire()
     except OSError:
-        namespace: dict = {}
-        exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
-                     "<constraint kernels>", "exec"), namespace)  # fmt: skip
-        return _kernels_of(namespace)
+        return _kernels_in_memory(source)
+    try:
+        try:
+            if not path.is_file() or path.read_text() != source:
+                with atomic_write(path, "w") as handle:
+                    handle.write(source)
+        except OSError:
+            return _kernels_in_memory(source)
+        return _kernels_of(vars(_imported(name, path)))
+    finally:
+        lock.release()
+
+
+def _imported(name: str, path: Path):
+    """The kernel module ``name`` at ``path``, imported once per process (compiled or loaded by numba)."""
     module = sys.modules.get(name)
     if module is None:
         spec = importlib.util.spec_from_file_location(name, path)
@@ -524,7 +537,15 @@ def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
         except BaseException:
             del sys.modules[name]
             raise
-    return _kernels_of(vars(module))
+    return module
+
+
+def _kernels_in_memory(source: str) -> tuple[Callable, ConstraintKernels]:
+    """The kernels of a generated module compiled in this process only (nothing cached)."""
+    namespace: dict = {}
+    exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
+                 "<constraint kernels>", "exec"), namespace)  # fmt: skip
+    return _kernels_of(namespace)
 
 
 def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, ConstraintKernels]:

@@ -9,7 +9,6 @@ from pathlib import Path
 import pytest
 
 from benchmarks.results_page import write_section
-from learned_constraints.constraint.compiled_mlp import KERNEL_CACHE_VARIABLE
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -113,8 +112,7 @@ def test_the_feature_inputs_benchmark_writes_its_table(tmp_path):
     )
 
 
-def test_the_exact_constraints_benchmark_writes_its_tables(tmp_path, monkeypatch):
-    monkeypatch.setenv(KERNEL_CACHE_VARIABLE, str(tmp_path / "kernels"))
+def test_the_exact_constraints_benchmark_writes_its_tables(tmp_path):
     arguments = ("--n", "100", "--epochs", "1", "--mining-rounds", "0", "--refinement-iterations", "0")
     arguments += ("--probes", "50", "--runs", "1", "--demo-time", "0.5", "--workers", "1")
     text = _write_in_small_form("benchmarks.exact_constraints", *arguments, page=tmp_path / "results.md")
@@ -141,8 +139,7 @@ def test_the_exact_constraints_benchmark_writes_its_tables(tmp_path, monkeypatch
 
 
 @needs_the_panda
-def test_the_own_robot_benchmark_writes_its_table_and_picture(tmp_path, monkeypatch):
-    monkeypatch.setenv(KERNEL_CACHE_VARIABLE, str(tmp_path / "kernels"))
+def test_the_own_robot_benchmark_writes_its_table_and_picture(tmp_path):
     repository_figure = REPO / "docs" / "figures" / "own-robot.png"
     before = repository_figure.stat().st_mtime_ns if repository_figure.exists() else None
     arguments = ("--n", "100", "--epochs", "1", "--mining-rounds", "0", "--refinement-iterations", "0")

@@ -215,6 +215,19 @@ def test_kernels_compiled_once_are_loaded_by_the_next_process_for_any_network(tm
     assert other_value != first_value
 
 
+def test_two_processes_meeting_new_kernels_at_once_compile_them_once(tmp_path):
+    environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(tmp_path)}
+    probes = [
+        subprocess.Popen(
+            [sys.executable, "-c", _CACHE_PROBE, str(seed), "6"], stdout=subprocess.PIPE, text=True, env=environment
+        )  # fmt: skip
+        for seed in (7, 8)
+    ]
+    outputs = [probe.communicate(timeout=300)[0].split() for probe in probes]
+    assert [probe.returncode for probe in probes] == [0, 0]
+    assert sorted((int(misses), int(hits)) for _, misses, hits in outputs) == [(0, 3), (3, 0)]
+
+
 def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path):
     blocker = tmp_path / "a file"
     blocker.write_text("not a folder")
