@@ -2,8 +2,10 @@
 
 Each is ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))`` in the layout of
 :mod:`learned_constraints.kinematic_features` (per site: position, then the rotation row-major, 12
-entries), compiled into one-callback OMPL kernels by
-:func:`learned_constraints.constraint.compiled_mlp.feature_function_kernels`.
+entries). The robot constraints compile :func:`site_constraint`, which runs one of them by a code,
+into one-callback OMPL kernels
+(:func:`learned_constraints.constraint.compiled_mlp.feature_function_kernels`): one compile on a
+machine for all of them, where each function of its own would be compiled apart.
 """
 
 from __future__ import annotations
@@ -66,3 +68,22 @@ def handover(phi, parameters, h_out, dh_dphi):
         dh_dphi[i, i] = 1.0
         dh_dphi[i, SITE + i] = -1.0
     _upright(phi, 0, h_out, dh_dphi, 3, parameters[0])
+
+
+ON_PLANE, UPRIGHT, AT_POINT, HANDOVER = 0, 1, 2, 3
+"""The codes of :func:`on_plane`, :func:`upright`, :func:`at_point` and :func:`handover` in
+:func:`site_constraint`'s first parameter."""
+
+
+@numba.njit(cache=True)
+def site_constraint(phi, parameters, h_out, dh_dphi):
+    """The function ``parameters[0]`` names (``ON_PLANE``, ...), given ``parameters[1:]``."""
+    code, own = parameters[0], parameters[1:]
+    if code == ON_PLANE:
+        on_plane(phi, own, h_out, dh_dphi)
+    elif code == UPRIGHT:
+        upright(phi, own, h_out, dh_dphi)
+    elif code == AT_POINT:
+        at_point(phi, own, h_out, dh_dphi)
+    else:
+        handover(phi, own, h_out, dh_dphi)

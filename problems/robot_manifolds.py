@@ -174,7 +174,7 @@ class EndEffectorOnPlane(RobotManifold):
         self.offset = float(offset)
 
     def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.on_plane, np.append(self.normal, self.offset)
+        return _kernels.site_constraint, np.r_[_kernels.ON_PLANE, self.normal, self.offset]
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return (kin.positions[:, 0] @ self.normal - self.offset)[:, None]
@@ -190,7 +190,7 @@ class EndEffectorUpright(RobotManifold):
         super().__init__(kinematics, 2, "ee-upright")
 
     def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.upright, np.array([POLE])
+        return _kernels.site_constraint, np.array([_kernels.UPRIGHT, POLE])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return upright_residual(kin.rotations[:, 0, :, 2])
@@ -217,7 +217,7 @@ class EndEffectorAtPoint(RobotManifold):
         self.point = point
 
     def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.at_point, self.point
+        return _kernels.site_constraint, np.r_[_kernels.AT_POINT, self.point]
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return kin.positions[:, 0] - self.point
@@ -241,7 +241,7 @@ class Handover(RobotManifold):
         super().__init__(kinematics, 5, "handover")
 
     def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.handover, np.array([POLE])
+        return _kernels.site_constraint, np.array([_kernels.HANDOVER, POLE])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         offset = kin.positions[:, 0] - kin.positions[:, 1]
