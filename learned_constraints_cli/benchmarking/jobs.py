@@ -17,7 +17,6 @@ from importlib.metadata import PackageNotFoundError, version
 import numpy as np
 import ompl.base as ob
 import ompl.util as ou
-import torch
 
 from planners import SMPOptions, constraints_with_model, plan
 from problems.registry import get_problem
@@ -107,7 +106,6 @@ def _versions() -> str:
 def run_job(job: Job) -> dict:
     """Plan one run and return its result row (meant for a fresh process: it seeds OMPL)."""
     started = time.perf_counter()
-    torch.set_num_threads(1)
     ou.setLogLevel(ou.LOG_ERROR)
     problem = get_problem(job.problem)
     target = problem.manifolds[problem.learnable]

@@ -25,27 +25,8 @@ from learned_constraints.vae.estimator import PRESETS, VAE
 from problems.datasets import generate_dataset, site_features
 from problems.registry import get_problem
 
+from .constraint_specs import LEARNED_KINDS
 from .registry import Scenario
-
-LEARNED_KINDS = ("ecomann", "vae")
-
-
-def constraint_label(spec: str) -> str:
-    """Planner name of a ``--constraint`` value: ``analytic``, ``ecomann``, ``vae`` or a model file's stem."""
-    if spec in ("analytic", *LEARNED_KINDS):
-        return spec
-    return Path(spec).name.removesuffix(".npz")
-
-
-def check_constraint_spec(spec: str) -> None:
-    """Raise InvalidOption unless ``spec`` is ``analytic``, a learned kind or an existing model file."""
-    if spec in ("analytic", *LEARNED_KINDS):
-        return
-    if not Path(spec).is_file():
-        raise InvalidOption(
-            f"Unknown constraint '{spec}': give analytic, ecomann, vae or the path of a saved model "
-            "(learned-constraints train ...)."
-        )
 
 
 def _estimator(kind: str, q, scenario: Scenario, codim: int, progress: bool):

@@ -25,14 +25,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from learned_constraints.checkpoints import load
+from learned_constraints.constraint.planning_model import load_for_planning
 from learned_constraints.exceptions import DimensionMismatch, InvalidOption, unknown_name_error
 from planners import SMPOptions
 from problems.registry import get_problem
 
+from .constraint_specs import LEARNED_KINDS, check_constraint_spec, constraint_label
 from .executors import START_METHODS, run_local, run_ray
 from .jobs import Job, run_job
-from .learned_models import LEARNED_KINDS, cached_model_path, check_constraint_spec, constraint_label
 from .ompl_log import benchmark_experiments, write_log
 from .registry import Scenario, get_scenario
 from .results import RESULTS_FILE, prepare_folder, read_results, result_columns, write_results
@@ -171,7 +171,7 @@ def plan_jobs(
 
 def _check_model(problem_name: str, path: str) -> None:
     problem = get_problem(problem_name)
-    model = load(path)
+    model = load_for_planning(path)
     target = problem.manifolds[problem.learnable]
     if (model.ambient_dim, model.codim) != (problem.ambient_dim, target.codim):
         raise DimensionMismatch(
@@ -232,6 +232,10 @@ def run_benchmark(options: BenchmarkOptions, on_row: Callable[[dict], None] | No
             if spec == "analytic":
                 models[(scenario.problem, spec)] = None
             elif spec in LEARNED_KINDS:
+                # Training needs torch; a benchmark of analytic and saved models (and its workers,
+                # which import this module) does without it.
+                from .learned_models import cached_model_path
+
                 models[(scenario.problem, spec)] = str(cached_model_path(spec, scenario, cache_dir, options.progress))
             else:
                 models[(scenario.problem, spec)] = str(Path(spec).resolve())

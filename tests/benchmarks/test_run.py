@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
 
 import pytest
 
 from learned_constraints.exceptions import InvalidOption, UnknownName
-from learned_constraints_cli.benchmarking.learned_models import check_constraint_spec, constraint_label
+from learned_constraints_cli.benchmarking.constraint_specs import check_constraint_spec, constraint_label
 from learned_constraints_cli.benchmarking.registry import SCENARIOS, Scenario, get_scenario
 from learned_constraints_cli.benchmarking.run import (
     BenchmarkOptions,
@@ -185,3 +187,20 @@ def test_a_robot_scenarios_ecomann_sees_its_datasets_sites_and_keeps_one_name():
     # The features' hash is their content, not where they sit in memory: a second process names it alike.
     assert _settings_hash(_estimator("ecomann", q, scenario, 5, progress=False)) == _settings_hash(estimator)
     assert _estimator("ecomann", np.zeros((10, 3)), get_scenario("hourglass"), 1, progress=False).features is None
+
+
+def test_a_benchmark_of_analytic_manifolds_plans_without_torch(tmp_path):
+    """Its spawned workers import the runner's modules: training (and torch) only for a learned kind."""
+    code = (
+        "import sys\n"
+        "from learned_constraints_cli.benchmarking.jobs import run_job\n"
+        "from learned_constraints_cli.benchmarking.registry import get_scenario\n"
+        "from learned_constraints_cli.benchmarking.run import BenchmarkOptions, plan_jobs\n"
+        f"options = BenchmarkOptions(**{TINY!r}, out={str(tmp_path)!r}, runs=1)\n"
+        "jobs = plan_jobs(options, [get_scenario('hourglass')], {('hourglass', 'analytic'): None})\n"
+        "row = run_job(jobs[0])\n"
+        "print(row['solved'] in (True, False), 'torch' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["True", "False"]
