@@ -94,22 +94,19 @@ def test_the_planning_model_gives_the_estimators_numbers(saved, name):
 
 @pytest.mark.parametrize("name", ["ecomann", "ecomann affine", "ecomann features", "vae"])
 def test_a_constraint_of_the_planning_model_equals_the_estimators(saved, name):
-    """Bit for bit for ECoMaNN (the same compiled kernels); the VAE's estimator side runs torch
-    (``evaluation="autograd"``: a second compile of the VAE's evaluator costs half a minute), to 1e-9."""
+    """Bit for bit: the same compiled kernels and the same packed weights."""
     estimator, light, X, _ = saved[name]
-    evaluation = "autograd" if name == "vae" else "compiled"
-    heavy_constraint = lc.LearnedConstraint(estimator, evaluation=evaluation)
+    heavy_constraint = lc.LearnedConstraint(estimator)
     light_constraint = lc.LearnedConstraint(light)
-    assert (heavy_constraint.evaluation, light_constraint.evaluation) == (evaluation, "compiled")
-    tolerance = 1e-9 if name == "vae" else 0.0
+    assert (heavy_constraint.evaluation, light_constraint.evaluation) == ("compiled", "compiled")
     h, J = heavy_constraint.value_and_jacobian(X)
     light_h, light_J = light_constraint.value_and_jacobian(X)
-    np.testing.assert_allclose(light_h, h, rtol=0, atol=tolerance)
-    np.testing.assert_allclose(light_J, J, rtol=0, atol=tolerance)
+    np.testing.assert_array_equal(light_h, h)
+    np.testing.assert_array_equal(light_J, J)
     for x in X[:10]:
         a, b = x.copy(), x.copy()
         assert heavy_constraint.project(a) == light_constraint.project(b)
-        np.testing.assert_allclose(a, b, rtol=0, atol=tolerance)
+        np.testing.assert_array_equal(a, b)
     assert light_constraint.model_file == str(saved[name][3])
 
 
