@@ -153,11 +153,12 @@ class LearnedConstraint(ob.Constraint):
     Evaluation paths:
 
     * ``"compiled"`` (default): numba kernels. A
-      :class:`~learned_constraints.constraint.fitted_model.TanhMLPModel` (ECoMaNN) is compiled from
-      its layers (and its kinematic features, if any); an
-      :class:`~learned_constraints.constraint.fitted_model.EvaluatorModel` (VAE) is wrapped as it is;
-      any other model falls back to ``"autograd"`` with a warning. Compilation takes a few seconds,
-      once per network and process.
+      :class:`~learned_constraints.constraint.fitted_model.TanhMLPModel` (ECoMaNN) runs the kernels
+      of every tanh MLP (of its kinematic features, if any) on its packed layers; an
+      :class:`~learned_constraints.constraint.fitted_model.EvaluatorModel` (VAE) runs its own
+      evaluator; any other model falls back to ``"autograd"`` with a warning. The kernels of a kind
+      are compiled on a machine's first use of it (seconds) and loaded from numba's cache after;
+      a new model compiles nothing (:mod:`~learned_constraints.constraint.compiled_mlp`).
     * ``"autograd"``: the model's torch ``value_and_jacobian`` (far slower per call;
       ``python -m benchmarks.constraint_speed`` measures both paths).
 
