@@ -41,6 +41,13 @@ from .ompl_setup import (
 from .options import SMPOptions
 from .transitions import StagePath, slide_transitions
 
+SIBLING_FACTOR = 5
+"""Once one solve of a stage has succeeded, each further solve of the stage (from another kept end,
+or again for another transition point) stops after this many times the validity checks of the
+cheapest success so far, or after :data:`SIBLING_CHECKS` if that is more."""
+SIBLING_CHECKS = 500
+"""The least validity checks a further solve of a stage is given (see :data:`SIBLING_FACTOR`)."""
+
 
 @dataclass
 class StageResult:
@@ -259,12 +266,24 @@ class _StopWhenConverged:
     """Termination that depends on iterations, not on the clock, so that a seed fixes the plan.
 
     Stops after ``max_iterations``, or once the cost improved by less than ``improvement``
-    (relative) over the last ``patience`` iterations; the time budget is only a safety cap
-    (a plan cut by it may differ between runs).
+    (relative) over the last ``patience`` iterations, or once ``checker`` has made ``max_checks``
+    validity checks (if given); the time budget is only a safety cap (a plan cut by it may differ
+    between runs).
     """
 
-    def __init__(self, planner, max_iterations: int, patience: int, improvement: float, time_cap: float) -> None:
+    def __init__(
+        self,
+        planner,
+        max_iterations: int,
+        patience: int,
+        improvement: float,
+        time_cap: float,
+        checker=None,
+        max_checks: int | None = None,
+    ) -> None:
         self.planner = planner
+        self.checker = checker
+        self.max_checks = max_checks
         self.max_iterations = max_iterations
         self.patience = patience
         self.improvement = improvement
@@ -277,6 +296,8 @@ class _StopWhenConverged:
     def __call__(self) -> bool:
         if time.perf_counter() >= self.deadline:
             self.hit_time_cap = True
+            return True
+        if self.max_checks is not None and self.checker.n_checks >= self.max_checks:
             return True
         if not self.optimizing:
             return False
@@ -339,10 +360,11 @@ class SequentialManifoldPlanner:
         return projected_space(constraint, problem.lower, problem.upper, self.options.delta)[1]
 
     def _solve_stage(
-        self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float
-    ) -> list[tuple[np.ndarray, np.ndarray, float]]:
-        """Plan stage ``index`` from ``start``; returns (vertices (K, d), interpolated path (M, d),
-        length) per kept end."""
+        self, index: int, start: np.ndarray, pool: np.ndarray | None, budget: float, max_checks: int | None = None
+    ) -> tuple[list[tuple[np.ndarray, np.ndarray, float]], int]:
+        """Plan stage ``index`` from ``start``, giving up after ``max_checks`` validity checks if
+        given; returns (vertices (K, d), interpolated path (M, d), length) per kept end, and the
+        validity checks it made."""
         problem, options = self.problem, self.options
         own_goal = problem.stage_goal(index)
         if self._already_there(index, start):
@@ -367,14 +389,16 @@ class SequentialManifoldPlanner:
         planner = make_planner(options.planner, si, self.planner_range, options.goal_bias)
         setup.setPlanner(planner)
         setup.setup()
-        stop = _StopWhenConverged(planner, options.max_iterations, options.patience, options.improvement, budget)
+        stop = _StopWhenConverged(
+            planner, options.max_iterations, options.patience, options.improvement, budget, checker, max_checks
+        )
         status = setup.solve(ob.PlannerTerminationCondition(stop))
         self.hit_time_cap |= stop.hit_time_cap
         solved = status == ob.PlannerStatus.EXACT_SOLUTION
         results = self._kept_paths(si, setup, planner, checker, index) if solved else []
         # Counted after the paths are kept: simplifying and the final check of every point check too.
         self.n_collision_checks += checker.n_checks
-        return results
+        return results, checker.n_checks
 
     def _kept_paths(self, si, setup, planner, checker, index: int) -> list[tuple[np.ndarray, np.ndarray, float]]:
         """The solved stage's paths to keep, simplified and interpolated: (vertices (K, d), points (M, d),
@@ -527,7 +551,7 @@ class SequentialManifoldPlanner:
             # RRT* keeps several ends of one tree; RRTConnect returns one path a solve, so it is
             # solved once per transition point to keep.
             repeats = options.n_candidates if options.planner == "rrtconnect" and pool is not None else 1
-            n_solves = 0
+            n_solves, fewest_checks = 0, None
             if pool is None or len(pool):
                 for number, candidate in [(n, c) for n, c in enumerate(frontier) for _ in range(repeats)]:
                     # What is left of the time cap, shared by the solves still to come (unused time carries over).
@@ -536,7 +560,14 @@ class SequentialManifoldPlanner:
                     )
                     budget = (options.time_limit - (time.perf_counter() - t_start)) / solves_left
                     n_solves += 1
-                    for vertices, points, length in self._solve_stage(index, candidate.end, pool, budget):
+                    # Once a solve of this stage succeeded, the others only compete with it for the
+                    # shortest chain: one that needs many times its checks (a start in a cramped
+                    # corner of the manifold) gives up rather than hold the plan up for seconds.
+                    max_checks = None if fewest_checks is None else max(SIBLING_CHECKS, SIBLING_FACTOR * fewest_checks)
+                    kept, checks = self._solve_stage(index, candidate.end, pool, budget, max_checks)
+                    if kept:
+                        fewest_checks = checks if fewest_checks is None else min(fewest_checks, checks)
+                    for vertices, points, length in kept:
                         children.append(
                             _Candidate(
                                 points[-1],

@@ -10,6 +10,7 @@ import pytest
 
 from learned_constraints import DimensionMismatch, InvalidOption
 from planners import SMPOptions, StackedConstraint, plan
+from planners.smp import SIBLING_CHECKS, SIBLING_FACTOR, SequentialManifoldPlanner, _onto
 from problems import Plane, Problem, Sphere, UnitCircle3D, get_problem
 from problems.ompl_sphere_demo import SphereConstraint
 from problems.point_scene import PointSceneValidity, PointValidityChecker
@@ -288,3 +289,15 @@ def test_what_is_no_constraint_is_refused_by_the_problem_and_the_planner(stage_c
         replace(base, constraints=constraints)
     with pytest.raises(InvalidOption, match=match):
         plan(base, SMPOptions(seed=0), constraints)
+
+
+def test_a_further_solve_of_a_stage_gives_up_after_its_share_of_validity_checks():
+    """The cap a plan sets on a stage's solves once one of them succeeded counts validity checks,
+    not seconds, so the same seed still gives the same plan on a busy machine."""
+    problem = get_problem("hourglass-obstacles")
+    planner = SequentialManifoldPlanner(problem, SMPOptions(seed=3))
+    start, pool = _onto(planner.constraints[0], problem.start), planner._pool(0)
+    kept, checks = planner._solve_stage(0, start, pool, budget=30.0)
+    assert kept and checks > 2 * SIBLING_CHECKS // SIBLING_FACTOR
+    capped, capped_checks = planner._solve_stage(0, start, pool, budget=30.0, max_checks=2)
+    assert not capped and 2 <= capped_checks < checks // 10
