@@ -368,11 +368,11 @@ class SequentialManifoldPlanner:
         problem, options = self.problem, self.options
         own_goal = problem.stage_goal(index)
         if self._already_there(index, start):
-            return [(start[None, :], start[None, :], 0.0)]
+            return [(start[None, :], start[None, :], 0.0)], 0
         if own_goal is None:
             step = self._step_onto_next(index, start)
             if step is not None:
-                return [step]
+                return [step], 0
         constraint = self.constraints[index]
         si = self._space(index)
         setup = og.SimpleSetup(si)

@@ -301,3 +301,14 @@ def test_a_further_solve_of_a_stage_gives_up_after_its_share_of_validity_checks(
     assert kept and checks > 2 * SIBLING_CHECKS // SIBLING_FACTOR
     capped, capped_checks = planner._solve_stage(0, start, pool, budget=30.0, max_checks=2)
     assert not capped and 2 <= capped_checks < checks // 10
+
+
+def test_a_robot_task_with_a_stage_that_starts_at_its_goal_plans():
+    """cup-carry: its grasp stage starts on its goal, its place stage is one step onto the next
+    manifold; neither is solved by OMPL, and the chain around them is planned on MuJoCo's robot."""
+    problem = get_problem("cup-carry")
+    result = plan(problem, SMPOptions(seed=0))
+    assert result.solved, result.failed_stage
+    lengths = {stage.name: stage.path_length for stage in result.stages}
+    assert lengths["grasp"] == 0.0 and 0.0 < lengths["place"] < 0.05
+    assert result.max_violation < 1e-3
