@@ -81,7 +81,9 @@ def test_ompl_sphere_demo_conditions_solve_exactly_with_the_learned_sphere(model
     _, refined = models
     constraint = lc.LearnedConstraint(refined)
     assert constraint.getTolerance() == ob.CONSTRAINT_PROJECTION_TOLERANCE  # OMPL's default, untouched
-    run = solve_sphere_demo(constraint, space, time_limit=10.0)  # AT/TB anchor charts at the true poles
+    # RRTConnect stops at its first path; the cap only has to outlast a busy machine (10 s did not,
+    # for TB at load 4). AT/TB anchor charts at the true poles.
+    run = solve_sphere_demo(constraint, space, time_limit=30.0)
     assert run.exact and run.checked
     # On the true sphere too; tangent-bundle states are lazy (on their charts, not projected).
     assert np.abs(np.linalg.norm(run.path, axis=1) - 1.0).max() < (1e-3 if space != "TB" else 0.06)
