@@ -104,15 +104,19 @@ VAE_STATE = FittedState(
     Fitted("reference_normals_", ARRAY, shape=lambda v: (v["ambient_dim_"], None), planning=True),
     Fitted("encoder_", NETWORK, shape=lambda v: (v["ambient_dim_"], 2 * v["latent_dim"]), planning=True),
     Fitted("decoder_", NETWORK, shape=lambda v: (v["latent_dim"], v["ambient_dim_"]), planning=True),
+    Fitted("data_hash_", JSON, str, planning=True),
+    Fitted(
+        "samples_", ARRAY, shape=lambda v: (None, v["ambient_dim_"]), optional=True, planning=True, check=_check_samples
+    ),
     Fitted("latent_mixture_", NESTED, "learned_constraints.vae.latent_mixture:LatentMixture", optional=True),
     Fitted("decoder_std_", JSON, float, optional=True),
     Fitted("best_epoch_", JSON, int),
     Fitted("best_validation_loss_", JSON, float),
     Fitted("training_seconds_", JSON, float, optional=True),
     Fitted("interrupted_", JSON, bool),
-    Fitted("data_hash_", JSON, str),
     Fitted("demonstration_names_", JSON, tuple),
 )
-"""``lc.VAE``'s fitted attributes (``training_seconds_`` is ``None`` for a model saved without it)."""
+"""``lc.VAE``'s fitted attributes (``training_seconds_`` is ``None`` for a model saved without it,
+``samples_`` for one saved before they were stored)."""
 
 __all__ = ["ECOMANN_STATE", "VAE_STATE"]

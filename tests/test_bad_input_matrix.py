@@ -174,7 +174,7 @@ def model(model_file):
 @pytest.fixture(scope="module")
 def vae_file(files):
     out = files["root"] / "vae.npz"
-    vae = lc.VAE(latent_dim=2, epochs=1, refinement_steps=0, progress=False).fit(_sphere_points(80, 6))
+    vae = lc.VAE(latent_dim=2, epochs=1, foot_steps=0, progress=False).fit(_sphere_points(80, 6))
     vae.save(out)
     return out
 
@@ -726,7 +726,7 @@ VAE_CASES = [
     ({"latent_dim": 2, "learning_rate": float("nan")}, GOOD, InvalidOption, r"learning_rate must be > 0"),
     ({"latent_dim": 2, "validation_fraction": 1.0}, GOOD, InvalidOption, r"validation_fraction must be in \[0, 1\)"),
     ({"latent_dim": 2, "hidden_sizes": (8.5,)}, GOOD, InvalidOption, r"hidden_sizes must be positive integers"),
-    ({"latent_dim": 2, "refinement_steps": -1}, GOOD, InvalidOption, r"refinement_steps must be an integer >= 0"),
+    ({"latent_dim": 2, "foot_steps": -1}, GOOD, InvalidOption, r"foot_steps must be an integer >= 0"),
     ({"latent_dim": 2, "beta": float("inf")}, GOOD, InvalidOption, r"beta must be a finite number >= 0, got inf"),
     ({"latent_dim": 2}, _sphere_points(2, 14), InvalidData, r"points"),
     ({"latent_dim": 2}, np.tile([[1.0, 2.0, 3.0]], (40, 1)), InvalidData, r"All points of X are equal"),

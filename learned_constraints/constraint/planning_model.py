@@ -51,12 +51,11 @@ constraint h may be an extrapolation, and its zeros there spurious."""
 VAE_EVALUATOR_CONSTANTS = {
     "damping": 1e-10,  # vae.GRAM_DAMPING
     "max_step": 1.0,  # vae.MAX_LATENT_STEP
-    "tolerance": 1e-11,  # vae.FOOT_TOLERANCE
-    "halvings": 8,  # vae.FOOT_HALVINGS
-    "small_step": 1e-6,  # vae.FOOT_SMALL_STEP
 }
-"""The constants ``VAE.compiled_evaluator`` passes to ``build_vae_evaluator`` (besides the radius,
-``vae.latent_radius(m) = sqrt(m) + 4``)."""
+"""The constants ``VAE.compiled_evaluator`` passes to ``build_vae_evaluator``."""
+VAE_DEFAULT_FOOT_STEPS = 1
+"""``vae.DEFAULT_FOOT_STEPS``: the ``foot_steps`` of a VAE saved before it had them (its
+``refinement_steps`` bounded the iterations of an exact foot-point search, which the VAE no longer runs)."""
 
 
 def load_for_planning(path: str | os.PathLike) -> PlanningECoMaNN | PlanningVAE:
@@ -324,7 +323,7 @@ class PlanningVAE(_PlanningModel):
     Attributes:
         ambient_dim, codim, path: As :class:`PlanningECoMaNN`'s.
         fitted: The planning entries of :data:`~learned_constraints.model_states.VAE_STATE` (``encoder_``,
-            ``decoder_`` as layers, ``mean_``, ``scale_``, ...), each also an attribute.
+            ``decoder_`` as layers, ``mean_``, ``scale_``, ``samples_``, ...), each also an attribute.
     """
 
     state = VAE_STATE
@@ -336,20 +335,25 @@ class PlanningVAE(_PlanningModel):
                 "manifold, so it has no equality constraint to plan on. Refit with latent_dim < d."
             )
         object.__setattr__(self, "_evaluator", None)
+        object.__setattr__(self, "_coverage", None if self.samples_ is None else DataCoverage(self.samples_))
+
+    @property
+    def coverage(self) -> DataCoverage | None:
+        """Distances to ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`), or ``None``
+        for a model saved without them."""
+        return self._coverage
 
     @property
     def evaluator_arguments(self) -> dict:
         """The keyword arguments of :func:`~learned_constraints.constraint.compiled_vae.build_vae_evaluator`."""
-        m = int(self.params["latent_dim"])
         return {
             "encoder": self.encoder_,
             "decoder": self.decoder_,
             "mean": self.mean_,
             "scale": self.scale_,
-            "latent_dim": m,
-            "refinement_steps": int(self.params["refinement_steps"]),
+            "latent_dim": int(self.params["latent_dim"]),
+            "foot_steps": int(self.params.get("foot_steps", VAE_DEFAULT_FOOT_STEPS)),
             "reference_normals": self.reference_normals_,
-            "radius": float(np.sqrt(m) + 4.0),
             **VAE_EVALUATOR_CONSTANTS,
         }
 
@@ -371,6 +375,32 @@ class PlanningVAE(_PlanningModel):
         for row in range(len(X)):
             evaluator.evaluate(X[row], values[row], jacobians[row], evaluator.floats, evaluator.ints)
         return values, jacobians
+
+    def retry_start(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`retry_starts` of one start x, a float64 array of shape (d,), unchecked (for OMPL's
+        per-state callbacks), shape (d,)."""
+        from .compiled_vae import vae_reconstruct
+
+        evaluator = self.compiled_evaluator()
+        out = np.empty_like(x)
+        vae_reconstruct(np.ascontiguousarray(x, dtype=np.float64), out, evaluator.floats, evaluator.ints)
+        return out
+
+    def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
+        """Where to project again from when a projection from X (N, d) failed or left the box: the
+        reconstructions D(E(q)), points of the decoded manifold where the encoder puts each q, shape (N, d)."""
+        X = np.ascontiguousarray(self._points(X))
+        return np.array([self.retry_start(x) for x in X]).reshape(X.shape)
+
+    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
+        """Whether each point of X (N, d) lies within :data:`NEAR_DATA_SPACINGS` median sample spacings
+        of a training sample, shape (N,) bool, as :meth:`PlanningECoMaNN.near_data`; all ``True`` for a
+        model saved without its samples. Far from the data the encoder's guess, and with it h, is an
+        extrapolation that may vanish off the decoded manifold."""
+        points = self._points(X)
+        if self.coverage is None:
+            return np.ones(len(points), dtype=bool)
+        return self.coverage.distance(points) <= NEAR_DATA_SPACINGS * self.coverage.median_spacing
 
 
 __all__ = ["PlanningECoMaNN", "PlanningVAE", "load_for_planning"]

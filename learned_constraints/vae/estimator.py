@@ -20,7 +20,9 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from ..constraint.compiled_vae import build_vae_evaluator
+from ..constraint.compiled_vae import FRAME_RANK_TOLERANCE, build_vae_evaluator
+from ..constraint.planning_model import PlanningVAE
+from ..data_coverage import DataCoverage
 from ..data_files import data_hash
 from ..exceptions import InvalidData, InvalidOption, unknown_name_error
 from ..learned_manifold import LearnedManifold
@@ -88,13 +90,8 @@ DECODER_VARIANCES = ("learned", "fixed")
 LATENT_PRIORS = ("mixture", "standard")
 GRAM_DAMPING = 1e-10
 """Added to J^T J (m, m) so that a decoder with a degenerate Jacobian still gives finite steps."""
-FOOT_TOLERANCE = 1e-11
-"""The foot-point iteration stops once a latent step is this small."""
-FOOT_HALVINGS = 8
-"""A foot-point step that does not reduce ||q - D(z)|| is halved up to this many times."""
-FOOT_SMALL_STEP = 1e-6
-"""Steps shorter than this are taken without the decrease test, which rounding makes unreliable
-near the minimum (||q - D(z)|| is flat there to ~1e-16)."""
+DEFAULT_FOOT_STEPS = 1
+"""K, the Gauss-Newton steps from the encoder mean towards the foot point (see :class:`VAE`)."""
 
 
 class _Scalar(torch.nn.Module):
@@ -105,13 +102,9 @@ class _Scalar(torch.nn.Module):
         self.value = torch.nn.Parameter(torch.zeros((), dtype=torch.float64))
 
 
-def latent_radius(latent_dim: int) -> float:
-    """The decoded manifold is D of the ball ``|z| <= sqrt(m) + 4`` (the prior's support, in practice)."""
-    return float(np.sqrt(latent_dim) + 4.0)
-
-
 MAX_LATENT_STEP = 1.0
-"""Gauss-Newton steps are shrunk smoothly, ``step / sqrt(1 + |step|^2 / MAX^2)``, to at most this."""
+"""Gauss-Newton steps are shrunk smoothly, ``step / sqrt(1 + |step|^2 / MAX^2)``, to at most this
+(one prior standard deviation)."""
 DEFAULT_AVERAGE_DECAY = 0.999
 """Per-step decay of the parameter average that is validated and kept (a horizon of about
 1 / (1 - decay) = 1000 steps)."""
@@ -142,6 +135,30 @@ def _check_latent_dim(latent_dim: object, ambient_dim: int | None = None, allow_
     return int(latent_dim)
 
 
+def _normal_frames(normal_projector: torch.Tensor, reference: torch.Tensor) -> torch.Tensor:
+    """Orthonormal normal frames (N, d, l) for l >= 2, as
+    :func:`~learned_constraints.constraint.compiled_vae.normal_frame` computes one: the polar factor
+    of P A, or of the columns of P at its l largest diagonal entries where P A is rank-deficient.
+
+    Args:
+        normal_projector: P, shape (N, d, d).
+        reference: The reference normals A, shape (d, l).
+    """
+    l = reference.shape[1]
+    columns = normal_projector @ reference
+    eigenvalues = torch.linalg.eigvalsh(columns.transpose(1, 2) @ columns)
+    deficient = ~(eigenvalues[:, 0] > FRAME_RANK_TOLERANCE)
+    if deficient.any():
+        axes = torch.argsort(-torch.diagonal(normal_projector[deficient], dim1=1, dim2=2), dim=1, stable=True)[:, :l]
+        columns = columns.clone()
+        columns[deficient] = torch.gather(
+            normal_projector[deficient], 2, axes[:, None, :].expand(-1, normal_projector.shape[1], -1)
+        )
+    eigenvalues, eigenvectors = torch.linalg.eigh(columns.transpose(1, 2) @ columns)
+    inverse_root = torch.diag_embed(1.0 / torch.sqrt(eigenvalues.clamp_min(1e-300)))
+    return columns @ (eigenvectors @ inverse_root @ eigenvectors.transpose(1, 2))
+
+
 class VAE(LearnedManifold):
     """Variational autoencoder whose decoded manifold is an equality constraint of co-dimension d - m.
 
@@ -151,35 +168,36 @@ class VAE(LearnedManifold):
     **The constraint.** Let D(z) be the decoder in the original coordinates, J(z) = dD/dz (d, m)
     and E(q) the encoder mean. For a configuration q:
 
-    1. Foot point z*(q): Gauss-Newton on ||q - D(z)||^2 from z = E(q), with steps
-       s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to ``s / sqrt(1 + |s|^2)`` (at most
-       one prior standard deviation) and, unless shorter than 1e-6, halved (up to 8 times) until
-       they reduce ||q - D(z)||
-       and stay in the ball ``|z| <= sqrt(m) + 4`` (the decoded manifold is D of that ball: far from
-       the data the closest point would otherwise drift to infinity along a saturated decoder);
-       it stops when ``|s| <= 1e-11``, when no halving helps, or after ``refinement_steps`` steps.
-       Its fixed points satisfy the closest-point condition J^T r = 0; near the decoded manifold
-       it converges quadratically to the closest decoded point, so an imperfect encoder
-       (E(D(z)) != z) leaves no residual.
-    2. Residual r = q - D(z*), normal to the decoded manifold at D(z*).
-    3. Normal directions: P = I - J (J^T J)^{-1} J^T, the orthogonal projector onto the normal
-       space at D(z*), unique and smooth in z.
+    1. Latent point z_K(q): K = ``foot_steps`` Gauss-Newton steps on ||q - D(z)||^2 from
+       z_0 = E(q), each s = (J^T J + 1e-10 I)^{-1} J^T (q - D(z)) shrunk smoothly to
+       ``s / sqrt(1 + |s|^2)`` (at most one prior standard deviation). No stopping test and no
+       line search: a fixed computation, so h is one smooth function of q, and each call costs
+       one encoder pass and K + 1 decoder passes with their Jacobian.
+    2. Residual r = q - D(z_K).
+    3. An orthonormal normal frame N (d, l) at D(z_K), from P = I - J (J^T J)^{-1} J^T, the
+       orthogonal projector onto the normal space there:
 
        * l = 1: n = s P e_j / sqrt(P_jj), the unit normal oriented by the chart
          (s = sign det[J, P e_j]); it is the same vector for every column j, so choosing
-         j = argmax P_jj (for accuracy) keeps h smooth. h(q) = n^T r is the signed distance to
-         the decoded manifold (in its tubular neighbourhood), and dh/dq = n^T exactly.
-       * l > 1: a fixed reference normal basis A (d, l) (the normal space at D(0), stored), and
-         h(q) = A^T P r. On the manifold dh/dq = A^T P, full rank l wherever the normal space at
-         the foot point makes angles < 90 degrees with the reference one (no global smooth
-         orthonormal frame is available in closed form for l > 1).
+         j = argmax P_jj (for accuracy) keeps h smooth.
+       * l > 1: the orthonormal basis of the normal space nearest a fixed reference basis A
+         (d, l) (the normal space at D(0), stored): the polar factor of P A (the columns of P at
+         its l largest diagonal entries where P A is rank-deficient).
 
-    So h is smooth, zero exactly on the decoded manifold (up to the foot-point tolerance) and has
-    a full-rank Jacobian there. The Jacobian is torch autograd of ``_h_torch`` with z* held
-    constant (it is computed without gradient): by the closest-point condition the derivative
-    through z* vanishes for l = 1 (so the Jacobian is exactly n^T) and, for any l, on the
-    manifold; for l > 1 off the manifold it omits the term A^T (dP/dq) r, which is proportional to
-    the distance. :meth:`compiled_evaluator` computes the same value and Jacobian in numba.
+    and h(q) = N^T r, the normal part of the residual. The Jacobian is torch autograd of
+    ``_h_torch`` with z_K and N held constant (computed without gradient): dh/dq = N^T,
+    orthonormal rows, so a Newton step q - N h moves along the normal space only. The exact
+    Jacobian differs by terms proportional to the tangential part of r, small near the decoded
+    manifold, which only slow Newton from quadratic to fast linear convergence.
+
+    Where the foot point is exact (K large) the zero set of h is the decoded manifold and ``|h|`` the
+    distance to it. With K steps the zero set lies within about curvature x e_K^2 of it, e_K the
+    remaining foot-point error: e_0 = ``|E(D(z)) - z|`` in ambient units (the encoder's round-trip
+    error), and each step squares it, roughly, near the manifold. Far from the data (where the
+    encoder's guess is poor) h may also vanish at points off the decoded manifold, so, as for
+    ECoMaNN, :meth:`near_data` keeps planners' goals near the training samples and
+    :meth:`retry_starts` restarts failed projections from the reconstruction D(E(q)).
+    :meth:`compiled_evaluator` computes the same value and Jacobian in numba.
 
     **Training and generation.** With ``decoder_variance="fixed"`` (the paper's) the loss is the
     mean squared error of the standardised reconstruction, averaged over the d dimensions, plus
@@ -217,7 +235,8 @@ class VAE(LearnedManifold):
         learning_rate: Adam step size (3e-3: 1e-3 sometimes stalls on a plateau with the
             paper's small networks).
         validation_fraction: Share of the data held out to select the best epoch.
-        refinement_steps: Most Gauss-Newton steps from the encoder mean to the foot point.
+        foot_steps: K, the Gauss-Newton steps from the encoder mean towards the foot point (see
+            above): each makes h more exact and its evaluation slower.
         seed: Seed of the initial weights, the split, the batches and the noise.
         progress: Show a tqdm bar on stderr while fitting.
         allow_full_latent: Accept latent_dim == d (a generator without a constraint).
@@ -247,7 +266,7 @@ class VAE(LearnedManifold):
         batch_size: int = 128,
         learning_rate: float = 3e-3,
         validation_fraction: float = 0.15,
-        refinement_steps: int = 50,
+        foot_steps: int = DEFAULT_FOOT_STEPS,
         seed: int = 0,
         progress: bool = True,
         allow_full_latent: bool = False,
@@ -267,7 +286,7 @@ class VAE(LearnedManifold):
         self.learning_rate = learning_rate
         self.lr_patience = lr_patience
         self.validation_fraction = validation_fraction
-        self.refinement_steps = refinement_steps
+        self.foot_steps = foot_steps
         self.seed = seed
         self.progress = progress
         self.allow_full_latent = allow_full_latent
@@ -404,8 +423,9 @@ class VAE(LearnedManifold):
         """
         _check_latent_dim(self.latent_dim)
         options = self._training_options()
-        if not isinstance(self.refinement_steps, (int, np.integer)) or self.refinement_steps < 0:
-            raise InvalidOption(f"refinement_steps must be an integer >= 0, got {self.refinement_steps!r}.")
+        steps = self.foot_steps
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise InvalidOption(f"foot_steps must be an integer >= 0, got {steps!r}.")
         hidden = DEFAULT_HIDDEN_SIZES if self.hidden_sizes is None else tuple(self.hidden_sizes)
         if not all(isinstance(width, (int, np.integer)) and width >= 1 for width in hidden):
             raise InvalidOption(f"hidden_sizes must be positive integers, got {self.hidden_sizes!r}.")
@@ -422,6 +442,7 @@ class VAE(LearnedManifold):
             steps_per_epoch = -(-round(len(X) * (1.0 - options.validation_fraction)) // options.batch_size)
             options = replace(options, epochs=max(DEFAULT_EPOCHS, -(-MIN_STEPS // max(steps_per_epoch, 1))))
         self._compiled_evaluator = None
+        self._planning = None
         self.ambient_dim_ = d
         self.codim_ = d - m
         self._set_domain(X)
@@ -446,6 +467,7 @@ class VAE(LearnedManifold):
             else None
         )
         self.data_hash_ = data_hash(X)
+        self.samples_ = X.copy()
         self.reference_normals_ = self._normal_basis_at_origin() if self.codim_ > 1 else np.zeros((d, 0))
         self.latent_mixture_ = None
         if self.latent_prior == "mixture":
@@ -575,59 +597,66 @@ class VAE(LearnedManifold):
         return torch.from_numpy(self.mean_) + scale * output, scale[None, :, None] * tangent
 
     def _foot_latent(self, Q: torch.Tensor) -> torch.Tensor:
-        """Latent z* of the closest decoded point; (N, d) -> (N, m). See the class docstring."""
+        """z_K, the latent point after ``foot_steps`` Gauss-Newton steps from E(q); (N, d) -> (N, m),
+        without gradient. See the class docstring."""
         identity = torch.eye(self.latent_dim, dtype=Q.dtype)
-        radius = latent_radius(self.latent_dim)
         with torch.no_grad():
             latent = self._encode_torch(Q)
-            distance = torch.linalg.norm(Q - self._decode_torch(latent), dim=1)
-            active = torch.arange(Q.shape[0])
-            for _ in range(int(self.refinement_steps)):
-                if active.numel() == 0:
-                    break
-                decoded, jacobian = self._decode_with_jacobian(latent[active])
+            for _ in range(int(self.foot_steps)):
+                decoded, jacobian = self._decode_with_jacobian(latent)
                 gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * identity
-                gradient = jacobian.transpose(1, 2) @ (Q[active] - decoded)[:, :, None]
+                gradient = jacobian.transpose(1, 2) @ (Q - decoded)[:, :, None]
                 step = torch.linalg.solve(gram, gradient)[:, :, 0]
                 size = torch.linalg.norm(step, dim=1)
-                step = step / torch.sqrt(1.0 + (size / MAX_LATENT_STEP) ** 2)[:, None]
-                moving = size > FOOT_TOLERANCE
-                active, step = active[moving], step[moving]
-                pending = torch.ones(active.numel(), dtype=torch.bool)
-                for _ in range(FOOT_HALVINGS + 1):
-                    rows = active[pending]
-                    trial = latent[rows] + step[pending]
-                    trial_distance = torch.linalg.norm(Q[rows] - self._decode_torch(trial), dim=1)
-                    better = (trial_distance < distance[rows]) | (size[moving][pending] <= FOOT_SMALL_STEP)
-                    better &= torch.linalg.norm(trial, dim=1) <= radius
-                    latent[rows[better]] = trial[better]
-                    distance[rows[better]] = trial_distance[better]
-                    still = torch.nonzero(pending)[:, 0][~better]
-                    pending[:] = False
-                    pending[still] = True
-                    step[still] *= 0.5
-                    if not pending.any():
-                        break
-                active = active[~pending]  # a point whose step cannot reduce the distance stops
+                latent = latent + step / torch.sqrt(1.0 + (size / MAX_LATENT_STEP) ** 2)[:, None]
         return latent
 
     def _h_torch(self, Q: torch.Tensor) -> torch.Tensor:
-        decoded, jacobian = self._decode_with_jacobian(self._foot_latent(Q))  # constants in Q
-        residual = Q - decoded  # (N, d)
-        gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * torch.eye(self.latent_dim, dtype=Q.dtype)
-        tangent_part = jacobian @ torch.linalg.solve(gram, jacobian.transpose(1, 2))
-        normal_projector = torch.eye(Q.shape[1], dtype=Q.dtype) - tangent_part  # (N, d, d)
-        if self.codim_ == 1:
-            diagonal = torch.diagonal(normal_projector, dim1=1, dim2=2)
-            column = diagonal.argmax(dim=1)
-            rows = torch.arange(Q.shape[0])
-            normal = normal_projector[rows, :, column]  # (N, d) = P e_j
-            sign = torch.sign(torch.linalg.det(torch.cat([jacobian, normal[:, :, None]], dim=2)))
-            sign[sign == 0] = 1.0
-            normal = sign[:, None] * normal / torch.sqrt(diagonal[rows, column])[:, None]
-            return (normal * residual).sum(dim=1, keepdim=True)
-        reference = torch.from_numpy(self.reference_normals_)  # (d, l)
-        return (normal_projector @ residual[:, :, None])[:, :, 0] @ reference
+        with torch.no_grad():  # z_K and the frame are constants in Q
+            decoded, jacobian = self._decode_with_jacobian(self._foot_latent(Q))
+            gram = jacobian.transpose(1, 2) @ jacobian + GRAM_DAMPING * torch.eye(self.latent_dim, dtype=Q.dtype)
+            tangent_part = jacobian @ torch.linalg.solve(gram, jacobian.transpose(1, 2))
+            normal_projector = torch.eye(Q.shape[1], dtype=Q.dtype) - tangent_part  # (N, d, d)
+            if self.codim_ == 1:
+                diagonal = torch.diagonal(normal_projector, dim1=1, dim2=2)
+                column = diagonal.argmax(dim=1)
+                rows = torch.arange(Q.shape[0])
+                normal = normal_projector[rows, :, column]  # (N, d) = P e_j
+                sign = torch.sign(torch.linalg.det(torch.cat([jacobian, normal[:, :, None]], dim=2)))
+                sign[sign == 0] = 1.0
+                frame = (sign[:, None] * normal / torch.sqrt(diagonal[rows, column])[:, None])[:, :, None]
+            else:
+                frame = _normal_frames(normal_projector, torch.from_numpy(self.reference_normals_))
+        return ((Q - decoded)[:, None, :] @ frame)[:, 0, :]  # (N, l) = N^T r
+
+    # -- near the data (lc.LearnedConstraint's TrainingDataModel) ------------------------------
+    def retry_start(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`~learned_constraints.constraint.planning_model.PlanningVAE.retry_start`: the
+        reconstruction D(E(x)) of one start x (d,), unchecked, shape (d,)."""
+        return self._planning_view().retry_start(x)
+
+    def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
+        """:meth:`~learned_constraints.constraint.planning_model.PlanningVAE.retry_starts`: where a
+        failed projection from X (N, d) starts again, the reconstructions D(E(q)), shape (N, d)."""
+        return self._planning_view().retry_starts(self._points(X))
+
+    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
+        """:meth:`PlanningVAE.near_data <learned_constraints.constraint.planning_model.PlanningVAE.near_data>`:
+        whether each point of X (N, d) lies near the training samples, shape (N,) bool."""
+        return self._planning_view().near_data(self._points(X))
+
+    @property
+    def coverage(self) -> DataCoverage | None:
+        """Distances to the training samples ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`),
+        ``None`` for a model saved without them."""
+        self._check_fitted()
+        return self._planning_view().coverage
+
+    def _planning_view(self) -> PlanningVAE:
+        """This model as planning sees it, built once per fit."""
+        if getattr(self, "_planning", None) is None:
+            self._planning = PlanningVAE.from_estimator(self)
+        return self._planning
 
     # -- compiled evaluation --------------------------------------------------------------
     def compiled_evaluator(self):
@@ -647,14 +676,10 @@ class VAE(LearnedManifold):
                 mean=self.mean_,
                 scale=self.scale_,
                 latent_dim=self.latent_dim,
-                refinement_steps=int(self.refinement_steps),
+                foot_steps=int(self.foot_steps),
                 reference_normals=self.reference_normals_,
                 damping=GRAM_DAMPING,
                 max_step=MAX_LATENT_STEP,
-                tolerance=FOOT_TOLERANCE,
-                halvings=FOOT_HALVINGS,
-                small_step=FOOT_SMALL_STEP,
-                radius=latent_radius(self.latent_dim),
             )
         return self._compiled_evaluator
 
@@ -663,6 +688,9 @@ class VAE(LearnedManifold):
     def _params_from_json(cls, params: dict, fitted: dict) -> dict:
         """The constructor arguments of a checkpoint's ``params`` (JSON keeps ``hidden_sizes`` as a list)."""
         hidden_sizes = params.get("hidden_sizes")
+        # A model saved before foot_steps bounded an exact foot-point search by refinement_steps; it
+        # now takes the default number of steps.
+        params = {name: value for name, value in params.items() if name != "refinement_steps"}
         return {**params, "hidden_sizes": None if hidden_sizes is None else tuple(hidden_sizes)}
 
     @classmethod

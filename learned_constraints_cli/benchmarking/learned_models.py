@@ -21,12 +21,15 @@ from learned_constraints.data_files import data_hash
 from learned_constraints.ecomann.estimator import ECoMaNN
 from learned_constraints.exceptions import InvalidOption
 from learned_constraints.kinematic_features import KinematicFeatures
-from learned_constraints.vae.estimator import PRESETS, VAE
+from learned_constraints.vae.estimator import VAE
 from problems.datasets import generate_dataset, site_features
 from problems.registry import get_problem
 
 from .constraint_specs import LEARNED_KINDS
 from .registry import Scenario
+
+PLANNING_VAE_HIDDEN_SIZES = (64, 64, 64)
+"""The widths of the VAE a benchmark trains."""
 
 
 def _estimator(kind: str, q, scenario: Scenario, codim: int, progress: bool):
@@ -34,11 +37,15 @@ def _estimator(kind: str, q, scenario: Scenario, codim: int, progress: bool):
     if kind == "ecomann":
         features = site_features(scenario.dataset)
         return ECoMaNN(codim=codim, features=features, seed=scenario.training_seed, progress=progress)
-    latent_dim = q.shape[1] - codim
-    preset = PRESETS.get(scenario.dataset)
-    if preset is not None and preset.latent_dim == latent_dim:
-        return VAE.from_preset(scenario.dataset, seed=scenario.training_seed, progress=progress)
-    return VAE(latent_dim=latent_dim, seed=scenario.training_seed, progress=progress)
+    # Not the paper's presets: their small networks with a fixed decoder variance decode too far from
+    # the truth to plan on (the sphere preset a median 0.115 off). Narrower layers than the VAE's
+    # default (128, 128, 128): the constraint evaluates the encoder and two decoder passes per call.
+    return VAE(
+        latent_dim=q.shape[1] - codim,
+        hidden_sizes=PLANNING_VAE_HIDDEN_SIZES,
+        seed=scenario.training_seed,
+        progress=progress,
+    )
 
 
 def _settings_hash(estimator) -> str:

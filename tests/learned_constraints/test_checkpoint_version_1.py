@@ -78,7 +78,8 @@ def _version_1_vae(model) -> tuple[dict, dict]:
         "latent_dim": model.latent_dim,
         "hidden_sizes": [layer.out_features for layer in model.encoder_.layers[:-1]],
         **{name: getattr(model, name) for name in ("beta", "epochs", "batch_size", "learning_rate", "lr_patience")},
-        **{name: getattr(model, name) for name in ("validation_fraction", "refinement_steps", "seed")},
+        **{name: getattr(model, name) for name in ("validation_fraction", "seed")},
+        "refinement_steps": 50,  # version 1's bound on the foot-point search, which foot_steps replaced
         **{name: getattr(model, name) for name in ("allow_full_latent", "decoder_variance", "latent_prior")},
         **{name: getattr(model, name) for name in ("mixture_components", "round_trips", "average_decay")},
         "sample_in_box": model.sample_in_box,

@@ -9,6 +9,7 @@ import pytest
 import learned_constraints as lc
 from learned_constraints import CheckpointError
 from learned_constraints.constraint.planning_model import (
+    VAE_DEFAULT_FOOT_STEPS,
     VAE_EVALUATOR_CONSTANTS,
     PlanningECoMaNN,
     PlanningVAE,
@@ -79,14 +80,15 @@ def test_the_planning_model_gives_the_estimators_numbers(saved, name):
     light_projected, light_converged = light.project(X, tol=1e-8)
     np.testing.assert_array_equal(light_converged, converged)
     np.testing.assert_allclose(light_projected, projected, rtol=0, atol=projection_tolerance)
+    np.testing.assert_array_equal(light.near_data(X), estimator.near_data(X))
+    np.testing.assert_allclose(light.retry_starts(X), estimator.retry_starts(X), rtol=0, atol=1e-12)
+    far = X[:5] + 3.0  # pulled in (ECoMaNN) or reconstructed (the VAE), as the batch does it
+    one_by_one = np.array([light.retry_start(np.ascontiguousarray(x)) for x in far])
+    np.testing.assert_allclose(one_by_one, light.retry_starts(far), rtol=0, atol=1e-12)
+    assert not np.allclose(one_by_one, far)
+    assert not light.near_data(far).any()
     if name != "vae":
-        np.testing.assert_array_equal(light.near_data(X), estimator.near_data(X))
         np.testing.assert_array_equal(light.leaves_constants(X), estimator.leaves_constants(X))
-        np.testing.assert_allclose(light.retry_starts(X), estimator.retry_starts(X), rtol=0, atol=1e-12)
-        far = X[:5] + 3.0  # pulled in, as the batch pulls them
-        one_by_one = np.array([light.retry_start(np.ascontiguousarray(x)) for x in far])
-        np.testing.assert_allclose(one_by_one, light.retry_starts(far), rtol=0, atol=1e-12)
-        assert not np.allclose(one_by_one, far)
         for (weight, bias), (light_weight, light_bias) in zip(estimator.mlp_layers(), light.mlp_layers()):
             np.testing.assert_array_equal(light_weight, weight)
             np.testing.assert_array_equal(light_bias, bias)
@@ -111,14 +113,8 @@ def test_a_constraint_of_the_planning_model_equals_the_estimators(saved, name):
 
 
 def test_the_mirrored_constants_equal_the_estimators():
-    assert VAE_EVALUATOR_CONSTANTS == {
-        "damping": vae.GRAM_DAMPING,
-        "max_step": vae.MAX_LATENT_STEP,
-        "tolerance": vae.FOOT_TOLERANCE,
-        "halvings": vae.FOOT_HALVINGS,
-        "small_step": vae.FOOT_SMALL_STEP,
-    }
-    assert all(vae.latent_radius(m) == float(np.sqrt(m) + 4.0) for m in (1, 2, 5))
+    assert VAE_EVALUATOR_CONSTANTS == {"damping": vae.GRAM_DAMPING, "max_step": vae.MAX_LATENT_STEP}
+    assert VAE_DEFAULT_FOOT_STEPS == vae.DEFAULT_FOOT_STEPS == lc.VAE(latent_dim=2).foot_steps
 
 
 def test_a_file_that_is_not_a_model_is_refused_alike(tmp_path):

@@ -77,21 +77,36 @@ def test_fit_is_deterministic_by_seed():
 
 
 @pytest.mark.parametrize("model_name", ["sphere_vae", "surface_vae"])
-def test_h_is_zero_on_decoded_points(model_name, request):
+def test_each_foot_step_brings_h_closer_to_zero_on_decoded_points(model_name, request):
+    """h vanishes on the decoded manifold to second order in the foot-point error, which each
+    Gauss-Newton step shrinks: its largest |h| on decoded points falls tenfold or more per step."""
     model = request.getfixturevalue(model_name)
     decoded = model.reconstruct(model.sample(300, seed=1))  # points D(E(.)) on the decoded manifold
-    assert np.abs(model.h(decoded)).max() < 1e-7
-    # and the Jacobian has full rank l there
-    singular_values = np.linalg.svd(model.jacobian(decoded), compute_uv=False)
-    assert singular_values.min() > 1e-3
+    worst = []
+    for steps in (0, 1, 2):
+        stepped = copy.deepcopy(model)
+        stepped.foot_steps = steps
+        worst.append(np.abs(stepped.h(decoded)).max())
+    assert worst[1] < 0.1 * worst[0] and worst[2] < 0.1 * worst[1]
+    assert np.abs(model.h(decoded)).max() == worst[model.foot_steps] < 1e-3  # small fixtures: coarse encoders
+    # and the Jacobian has orthonormal rows there (rank l)
+    jacobians = model.jacobian(decoded)
+    gram = jacobians @ jacobians.transpose(0, 2, 1)
+    np.testing.assert_allclose(gram, np.broadcast_to(np.eye(model.codim), gram.shape), atol=1e-9)
 
 
 def test_h_is_a_distance_for_codim_one(sphere_vae):
+    """With the foot point found to rounding h is the signed distance to the decoded manifold; with
+    the default step h moves by the offset along its normal, to a percent."""
     decoded = sphere_vae.reconstruct(sphere_points(50, seed=4))
-    normals = sphere_vae.jacobian(decoded)[:, 0, :]
-    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
-    offset = decoded + 1e-3 * normals
-    np.testing.assert_allclose(sphere_vae.h(offset)[:, 0], 1e-3, rtol=1e-2)
+    exact = copy.deepcopy(sphere_vae)
+    exact.foot_steps = 20
+    for model, rtol in ((exact, 1e-6), (sphere_vae, 1e-2)):
+        normals = model.jacobian(decoded)[:, 0, :]
+        np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
+        moved = model.h(decoded + 1e-3 * normals)[:, 0] - model.h(decoded)[:, 0]
+        np.testing.assert_allclose(moved, 1e-3, rtol=rtol)
+    assert np.abs(exact.h(decoded)).max() < 1e-9
 
 
 def distance_to_decoded_manifold(model, q):
@@ -115,7 +130,7 @@ def test_project_converges_onto_the_decoded_manifold(model_name, data, request):
     assert converged.mean() >= 0.95
     assert np.linalg.norm(model.h(projected[converged]), axis=1).max() <= 1e-8
     for q in projected[converged][:8]:
-        assert distance_to_decoded_manifold(model, q) < 1e-6
+        assert distance_to_decoded_manifold(model, q) < 1e-4  # within curvature x (foot error)^2
 
 
 @pytest.mark.parametrize("model_name", ["sphere_vae", "surface_vae"])
@@ -194,7 +209,9 @@ def test_samples_keep_to_the_data_box_and_stay_decoded_points(sphere_vae):
     assert (~((drawn >= lower) & (drawn <= upper)).all(1)).mean() > 0.2
     inside = boxed.sample(4000, seed=3)
     assert inside.shape == (4000, 3) and ((inside >= lower) & (inside <= upper)).all()
-    assert np.abs(boxed.h(inside)).max() < 1e-6  # on the decoded manifold, as the free draws are
+    exact = copy.deepcopy(boxed)
+    exact.foot_steps = 20  # h with the foot point found to rounding: zero on the decoded manifold only
+    assert np.abs(exact.h(inside)).max() < 1e-6  # on the decoded manifold, as the free draws are
     np.testing.assert_array_equal(boxed.sample(50, seed=5), boxed.sample(50, seed=5))
     boxed.domain_ = (np.full(3, 5.0), np.full(3, 6.0))  # nothing decodes there
     with pytest.raises(lc.InvalidOption, match="fell inside the training data's box; set sample_in_box=False"):
@@ -295,7 +312,8 @@ def test_full_latent_model_generates_but_is_no_constraint():
     [
         ({"beta": -1.0}, "beta must be a finite number >= 0"),
         ({"epochs": 0}, "epochs must be an integer >= 1"),
-        ({"refinement_steps": -1}, "refinement_steps must be an integer >= 0"),
+        ({"foot_steps": -1}, "foot_steps must be an integer >= 0"),
+        ({"foot_steps": True}, "foot_steps must be an integer >= 0"),
         ({"hidden_sizes": (8, 0)}, "hidden_sizes must be positive integers"),
         ({"validation_fraction": 1.0}, r"validation_fraction must be in \[0, 1\)"),
         ({"decoder_variance": "free"}, "decoder_variance must be one of 'learned', 'fixed', got 'free'"),
