@@ -564,16 +564,15 @@ def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, Const
         InvalidData, DimensionMismatch: See :func:`check_mlp_layers`; with features, an MLP that
             does not take their n inputs.
     """
-    layers = check_mlp_layers(layers)
-    if features is not None and layers[0][0].shape[1] != features.n_features:
-        raise DimensionMismatch(
-            f"The MLP takes {layers[0][0].shape[1]} inputs, but there are {features.n_features} features."
-        )
+    network = mlp_arrays(layers)  # checks the layers
+    n_inputs, codim = network[0].shape[1], network[-1].shape[0]
+    if features is not None and n_inputs != features.n_features:
+        raise DimensionMismatch(f"The MLP takes {n_inputs} inputs, but there are {features.n_features} features.")
     evaluate, kernels = _kernels_of_source(_mlp_module_source(features))
-    arrays = mlp_arrays(layers) if features is None else [*features.chain_arrays().values(), *mlp_arrays(layers)]
-    ambient_dim = layers[0][0].shape[1] if features is None else features.ambient_dim
+    arrays = network if features is None else [*features.chain_arrays().values(), *network]
+    ambient_dim = n_inputs if features is None else features.ambient_dim
     floats, ints = pack_arrays(arrays)
-    return CompiledEvaluator(ambient_dim, layers[-1][0].shape[0], evaluate, floats, ints), kernels
+    return CompiledEvaluator(ambient_dim, codim, evaluate, floats, ints), kernels
 
 
 def _mlp_module_source(features=None) -> str:
