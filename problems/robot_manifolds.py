@@ -103,8 +103,8 @@ class RobotManifold(AnalyticManifold):
 
     @property
     def kernels(self) -> ConstraintKernels:
-        """The compiled OMPL callbacks of this constraint (loaded from numba's cache, or compiled on
-        a machine's first use), built once per process; they take the one-point cache and the
+        """The compiled OMPL callbacks of this constraint (imported from the kernel cache, or
+        compiled on a machine's first use), built once per process; they take the one-point cache and the
         packed arrays of this constraint's kinematic chains and parameters last."""
         if self._kernels is None:
             model, d = self.kinematics.model, self.ambient_dim

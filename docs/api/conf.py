@@ -28,10 +28,14 @@ napoleon_use_rtype = False
 html_theme = "alabaster"
 html_title = "learned-constraints API reference"
 
-EXTERNAL = ("numpy", "np", "npt", "numba", "torch", "ompl", "ob", "og", "mujoco", "scipy", "sklearn", "matplotlib")
+EXTERNAL = (
+    "numpy", "np", "npt", "numba", "llvmlite", "torch", "ompl", "ob", "og", "mujoco", "scipy", "sklearn", "matplotlib",
+)  # fmt: skip
 """Other projects' modules (and the names this project imports them as), whose objects have no page
 here."""
-STANDARD_LIBRARY = ("pathlib", "os", "collections", "typing", "dataclasses", "enum", "argparse", "concurrent", "io")
+STANDARD_LIBRARY = (
+    "pathlib", "os", "collections", "typing", "dataclasses", "enum", "argparse", "concurrent", "io", "types",
+)  # fmt: skip
 nitpick_ignore_regex = [(r"py:.*", rf"({'|'.join(EXTERNAL + STANDARD_LIBRARY)})(\..*)?")]
 
 

@@ -2,8 +2,9 @@
 
 :mod:`.learned_constraint` is the OMPL constraint, and :mod:`.fitted_model` the protocols of what it
 reads of a model; its numba kernels are in :mod:`.compiled_mlp` (tanh networks, on q or on site-pose
-features) and :mod:`.compiled_vae`; :mod:`.planning_model` reads a saved model for planning with numpy
-and numba only; :mod:`.affine` is the affine h that ECoMaNN fits first.
+features) and :mod:`.compiled_vae`, compiled ahead of time by :mod:`.ahead_of_time`;
+:mod:`.planning_model` reads a saved model for planning without torch; :mod:`.affine` is the affine h
+that ECoMaNN fits first.
 """
 
 from .learned_constraint import LearnedConstraint, constrained_state_space

@@ -16,11 +16,14 @@ as ``1 - 2 / (exp(2 z) + 1)``, cheaper than ``np.tanh`` in numba and the same to
 rounding), a tanh MLP of a robot's kinematic features (:func:`mlp_kernels` with ``features``), a
 function of the features known in closed form (:func:`feature_function_kernels`), or any jitted
 ``evaluate`` defined at the top level of a module (:func:`evaluator_kernels`, e.g. the VAE's).
-Each kind's kernels are written as a module to :func:`kernel_cache_folder` and compiled there with
-numba's ``cache=True``, so only the first process on a machine compiles them (see
-``tests/learned_constraints/test_compiled_mlp.py``); the module holds the digests of the code it
-calls (:func:`jitted_source_digests`), so that a change of that code compiles it afresh. The numba
-cache is this machine's own; a checkpoint never carries code.
+Each kind's kernels are written as a module to :func:`kernel_cache_folder` and compiled from it
+ahead of time into an extension module beside it (:mod:`.ahead_of_time`), so only the first process
+on a machine compiles them, and later processes call them without starting numba (see
+``tests/learned_constraints/test_compiled_mlp.py``). Without a C compiler they are numba's
+just-in-time kernels, from numba's cache beside the module. The module holds the digests of the code
+it calls (:func:`jitted_source_digests`), and its name numba's version and the CPU
+(:func:`~.ahead_of_time.build_key`), so that a change of either compiles it afresh. The cache is
+this machine's own; a checkpoint never carries code.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import importlib.util
 import inspect
 import os
 import sys
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,12 +42,14 @@ from types import CodeType
 import numba
 import numpy as np
 from filelock import FileLock
+from numba import types
 from numba.core.dispatcher import Dispatcher
 
 from ..atomic_files import atomic_write
 from ..exceptions import DimensionMismatch, InvalidData, InvalidOption
 from ..newton.point import project_point
 from ..newton.rule import MAX_HALVINGS, RIDGE
+from .ahead_of_time import build_extension, build_key, extension_path, import_extension
 from .packed_arrays import (
     float_cube,
     float_matrix,
@@ -231,19 +237,28 @@ def mlp_evaluate(x, h_out, J_out, floats, ints):
     mlp_layers_evaluate(x, h_out, J_out, floats, ints, 0)
 
 
+_STATE_IN = types.Array(types.float64, 1, "A", readonly=True)
+_STATE_INOUT = types.Array(types.float64, 1, "A")
+_CACHE_1D = types.Array(types.float64, 1, "C")
+_CACHE_2D = types.Array(types.float64, 2, "C")
+_FLOATS_IN = types.Array(types.float64, 1, "C", readonly=True)
+_INTS_IN = types.Array(types.int64, 1, "C", readonly=True)
+_CACHE_BUFFERS = (_CACHE_1D, _CACHE_1D, _CACHE_2D)
+
+KERNEL_SIGNATURES = {
+    "function": types.int64(_STATE_IN, types.Array(types.float64, 1, "A"), *_CACHE_BUFFERS, _FLOATS_IN, _INTS_IN),
+    "jacobian": types.int64(_STATE_IN, types.Array(types.float64, 2, "A"), *_CACHE_BUFFERS, _FLOATS_IN, _INTS_IN),
+    "project": types.int64(_STATE_INOUT, types.float64, types.int64, *_CACHE_BUFFERS, _FLOATS_IN, _INTS_IN),
+    "evaluate_many": types.int64(
+        types.Array(types.float64, 2, "C", readonly=True), _CACHE_2D, types.Array(types.float64, 3, "C"),
+        _FLOATS_IN, _INTS_IN,
+    ),
+}  # fmt: skip
+"""The one signature each kernel of :class:`ConstraintKernels` is compiled for: a state (or an output)
+may be any float64 view OMPL or numpy hands over; the cache buffers and packed arrays are C-contiguous."""
+_SIGNATURES = KERNEL_SIGNATURES.items()
+
 _KERNELS_SOURCE = """
-state_in = types.Array(types.float64, 1, "A", readonly=True)
-state_inout = types.Array(types.float64, 1, "A")
-out_1d = types.Array(types.float64, 1, "A")
-out_2d = types.Array(types.float64, 2, "A")
-cache_1d = types.Array(types.float64, 1, "C")
-cache_2d = types.Array(types.float64, 2, "C")
-points_in = types.Array(types.float64, 2, "C", readonly=True)
-points_out_3d = types.Array(types.float64, 3, "C")
-floats_in = types.Array(types.float64, 1, "C", readonly=True)
-ints_in = types.Array(types.int64, 1, "C", readonly=True)
-
-
 @numba.njit(cache=CACHE)
 def load(x, cache_x, cache_h, cache_J, floats, ints):
     same = True
@@ -267,7 +282,7 @@ def load(x, cache_x, cache_h, cache_J, floats, ints):
     return OK
 
 
-@numba.njit([types.int64(state_in, out_1d, cache_1d, cache_1d, cache_2d, floats_in, ints_in)], cache=CACHE)
+@numba.njit(cache=CACHE)
 def function(x, out, cache_x, cache_h, cache_J, floats, ints):
     if x.shape[0] != cache_x.shape[0] or out.shape[0] != cache_h.shape[0]:
         return WRONG_SHAPE
@@ -279,7 +294,7 @@ def function(x, out, cache_x, cache_h, cache_J, floats, ints):
     return OK
 
 
-@numba.njit([types.int64(state_in, out_2d, cache_1d, cache_1d, cache_2d, floats_in, ints_in)], cache=CACHE)
+@numba.njit(cache=CACHE)
 def jacobian(x, out, cache_x, cache_h, cache_J, floats, ints):
     d, l = cache_x.shape[0], cache_h.shape[0]
     if x.shape[0] != d or out.shape[0] != l or out.shape[1] != d:
@@ -293,10 +308,7 @@ def jacobian(x, out, cache_x, cache_h, cache_J, floats, ints):
     return OK
 
 
-@numba.njit(
-    [types.int64(state_inout, types.float64, types.int64, cache_1d, cache_1d, cache_2d, floats_in, ints_in)],
-    cache=CACHE,
-)
+@numba.njit(cache=CACHE)
 def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J, floats, ints):
     if x.shape[0] != cache_x.shape[0]:
         return WRONG_SHAPE
@@ -311,7 +323,7 @@ def project(x, tolerance, max_iterations, cache_x, cache_h, cache_J, floats, int
     return OK if converged else NOT_CONVERGED
 
 
-@numba.njit([types.int64(points_in, cache_2d, points_out_3d, floats_in, ints_in)], cache=CACHE)
+@numba.njit(cache=CACHE)
 def evaluate_many(X, H, J, floats, ints):
     d, l = X.shape[1], H.shape[1]
     x = np.empty(d)
@@ -406,7 +418,6 @@ def _module_header(callees: list[Dispatcher]) -> list[str]:
         '"""Generated by learned_constraints.constraint.compiled_mlp: one kind of OMPL kernels. Safe to delete."""',
         "import numba",
         "import numpy as np",
-        "from numba import types",
         "",
         *(f"from {callee.py_func.__module__} import {callee.py_func.__name__}" for callee in callees),
         "# numba's cache of this module does not notice changes to the code it calls; these digests do.",
@@ -490,20 +501,23 @@ def _kernels_of_source(source: str) -> tuple[Callable, ConstraintKernels]:
     return _loaded_kernels[source]
 
 
-def _kernels_of(namespace: dict) -> tuple[Callable, ConstraintKernels]:
-    kernels = ConstraintKernels(**{name: namespace[name] for name in ConstraintKernels.__dataclass_fields__})
-    return namespace["evaluate"], kernels
+def _jitted_kernels(namespace: dict, cache: bool) -> ConstraintKernels:
+    """The kernels of a generated module's namespace compiled by numba just in time, each for its one
+    signature (:data:`KERNEL_SIGNATURES`), with numba's disk cache or without."""
+    jitted = {name: numba.njit([signature], cache=cache)(namespace[name].py_func) for name, signature in _SIGNATURES}
+    return ConstraintKernels(**jitted)
 
 
 def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
-    """Import a generated kernel module from the cache folder, writing it first if missing.
+    """``(evaluate, kernels)`` of a generated kernel module in the cache folder, the kernels from its
+    extension module (:mod:`.ahead_of_time`), writing and building them first where missing.
 
-    numba caches the compiled code beside the module, so only the first process that meets this
-    kind of constraint compiles it; a process that meets it while another compiles it waits for
-    that one (a file lock) and loads the result. Where the folder cannot be written, compiles in
-    memory instead.
+    Only the first process that meets a kind of constraint on a machine builds it; a process that
+    meets it while another builds it waits for that one (a file lock) and imports the result. Where
+    no extension can be built (no C compiler), the kernels are numba's just-in-time ones, from its
+    cache beside the module; where the folder cannot be written, they are compiled in memory.
     """
-    name = "lc_kernels_" + hashlib.sha256(source.encode()).hexdigest()[:32]
+    name = "lc_kernels_" + hashlib.sha256(f"{source}\n# {build_key()}".encode()).hexdigest()[:32]
     folder = kernel_cache_folder()
     path = folder / f"{name}.py"
     try:
@@ -519,13 +533,39 @@ def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
                     handle.write(source)
         except OSError:
             return _kernels_in_memory(source)
-        return _kernels_of(vars(_imported(name, path)))
+        module = _imported(name, path)  # cheap: its functions are compiled on first call only
+        return module.evaluate, _extension_kernels(f"{name}_aot", folder, module)
     finally:
         lock.release()
 
 
+def _extension_kernels(name: str, folder: Path, module) -> ConstraintKernels:
+    """The kernels of ``module`` from its extension module ``name`` in ``folder``, built if missing
+    (or unreadable); numba's just-in-time kernels, with a warning, where it cannot be built."""
+    path = extension_path(folder, name)
+    try:
+        extension = import_extension(name, path) if path.is_file() else None
+    except ImportError:  # a truncated or foreign file: build it again
+        extension = None
+    if extension is None:
+        exports = {kernel: (getattr(module, kernel).py_func, signature) for kernel, signature in _SIGNATURES}
+        try:
+            build_extension(name, folder, module, exports)
+        except Exception as error:  # noqa: BLE001 - numba, distutils and the C compiler raise many kinds
+            warnings.warn(
+                f"Could not compile the constraint kernels ahead of time ({type(error).__name__}: {error}); "
+                "they run through numba's dispatcher instead, the same code, but every process then spends "
+                "about a second starting numba. Install a C compiler (e.g. gcc) to build them.",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return _jitted_kernels(vars(module), cache=True)
+        extension = import_extension(name, path)
+    return ConstraintKernels(**{kernel: getattr(extension, kernel) for kernel in KERNEL_SIGNATURES})
+
+
 def _imported(name: str, path: Path):
-    """The kernel module ``name`` at ``path``, imported once per process (compiled or loaded by numba)."""
+    """The kernel module ``name`` at ``path``, imported once per process."""
     module = sys.modules.get(name)
     if module is None:
         spec = importlib.util.spec_from_file_location(name, path)
@@ -545,15 +585,15 @@ def _kernels_in_memory(source: str) -> tuple[Callable, ConstraintKernels]:
     namespace: dict = {}
     exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
                  "<constraint kernels>", "exec"), namespace)  # fmt: skip
-    return _kernels_of(namespace)
+    return namespace["evaluate"], _jitted_kernels(namespace, cache=False)
 
 
 def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, ConstraintKernels]:
     """Compiled evaluator and kernels of a tanh MLP.
 
     The kernels are those of every tanh MLP (of every robot's features, with ``features``):
-    compiled on a machine's first use, then loaded from numba's cache in
-    :func:`kernel_cache_folder`; the weights are the evaluator's ``floats`` and ``ints``.
+    compiled on a machine's first use, then imported from :func:`kernel_cache_folder`; the weights
+    are the evaluator's ``floats`` and ``ints``.
 
     Args:
         layers: The MLP (see :data:`Layers`).

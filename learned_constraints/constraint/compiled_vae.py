@@ -5,7 +5,7 @@ steps towards the foot point, normal part of the residual in an orthonormal norm
 plain loops, and returns the Jacobian that torch autograd gives for that function (the latent
 point and the frame held constant; see :class:`~learned_constraints.vae.estimator.VAE`). The
 weights are packed into two flat arrays (:mod:`learned_constraints.constraint.packed_arrays`), the
-arguments of :func:`vae_evaluate`, which is compiled once per machine (numba's cache), not per model.
+arguments of :func:`vae_evaluate`, whose kernels are compiled once per machine (:mod:`.compiled_mlp`), not per model.
 """
 
 from __future__ import annotations

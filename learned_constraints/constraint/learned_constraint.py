@@ -33,7 +33,6 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 
-import numba
 import numpy as np
 import numpy.typing as npt
 import ompl.base as ob
@@ -157,8 +156,9 @@ class LearnedConstraint(ob.Constraint):
       of every tanh MLP (of its kinematic features, if any) on its packed layers; an
       :class:`~learned_constraints.constraint.fitted_model.EvaluatorModel` (VAE) runs its own
       evaluator; any other model falls back to ``"autograd"`` with a warning. The kernels of a kind
-      are compiled on a machine's first use of it (seconds) and loaded from numba's cache after;
-      a new model compiles nothing (:mod:`~learned_constraints.constraint.compiled_mlp`).
+      are compiled ahead of time on a machine's first use of it (seconds) and imported as an
+      extension module after, without starting numba; a new model compiles nothing
+      (:mod:`~learned_constraints.constraint.compiled_mlp`).
     * ``"autograd"``: the model's torch ``value_and_jacobian`` (far slower per call;
       ``python -m benchmarks.constraint_speed`` measures both paths).
 
@@ -325,7 +325,7 @@ class LearnedConstraint(ob.Constraint):
         return status
 
     def _inside(self, x: np.ndarray) -> bool:
-        return _within_bounds(x, self._lower, self._upper)
+        return bool((self._lower <= x).all() and (x <= self._upper).all())
 
     def _raise(self, status: int, x, out) -> None:
         values = np.asarray(x, dtype=np.float64).ravel().tolist()
@@ -442,15 +442,6 @@ class LearnedConstraint(ob.Constraint):
             f"LearnedConstraint({type(self.model).__name__}, d={self.ambient_dim}, l={self.codim}, "
             f"evaluation={self.evaluation!r}, project_override={self.project_override})"
         )
-
-
-@numba.njit(cache=True, nogil=True)
-def _within_bounds(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> bool:
-    """Whether lower <= x <= upper, all shape (d,), for one OMPL state (a numpy reduction costs more)."""
-    for i in range(x.shape[0]):
-        if not lower[i] <= x[i] <= upper[i]:
-            return False
-    return True
 
 
 def constrained_state_space(

@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -253,13 +252,8 @@ class PlanningECoMaNN(_PlanningModel):
         return projected, converged
 
     def retry_start(self, x: np.ndarray) -> np.ndarray:
-        """:meth:`retry_starts` of one start x, a float64 array of shape (d,), unchecked (for OMPL's
-        per-state callbacks), shape (d,)."""
-        if self.coverage is None:
-            return x.copy()
-        out = np.empty_like(x)
-        _pull_toward_nearest_sample(x, self.samples_, RETRY_REACH_SHARE * self.output_scale_, out)
-        return out
+        """:meth:`retry_starts` of one start x (d,), shape (d,)."""
+        return self.retry_starts(np.asarray(x)[None])[0]
 
     def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
         """Where to project again from when a projection from X (N, d) failed or landed far from the data:
@@ -297,22 +291,6 @@ class PlanningECoMaNN(_PlanningModel):
             return np.zeros(len(points), dtype=bool)
         inputs = points if self.features_ is None else self.features_.value_and_jacobian(points)[0]
         return self.affine_fit_.off_constraint(inputs)
-
-
-@numba.njit(cache=True, nogil=True)
-def _pull_toward_nearest_sample(x: np.ndarray, samples: np.ndarray, reach: float, out: np.ndarray) -> None:
-    """out (d,) = s + min(1, reach / |x - s|) (x - s), s the row of samples (N, d) nearest x (d,)."""
-    nearest, best = 0, np.inf
-    for row in range(samples.shape[0]):
-        squared = 0.0
-        for column in range(samples.shape[1]):
-            offset = x[column] - samples[row, column]
-            squared += offset * offset
-        if squared < best:
-            nearest, best = row, squared
-    shrink = min(1.0, reach / max(np.sqrt(best), np.finfo(np.float64).tiny))
-    for column in range(samples.shape[1]):
-        out[column] = samples[nearest, column] + shrink * (x[column] - samples[nearest, column])
 
 
 @dataclass(frozen=True, eq=False, repr=False)

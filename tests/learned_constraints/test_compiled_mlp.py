@@ -180,42 +180,48 @@ def test_bad_layers_raise(layers, error, match):
 
 _CACHE_PROBE = """
 import sys
+import warnings
 import numpy as np
 from learned_constraints.constraint.compiled_mlp import mlp_kernels
 rng = np.random.default_rng(int(sys.argv[1]))
 width = int(sys.argv[2])
 layers = [(rng.standard_normal((width, 3)), rng.standard_normal(width)),
           (rng.standard_normal((1, width)), rng.standard_normal(1))]
-evaluator, kernels = mlp_kernels(layers)
-h, J = np.zeros(1), np.zeros((1, 3))
-evaluator.evaluate(np.array([0.1, 0.2, 0.3]), h, J, evaluator.floats, evaluator.ints)
-stats = [kernel.stats for kernel in (kernels.function, kernels.jacobian, kernels.project)]
-misses = sum(sum(s.cache_misses.values()) for s in stats)
-print(repr(float(h[0])), misses, sum(sum(s.cache_hits.values()) for s in stats))
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    evaluator, kernels = mlp_kernels(layers)
+x, h = np.array([0.1, 0.2, 0.3]), np.zeros(1)
+cache = np.full(3, np.nan), np.zeros(1), np.zeros((1, 3))
+assert kernels.function(x, h, *cache, evaluator.floats, evaluator.ints) == 0
+ahead_of_time = not hasattr(kernels.function, "py_func")  # an extension's function, not a dispatcher
+# numba imports its implementation library when it compiles, or loads compiled code from its cache
+started_numba = "numba.np.arraymath" in sys.modules
+print(repr(float(h[0])), ahead_of_time, started_numba, len(caught))
 """
 
 
-def _run_cache_probe(folder, seed=7, width=6) -> tuple[float, int, int]:
-    """h at one point of a random network, and the misses and hits of numba's cache of the kernels."""
-    environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(folder)}
+def _run_cache_probe(folder, seed=7, width=6, **environment) -> tuple[float, bool, bool, int]:
+    """h at one point of a random network; whether its kernels came from an extension module, whether
+    the process started numba's compiler, and how many warnings it saw."""
+    environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(folder), **environment}
     done = subprocess.run([sys.executable, "-c", _CACHE_PROBE, str(seed), str(width)], capture_output=True,
                           text=True, timeout=300, env=environment, check=True)  # fmt: skip
-    value, misses, hits = done.stdout.split()
-    return float(value), int(misses), int(hits)
+    value, ahead_of_time, started_numba, warned = done.stdout.split()
+    return float(value), ahead_of_time == "True", started_numba == "True", int(warned)
 
 
-def test_kernels_compiled_once_are_loaded_by_the_next_process_for_any_network(tmp_path):
-    first_value, first_misses, _ = _run_cache_probe(tmp_path)
-    second_value, second_misses, second_hits = _run_cache_probe(tmp_path)
-    assert first_misses == 3
-    assert (second_misses, second_hits) == (0, 3)
+def test_kernels_built_once_are_imported_by_the_next_process_for_any_network_without_starting_numba(tmp_path):
+    first_value, first_ahead, first_started, _ = _run_cache_probe(tmp_path)
+    second_value, second_ahead, second_started, _ = _run_cache_probe(tmp_path)
+    assert first_ahead and first_started  # built here
+    assert second_ahead and not second_started
     assert second_value == first_value
-    other_value, other_misses, other_hits = _run_cache_probe(tmp_path, seed=8, width=9)  # a new network
-    assert (other_misses, other_hits) == (0, 3)
+    other_value, other_ahead, other_started, _ = _run_cache_probe(tmp_path, seed=8, width=9)  # a new network
+    assert other_ahead and not other_started
     assert other_value != first_value
 
 
-def test_two_processes_meeting_new_kernels_at_once_compile_them_once(tmp_path):
+def test_two_processes_meeting_new_kernels_at_once_build_them_once(tmp_path):
     environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(tmp_path)}
     probes = [
         subprocess.Popen(
@@ -225,14 +231,21 @@ def test_two_processes_meeting_new_kernels_at_once_compile_them_once(tmp_path):
     ]
     outputs = [probe.communicate(timeout=300)[0].split() for probe in probes]
     assert [probe.returncode for probe in probes] == [0, 0]
-    assert sorted((int(misses), int(hits)) for _, misses, hits in outputs) == [(0, 3), (3, 0)]
+    assert [ahead_of_time for _, ahead_of_time, _, _ in outputs] == ["True", "True"]
+    assert sorted(started for _, _, started, _ in outputs) == ["False", "True"]
 
 
 def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path):
     blocker = tmp_path / "a file"
     blocker.write_text("not a folder")
-    value, misses, hits = _run_cache_probe(blocker / "cache")
-    assert np.isfinite(value) and hits == 0
+    value, ahead_of_time, _, _ = _run_cache_probe(blocker / "cache")
+    assert np.isfinite(value) and not ahead_of_time
+
+
+def test_without_a_c_compiler_the_kernels_run_through_numba_with_a_warning(tmp_path):
+    value, ahead_of_time, started_numba, warned = _run_cache_probe(tmp_path, CC=str(tmp_path / "no-compiler"))
+    assert (ahead_of_time, started_numba, warned) == (False, True, 1)
+    assert value == _run_cache_probe(tmp_path / "with compiler")[0]
 
 
 @pytest.fixture(scope="module")
