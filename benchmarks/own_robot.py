@@ -188,6 +188,13 @@ def _table(rows: list[dict], args: argparse.Namespace, record_s: float, train_s:
     if solved:
         lines += ["", f"{len(solved)} of {len(rows)} solved; median plan time "
                   f"{statistics.median(row['time_s'] for row in solved):.1f} s."]  # fmt: skip
+    unplotted = [row["wall_s"] - row["time_s"] for row in rows[1:]]
+    if unplotted:
+        lines[-1] += (
+            f" The whole command beyond its plan time (start-up, loading the robot and the model, writing the "
+            f"result), seeds 1 to {len(rows) - 1} (seed 0 also draws the picture): median "
+            f"{statistics.median(unplotted):.2f} s, at most {max(unplotted):.2f} s."
+        )
     return "\n".join(lines)
 
 

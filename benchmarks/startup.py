@@ -1,15 +1,18 @@
 """Start-up time of the command line and the planning packages, each in a fresh interpreter.
 
 Run: ``python -m benchmarks.startup [--repeats 5] [--kernels] [--write]``. For each case prints the
-median wall time of a fresh ``python -c`` that does it (interpreter start included) and whether torch
-was imported; ``--write`` also puts the table into ``docs/results.md``. The analytic cases should stay
+median wall time of a fresh ``python -c`` that does it (interpreter start included), whether torch
+was imported, and whether numba's compiler started (it imports its implementation library, about a
+second, whenever it compiles or loads cached code; the kernel cache's extension modules need neither);
+``--write`` also puts the table into ``docs/results.md``. The analytic cases should stay
 far below torch's own import time, and so should the planning load path of a learned model
 (``lc.load_for_planning`` and its ``LearnedConstraint``, with this machine's kernel cache, and with
 an empty one, as on a machine's first learned model), which the estimator's ``lc.load`` is timed
 against. The model is a small ECoMaNN trained here first. ``--kernels`` adds a table of the
 time to build a network's compiled kernels by its size: with an empty kernel cache (numba compiles
-the kernels every tanh MLP shares), then in the next process for the same network and for a new
-one of the same widths (numba loads the kernels; the new weights are only arguments).
+the kernels every tanh MLP shares ahead of time), then in the next process for the same network and
+for a new one of the same widths (the process imports the compiled kernels; the new weights are only
+arguments).
 """
 
 from __future__ import annotations
@@ -67,6 +70,9 @@ lc.ECoMaNN(epochs=1, mining_rounds=0, refinement_iterations=0, progress=False, s
 """
 """A small ECoMaNN of the unit sphere (the authors' widths, 3-36-24-18-10-1), saved to ``argv[1]``."""
 
+NUMBA_STARTED = "numba.np.arraymath"
+"""A module of numba's implementation library, imported when numba compiles or loads cached code."""
+
 MODEL_NOTE = "a small ECoMaNN of the unit sphere (3-36-24-18-10-1)"
 
 KERNEL_SIZES = ((), (32, 32), (64, 64, 64))
@@ -91,11 +97,13 @@ print(time.perf_counter() - started)
 
 def time_case(
     code: str, repeats: int, environment: dict | None = None, fresh_cache: bool = False
-) -> tuple[float, bool]:
-    """Median seconds of a fresh interpreter running ``code``, and whether it imported torch.
+) -> tuple[float, bool, bool]:
+    """Median seconds of a fresh interpreter running ``code``, whether it imported torch, and whether
+    it started numba's compiler.
 
     With ``fresh_cache`` every run gets an empty kernel cache folder of its own."""
-    probe = f"{code}\nimport sys\nsys.stderr.write(str('torch' in sys.modules))"
+    flags = f"{{'torch' in sys.modules}} {{'{NUMBA_STARTED}' in sys.modules}}"
+    probe = f'{code}\nimport sys\nsys.stderr.write(f"{flags}")'
     seconds = []
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as empty:
@@ -105,7 +113,8 @@ def time_case(
             started = time.perf_counter()
             done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, env=env)
             seconds.append(time.perf_counter() - started)
-    return statistics.median(seconds), done.stderr.strip().endswith("True")
+    imported_torch, started_numba = done.stderr.split()[-2:]
+    return statistics.median(seconds), imported_torch == "True", started_numba == "True"
 
 
 def kernel_build_seconds(sizes: tuple[int, ...], environment: dict, seed: int = 0) -> float:
@@ -122,13 +131,17 @@ def kernel_build_seconds(sizes: tuple[int, ...], environment: dict, seed: int = 
     return float(done.stdout.split()[-1])
 
 
+def _yes(flag: bool) -> str:
+    return "yes" if flag else "no"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5)
     add_write_options(parser)
     parser.add_argument("--kernels", action="store_true", help="also time building compiled kernels by network size")
     args = parser.parse_args(argv)
-    rows = ["| case | median wall time | torch imported |", "|---|---|---|"]
+    rows = ["| case | median wall time | torch imported | numba's compiler started |", "|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as folder:
         environment = dict(os.environ)  # the kernel cache of this machine, as a user's plan sees it
         model = Path(folder) / "sphere.npz"
@@ -137,13 +150,14 @@ def main(argv: list[str] | None = None) -> int:
         cases |= {name: (code.replace("MODEL", repr(str(model))), cold) for name, (code, cold) in MODEL_CASES.items()}
         time_case(cases[next(iter(MODEL_CASES))][0], 1, environment)  # the kernels, into the cache if not there yet
         for name, (code, cold) in cases.items():
-            seconds, imported_torch = time_case(code, args.repeats, environment, fresh_cache=cold)
-            print(f"{name:80s} {seconds:6.2f} s   torch imported: {imported_torch}", flush=True)
-            rows.append(f"| {name} | {seconds:.2f} s | {'yes' if imported_torch else 'no'} |")
+            seconds, imported_torch, started_numba = time_case(code, args.repeats, environment, fresh_cache=cold)
+            print(f"{name:80s} {seconds:6.2f} s   torch imported: {imported_torch}   numba started: "
+                  f"{started_numba}", flush=True)  # fmt: skip
+            rows.append(f"| {name} | {seconds:.2f} s | {_yes(imported_torch)} | {_yes(started_numba)} |")
         kernel_rows = []
         if args.kernels:
             kernel_rows = [
-                "| hidden widths (d = 7, l = 2) | empty cache: numba compiles | next process, the same network "
+                "| hidden widths (d = 7, l = 2) | empty cache: compiled ahead of time | next process, the same network "
                 "| next process, a new network |",
                 "|---|---|---|---|",
             ]

@@ -132,16 +132,17 @@ from planners import SequentialManifoldPlanner, SMPOptions, plan
 from problems import load_task
 
 result = plan(load_task(sys.argv[1]), SMPOptions(seed=1, project_endpoints=True))
-print(result.solved, "torch" in sys.modules, "sklearn" in sys.modules)
+# numba imports its implementation library when it compiles or loads its cached code
+print(result.solved, "torch" in sys.modules, "sklearn" in sys.modules, "numba.np.arraymath" in sys.modules)
 """
 
 
-def test_a_task_file_plans_without_torch_or_sklearn(folder):
-    done = subprocess.run(
-        [sys.executable, "-c", _PLAN_WITHOUT_TORCH, str(write_task(folder))], capture_output=True, text=True
-    )
+def test_a_task_file_plans_without_torch_or_sklearn_or_starting_numba(folder):
+    task = write_task(folder)
+    load_task(task)  # its kernels into the kernel cache, if this machine has not built them yet
+    done = subprocess.run([sys.executable, "-c", _PLAN_WITHOUT_TORCH, str(task)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[-1].split() == ["True", "False", "False"]
+    assert done.stdout.splitlines()[-1].split() == ["True", "False", "False", "False"]
 
 
 def test_a_goal_far_from_the_demonstrations_is_reported(folder):
