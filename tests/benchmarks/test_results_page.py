@@ -33,6 +33,10 @@ def test_the_startup_script_writes_its_table(tmp_path):
     text = page.read_text()
     assert "| learned-constraints --help |" in text and "| no |" in text  # the CLI starts without torch
     assert "| import learned_constraints; lc.ECoMaNN (torch) |" in text and "| yes |" in text
+    # planning with a learned model starts numba only to build the kernels, on a machine's first model
+    planning = r"\| lc.load_for_planning\(model\) \+ LearnedConstraint, "
+    assert re.search(planning + r"warm kernel cache \| [\d.]+ s \| no \| no \|", text)
+    assert re.search(planning + r"empty kernel cache .* \| no \| yes \|", text)
 
 
 def _write_in_small_form(module: str, *arguments: str, page: Path) -> str:

@@ -178,18 +178,22 @@ def test_bad_layers_raise(layers, error, match):
         mlp_kernels(layers)
 
 
-_CACHE_PROBE = """
+_PROBE_NETWORK = """
+import numpy as np
+def probe_network(seed, width):
+    rng = np.random.default_rng(seed)
+    return [(rng.standard_normal((width, 3)), rng.standard_normal(width)),
+            (rng.standard_normal((1, width)), rng.standard_normal(1))]
+"""
+_CACHE_PROBE = (
+    _PROBE_NETWORK
+    + """
 import sys
 import warnings
-import numpy as np
 from learned_constraints.constraint.compiled_mlp import mlp_kernels
-rng = np.random.default_rng(int(sys.argv[1]))
-width = int(sys.argv[2])
-layers = [(rng.standard_normal((width, 3)), rng.standard_normal(width)),
-          (rng.standard_normal((1, width)), rng.standard_normal(1))]
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
-    evaluator, kernels = mlp_kernels(layers)
+    evaluator, kernels = mlp_kernels(probe_network(int(sys.argv[1]), int(sys.argv[2])))
 x, h = np.array([0.1, 0.2, 0.3]), np.zeros(1)
 cache = np.full(3, np.nan), np.zeros(1), np.zeros((1, 3))
 assert kernels.function(x, h, *cache, evaluator.floats, evaluator.ints) == 0
@@ -198,54 +202,52 @@ ahead_of_time = not hasattr(kernels.function, "py_func")  # an extension's funct
 started_numba = "numba.np.arraymath" in sys.modules
 print(repr(float(h[0])), ahead_of_time, started_numba, len(caught))
 """
+)
 
 
-def _run_cache_probe(folder, seed=7, width=6, **environment) -> tuple[float, bool, bool, int]:
-    """h at one point of a random network; whether its kernels came from an extension module, whether
-    the process started numba's compiler, and how many warnings it saw."""
+def _probe(folder, seed=7, width=6, **environment) -> subprocess.Popen:
+    """A process printing h at one point of a random network; whether its kernels came from an
+    extension module, whether it started numba's compiler, and how many warnings it saw."""
     environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(folder), **environment}
-    done = subprocess.run([sys.executable, "-c", _CACHE_PROBE, str(seed), str(width)], capture_output=True,
-                          text=True, timeout=300, env=environment, check=True)  # fmt: skip
-    value, ahead_of_time, started_numba, warned = done.stdout.split()
+    command = [sys.executable, "-c", _CACHE_PROBE, str(seed), str(width)]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+
+
+def _outcome(probe: subprocess.Popen) -> tuple[float, bool, bool, int]:
+    output, errors = probe.communicate(timeout=300)
+    assert probe.returncode == 0, errors
+    value, ahead_of_time, started_numba, warned = output.split()
     return float(value), ahead_of_time == "True", started_numba == "True", int(warned)
 
 
-def test_kernels_built_once_are_imported_by_the_next_process_for_any_network_without_starting_numba(tmp_path):
-    first_value, first_ahead, first_started, _ = _run_cache_probe(tmp_path)
-    second_value, second_ahead, second_started, _ = _run_cache_probe(tmp_path)
-    assert first_ahead and first_started  # built here
-    assert second_ahead and not second_started
-    assert second_value == first_value
-    other_value, other_ahead, other_started, _ = _run_cache_probe(tmp_path, seed=8, width=9)  # a new network
-    assert other_ahead and not other_started
-    assert other_value != first_value
-
-
-def test_two_processes_meeting_new_kernels_at_once_build_them_once(tmp_path):
-    environment = {**os.environ, KERNEL_CACHE_VARIABLE: str(tmp_path)}
-    probes = [
-        subprocess.Popen(
-            [sys.executable, "-c", _CACHE_PROBE, str(seed), "6"], stdout=subprocess.PIPE, text=True, env=environment
-        )  # fmt: skip
-        for seed in (7, 8)
-    ]
-    outputs = [probe.communicate(timeout=300)[0].split() for probe in probes]
-    assert [probe.returncode for probe in probes] == [0, 0]
-    assert [ahead_of_time for _, ahead_of_time, _, _ in outputs] == ["True", "True"]
-    assert sorted(started for _, _, started, _ in outputs) == ["False", "True"]
+def test_kernels_are_built_once_and_imported_by_later_processes_for_any_network_without_starting_numba(tmp_path):
+    first, second = (_outcome(probe) for probe in [_probe(tmp_path, seed) for seed in (7, 8)])  # at once
+    assert first[1] and second[1]  # both call the extension's kernels
+    assert sorted([first[2], second[2]]) == [False, True]  # one built them, the other waited and imported
+    value, ahead_of_time, started_numba, _ = _outcome(_probe(tmp_path, seed=9, width=9))  # a new network
+    assert ahead_of_time and not started_numba
+    assert len({first[0], second[0], value}) == 3  # each network its own weights
+    again = _outcome(_probe(tmp_path))
+    assert again[0] == first[0] and not again[2]
 
 
 def test_an_unwritable_cache_folder_compiles_in_memory(tmp_path):
     blocker = tmp_path / "a file"
     blocker.write_text("not a folder")
-    value, ahead_of_time, _, _ = _run_cache_probe(blocker / "cache")
+    value, ahead_of_time, _, _ = _outcome(_probe(blocker / "cache"))
     assert np.isfinite(value) and not ahead_of_time
 
 
-def test_without_a_c_compiler_the_kernels_run_through_numba_with_a_warning(tmp_path):
-    value, ahead_of_time, started_numba, warned = _run_cache_probe(tmp_path, CC=str(tmp_path / "no-compiler"))
+def test_without_a_c_compiler_the_kernels_run_through_numba_with_a_warning_and_give_the_same_values(tmp_path):
+    value, ahead_of_time, started_numba, warned = _outcome(_probe(tmp_path, CC=str(tmp_path / "no-compiler")))
     assert (ahead_of_time, started_numba, warned) == (False, True, 1)
-    assert value == _run_cache_probe(tmp_path / "with compiler")[0]
+    namespace: dict = {}
+    exec(_PROBE_NETWORK, namespace)
+    evaluator, kernels = mlp_kernels(namespace["probe_network"](7, 6))  # this machine's extension
+    h = np.zeros(1)
+    cache = np.full(3, np.nan), np.zeros(1), np.zeros((1, 3))
+    assert kernels.function(np.array([0.1, 0.2, 0.3]), h, *cache, evaluator.floats, evaluator.ints) == OK
+    assert float(h[0]) == value
 
 
 @pytest.fixture(scope="module")
