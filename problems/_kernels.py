@@ -5,12 +5,16 @@ Each is ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))`` 
 entries). The robot constraints compile :func:`site_constraint`, which runs one of them by a code,
 into one-callback OMPL kernels
 (:func:`learned_constraints.constraint.compiled_mlp.feature_function_kernels`): one compile on a
-machine for all of them, where each function of its own would be compiled apart.
+machine for all of them, where each function of its own would be compiled apart. The robot
+constraints name it (:data:`problems.robot_manifolds.SITE_CONSTRAINT`) without importing this
+module: only compiling the kernels needs numba.
 """
 
 from __future__ import annotations
 
 import numba
+
+from .robot_manifolds import AT_POINT, ON_PLANE, UPRIGHT
 
 SITE = 12
 """Features per site: position (3), rotation row-major (9)."""
@@ -68,11 +72,6 @@ def handover(phi, parameters, h_out, dh_dphi):
         dh_dphi[i, i] = 1.0
         dh_dphi[i, SITE + i] = -1.0
     _upright(phi, 0, h_out, dh_dphi, 3, parameters[0])
-
-
-ON_PLANE, UPRIGHT, AT_POINT, HANDOVER = 0, 1, 2, 3
-"""The codes of :func:`on_plane`, :func:`upright`, :func:`at_point` and :func:`handover` in
-:func:`site_constraint`'s first parameter."""
 
 
 @numba.njit(cache=True)

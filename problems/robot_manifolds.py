@@ -21,8 +21,6 @@ The constraints (p: position of the site ``ee`` [m], z: its z-axis, a unit vecto
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import numpy.typing as npt
 
@@ -30,16 +28,22 @@ from learned_constraints.constraint.compiled_mlp import (
     NOT_CONVERGED,
     OK,
     ConstraintKernels,
+    JittedFunction,
     feature_function_kernels,
 )
 from learned_constraints.exceptions import DimensionMismatch, InvalidData, InvalidOption
 from learned_constraints.kinematic_features import KinematicFeatures
 from learned_constraints.newton import project_points
 
-from . import _kernels
 from .analytic.base import AnalyticManifold
 from .inequalities import Inequality
 from .robots import Kinematics, SiteKinematics, axis_jacobian
+
+SITE_CONSTRAINT = JittedFunction("problems._kernels", "site_constraint")
+"""The numba function of site poses every robot constraint compiles (``problems._kernels.site_constraint``)."""
+ON_PLANE, UPRIGHT, AT_POINT, HANDOVER = 0, 1, 2, 3
+"""The codes of ``on_plane``, ``upright``, ``at_point`` and ``handover`` (``problems._kernels``) in
+:data:`SITE_CONSTRAINT`'s first parameter."""
 
 POLE = 1e-9  # 1 + z_z below this counts as the downward pole, where h is set to (2 / POLE, 0)
 
@@ -97,7 +101,7 @@ class RobotManifold(AnalyticManifold):
     def _jacobians(self, kin: SiteKinematics) -> np.ndarray:
         raise NotImplementedError
 
-    def _feature_function(self) -> tuple[Callable, np.ndarray]:
+    def _feature_function(self) -> tuple[JittedFunction, np.ndarray]:
         """``(function, parameters)``: h as a function of the sites' poses (see :mod:`problems._kernels`)."""
         raise NotImplementedError
 
@@ -173,8 +177,8 @@ class EndEffectorOnPlane(RobotManifold):
         self.normal = normal / np.linalg.norm(normal)
         self.offset = float(offset)
 
-    def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.site_constraint, np.r_[_kernels.ON_PLANE, self.normal, self.offset]
+    def _feature_function(self) -> tuple[JittedFunction, np.ndarray]:
+        return SITE_CONSTRAINT, np.r_[ON_PLANE, self.normal, self.offset]
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return (kin.positions[:, 0] @ self.normal - self.offset)[:, None]
@@ -189,8 +193,8 @@ class EndEffectorUpright(RobotManifold):
     def __init__(self, kinematics: Kinematics) -> None:
         super().__init__(kinematics, 2, "ee-upright")
 
-    def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.site_constraint, np.array([_kernels.UPRIGHT, POLE])
+    def _feature_function(self) -> tuple[JittedFunction, np.ndarray]:
+        return SITE_CONSTRAINT, np.array([UPRIGHT, POLE])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return upright_residual(kin.rotations[:, 0, :, 2])
@@ -216,8 +220,8 @@ class EndEffectorAtPoint(RobotManifold):
         super().__init__(kinematics, 3, name)
         self.point = point
 
-    def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.site_constraint, np.r_[_kernels.AT_POINT, self.point]
+    def _feature_function(self) -> tuple[JittedFunction, np.ndarray]:
+        return SITE_CONSTRAINT, np.r_[AT_POINT, self.point]
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         return kin.positions[:, 0] - self.point
@@ -240,8 +244,8 @@ class Handover(RobotManifold):
             raise InvalidOption("Handover needs a Kinematics of the two sites ('ee', 'tray').")
         super().__init__(kinematics, 5, "handover")
 
-    def _feature_function(self) -> tuple[Callable, np.ndarray]:
-        return _kernels.site_constraint, np.array([_kernels.HANDOVER, POLE])
+    def _feature_function(self) -> tuple[JittedFunction, np.ndarray]:
+        return SITE_CONSTRAINT, np.array([HANDOVER, POLE])
 
     def _values(self, kin: SiteKinematics) -> np.ndarray:
         offset = kin.positions[:, 0] - kin.positions[:, 1]

@@ -1,4 +1,4 @@
-"""Numba-compiled constraint callbacks: h and its Jacobian at one point, Newton, batches.
+"""Compiled constraint callbacks: h and its Jacobian at one point, Newton, batches.
 
 OMPL calls a constraint about 10^5 times per solve, one point at a time, so the cost of a call is
 what matters (``benchmarks/constraint_speed.py`` measures it). A compiled constraint is a jitted
@@ -11,19 +11,19 @@ and ``jacobian`` with a one-point cache (OMPL's Newton always asks for J at the 
 :func:`learned_constraints.newton.point.project_point`), and ``evaluate_many`` for batches.
 
 The kernels are compiled once per kind of ``evaluate``, never per model, since the weights are
-arguments: a tanh MLP (:func:`mlp_evaluate`: forward, then reverse mode over the l outputs; tanh
-as ``1 - 2 / (exp(2 z) + 1)``, cheaper than ``np.tanh`` in numba and the same to float64
-rounding), a tanh MLP of a robot's kinematic features (:func:`mlp_kernels` with ``features``), a
-function of the features known in closed form (:func:`feature_function_kernels`), or any jitted
-``evaluate`` defined at the top level of a module (:func:`evaluator_kernels`, e.g. the VAE's).
-Each kind's kernels are written as a module to :func:`kernel_cache_folder` and compiled from it
-ahead of time into an extension module beside it (:mod:`.ahead_of_time`), so only the first process
-on a machine compiles them, and later processes call them without starting numba (see
-``tests/learned_constraints/test_compiled_mlp.py``). Without a C compiler they are numba's
-just-in-time kernels, from numba's cache beside the module. The module holds the digests of the code
-it calls (:func:`jitted_source_digests`), and its name numba's version and the CPU
-(:func:`~.ahead_of_time.build_key`), so that a change of either compiles it afresh. The cache is
-this machine's own; a checkpoint never carries code.
+arguments: a tanh MLP (:func:`~.mlp_evaluation.mlp_evaluate`), a tanh MLP of a robot's kinematic
+features (:func:`mlp_kernels` with ``features``), a function of the features known in closed form
+(:func:`feature_function_kernels`), or any jitted ``evaluate`` defined at the top level of a module
+(:func:`evaluator_kernels`, e.g. the VAE's). Each kind's kernels are written as a module to
+:func:`kernel_cache_folder` and compiled from it ahead of time into an extension module beside it
+(:mod:`.ahead_of_time`), so only the first process on a machine compiles them; later processes
+import them and call them without importing numba (see ``tests/learned_constraints/test_compiled_mlp.py``):
+this module names the jitted code a kernel module calls (:class:`JittedFunction`) instead of
+importing it. Without a C compiler the kernels are numba's just-in-time ones, from numba's cache
+beside the module. A kernel module's name holds the digests of the source of the code it calls
+(:data:`JITTED_CODE_DEPENDENCIES`), numba's version and the CPU (:func:`~.ahead_of_time.build_key`),
+so that a change of any compiles it afresh. The cache is this machine's own; a checkpoint never
+carries code.
 """
 
 from __future__ import annotations
@@ -38,28 +38,16 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import CodeType
+from typing import NamedTuple
 
-import numba
 import numpy as np
 from filelock import FileLock
-from numba import types
-from numba.core.dispatcher import Dispatcher
 
 from ..atomic_files import atomic_write
 from ..exceptions import DimensionMismatch, InvalidData, InvalidOption
-from ..newton.point import project_point
 from ..newton.rule import MAX_HALVINGS, RIDGE
 from .ahead_of_time import build_extension, build_key, extension_path, import_extension
-from .packed_arrays import (
-    float_cube,
-    float_matrix,
-    float_vector,
-    int_matrix,
-    int_vector,
-    pack_arrays,
-    slot_count,
-    slot_shape,
-)
+from .packed_arrays import pack_arrays
 
 OK = 0
 """Kernel status: success (``project``: converged)."""
@@ -77,24 +65,33 @@ Layers = Sequence[tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass(frozen=True)
-class CompiledEvaluator:
-    """A jitted constraint evaluator for one point, and the model it evaluates.
+class PackedModel:
+    """A model as the compiled kernels take it.
 
     Attributes:
         ambient_dim: d, the ambient dimension.
         codim: l, the number of constraints.
-        evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d), floats, ints)``
-            writing h(x) and dh/dx in place (C-contiguous float64 buffers) for the model in
-            ``floats`` and ``ints``; defined at the top level of a module.
         floats: The model's float64 array (:func:`~learned_constraints.constraint.packed_arrays.pack_arrays`).
         ints: The model's int64 array.
     """
 
     ambient_dim: int
     codim: int
-    evaluate: Callable
     floats: np.ndarray
     ints: np.ndarray
+
+
+@dataclass(frozen=True)
+class CompiledEvaluator(PackedModel):
+    """A jitted constraint evaluator for one point, and the model it evaluates.
+
+    Attributes:
+        evaluate: numba function ``evaluate(x (d,), h_out (l,), J_out (l, d), floats, ints)``
+            writing h(x) and dh/dx in place (C-contiguous float64 buffers) for the model in
+            ``floats`` and ``ints``; defined at the top level of a module.
+    """
+
+    evaluate: Callable
 
 
 @dataclass(frozen=True)
@@ -103,7 +100,7 @@ class ConstraintKernels:
 
     ``cache_x`` (d,), ``cache_h`` (l,) and ``cache_J`` (l, d) are the caller's C-contiguous
     buffers holding the last point evaluated, of the evaluator's d and l; fill ``cache_x`` with
-    NaN to start empty. ``floats`` and ``ints`` are the evaluator's (:class:`CompiledEvaluator`).
+    NaN to start empty. ``floats`` and ``ints`` are the model's (:class:`PackedModel`).
 
     Attributes:
         function: ``function(x (d,), out (l,), cache_x, cache_h, cache_J, floats, ints) -> status``.
@@ -116,12 +113,54 @@ class ConstraintKernels:
         evaluate_many: ``evaluate_many(X (N, d), H_out (N, l), J_out (N, l, d), floats, ints) -> row``:
             h and J at every row of X (C-contiguous float64), NaN rows where X has NaN or inf;
             returns -1, or the first row where the constraint itself gave NaN or inf (later rows unset).
+        within_bounds: ``within_bounds(x (d,), lower (d,), upper (d,)) -> 1 or 0``: whether
+            lower <= x <= upper (for one OMPL state, cheaper than numpy's reductions).
+        pull_toward_nearest_sample: ``pull_toward_nearest_sample(x (d,), samples (N, d), reach, out (d,))
+            -> row``: ``out = s + min(1, reach / ||x - s||) (x - s)`` for s the row of samples nearest x,
+            found by one scan (for one OMPL state, cheaper than a KD-tree query); returns its row.
     """
 
     function: Callable
     jacobian: Callable
     project: Callable
     evaluate_many: Callable
+    within_bounds: Callable
+    pull_toward_nearest_sample: Callable
+
+
+class JittedFunction(NamedTuple):
+    """A numba function defined at the top level of a module, by name: what a generated kernel module
+    imports, without this module importing it (or numba)."""
+
+    module: str
+    name: str
+
+
+PROJECT_POINT = JittedFunction("learned_constraints.newton.point", "project_point")
+MLP_EVALUATE = JittedFunction("learned_constraints.constraint.mlp_evaluation", "mlp_evaluate")
+MLP_LAYERS_EVALUATE = JittedFunction("learned_constraints.constraint.mlp_evaluation", "mlp_layers_evaluate")
+EVALUATE_POINT = JittedFunction("learned_constraints.compiled_kinematics", "evaluate_point")
+_VIEWS = [
+    JittedFunction("learned_constraints.constraint.packed_views", name)
+    for name in ("float_vector", "float_matrix", "float_cube", "int_vector", "int_matrix")
+]
+
+JITTED_CODE_DEPENDENCIES = {
+    "learned_constraints.newton.point": (),
+    "learned_constraints.constraint.packed_views": ("learned_constraints.constraint.packed_arrays",),
+    "learned_constraints.constraint.mlp_evaluation": (
+        "learned_constraints.constraint.packed_views", "learned_constraints.constraint.packed_arrays",
+    ),
+    "learned_constraints.compiled_kinematics": ("learned_constraints.kinematic_features",),
+    "problems._kernels": ("problems.robot_manifolds",),
+    "learned_constraints.constraint.compiled_vae": (
+        "learned_constraints.constraint.packed_views", "learned_constraints.constraint.packed_arrays",
+    ),
+}  # fmt: skip
+"""For each module of this project's jitted kernel code, the other modules whose source its compiled
+code depends on: the jitted functions it calls and the constants it reads (numba freezes both in).
+A kernel module's name holds the digests of all of them; ``tests/learned_constraints/test_compiled_mlp.py``
+checks the table against the jitted functions each module calls."""
 
 
 def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -160,7 +199,7 @@ def check_mlp_layers(layers: Layers) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def mlp_arrays(layers: Layers) -> list[np.ndarray]:
-    """The arrays :func:`mlp_layers_evaluate` reads, three slots per layer: W (out, in), its
+    """The arrays :func:`~.mlp_evaluation.mlp_layers_evaluate` reads, three slots per layer: W (out, in), its
     transpose (the forward pass reads a column of W as a row of W^T) and b (out,).
 
     Raises:
@@ -168,95 +207,6 @@ def mlp_arrays(layers: Layers) -> list[np.ndarray]:
     """
     return [array for weight, bias in check_mlp_layers(layers) for array in (weight, weight.T.copy(), bias)]
 
-
-MLP_FASTMATH = {"contract"}
-"""numba's ``fastmath`` flags of the MLP's evaluation: multiplies and adds may fuse (FMA), nothing
-else (no reassociation, NaN and inf kept), so h and J agree with the plain loops to float64
-rounding."""
-
-
-@numba.njit(cache=True, fastmath=MLP_FASTMATH)
-def mlp_layers_evaluate(x, h_out, J_out, floats, ints, first_slot):
-    """h and dh/dx at x of the tanh MLP whose layers are the slots from ``first_slot`` on, in the
-    layout of :func:`mlp_arrays`.
-
-    Every loop nest runs its innermost loop along a contiguous row, accumulating into a vector
-    (``z[i] += WT[j, i] * x[j]``) rather than into one sum: independent accumulators that the
-    compiler vectorises, where a single running sum is one chain of dependent additions. Reverse
-    mode runs for all l outputs at once: G = dh/d(input of layer k), shape (l, n_in)."""
-    n_layers = (slot_count(ints) - first_slot) // 3
-    width = x.shape[0]
-    for k in range(n_layers):
-        width = max(width, slot_shape(ints, first_slot + 3 * k)[0])
-    activations = np.empty((n_layers, width))
-    z = np.empty(width)
-    for k in range(n_layers):
-        transposed = float_matrix(floats, ints, first_slot + 3 * k + 1)
-        bias = float_vector(floats, ints, first_slot + 3 * k + 2)
-        n_in, n_out = transposed.shape
-        for i in range(n_out):
-            z[i] = bias[i]
-        for j in range(n_in):
-            v = x[j] if k == 0 else activations[k - 1, j]
-            for i in range(n_out):
-                z[i] += transposed[j, i] * v
-        if k == n_layers - 1:
-            for i in range(n_out):
-                h_out[i] = z[i]
-        else:
-            for i in range(n_out):
-                activations[k, i] = 1.0 - 2.0 / (np.exp(2.0 * z[i]) + 1.0)
-    codim = h_out.shape[0]
-    G = np.zeros((codim, width))
-    H = np.empty((codim, width))
-    for r in range(codim):
-        G[r, r] = 1.0
-    for k in range(n_layers - 1, -1, -1):
-        weight = float_matrix(floats, ints, first_slot + 3 * k)
-        n_out, n_in = weight.shape
-        for r in range(codim):
-            for j in range(n_in):
-                H[r, j] = 0.0
-            for i in range(n_out):
-                g = G[r, i]
-                for j in range(n_in):
-                    H[r, j] += g * weight[i, j]
-            if k > 0:
-                for j in range(n_in):
-                    a = activations[k - 1, j]
-                    H[r, j] *= 1.0 - a * a
-        G, H = H, G
-    for r in range(codim):
-        for j in range(x.shape[0]):
-            J_out[r, j] = G[r, j]
-
-
-@numba.njit(cache=True)
-def mlp_evaluate(x, h_out, J_out, floats, ints):
-    """``evaluate`` of a tanh MLP of x packed from :func:`mlp_arrays`."""
-    mlp_layers_evaluate(x, h_out, J_out, floats, ints, 0)
-
-
-_STATE_IN = types.Array(types.float64, 1, "A", readonly=True)
-_STATE_INOUT = types.Array(types.float64, 1, "A")
-_CACHE_1D = types.Array(types.float64, 1, "C")
-_CACHE_2D = types.Array(types.float64, 2, "C")
-_FLOATS_IN = types.Array(types.float64, 1, "C", readonly=True)
-_INTS_IN = types.Array(types.int64, 1, "C", readonly=True)
-_CACHE_BUFFERS = (_CACHE_1D, _CACHE_1D, _CACHE_2D)
-
-KERNEL_SIGNATURES = {
-    "function": types.int64(_STATE_IN, types.Array(types.float64, 1, "A"), *_CACHE_BUFFERS, _FLOATS_IN, _INTS_IN),
-    "jacobian": types.int64(_STATE_IN, types.Array(types.float64, 2, "A"), *_CACHE_BUFFERS, _FLOATS_IN, _INTS_IN),
-    "project": types.int64(_STATE_INOUT, types.float64, types.int64, *_CACHE_BUFFERS, _FLOATS_IN, _INTS_IN),
-    "evaluate_many": types.int64(
-        types.Array(types.float64, 2, "C", readonly=True), _CACHE_2D, types.Array(types.float64, 3, "C"),
-        _FLOATS_IN, _INTS_IN,
-    ),
-}  # fmt: skip
-"""The one signature each kernel of :class:`ConstraintKernels` is compiled for: a state (or an output)
-may be any float64 view OMPL or numpy hands over; the cache buffers and packed arrays are C-contiguous."""
-_SIGNATURES = KERNEL_SIGNATURES.items()
 
 _KERNELS_SOURCE = """
 @numba.njit(cache=CACHE)
@@ -343,11 +293,36 @@ def evaluate_many(X, H, J, floats, ints):
             if not np.isfinite(H[n, r]):
                 return n
     return -1
+
+
+@numba.njit(cache=CACHE)
+def within_bounds(x, lower, upper):
+    for i in range(x.shape[0]):
+        if not lower[i] <= x[i] <= upper[i]:
+            return 0
+    return 1
+
+
+@numba.njit(cache=CACHE)
+def pull_toward_nearest_sample(x, samples, reach, out):
+    nearest, best = 0, np.inf
+    for row in range(samples.shape[0]):
+        squared = 0.0
+        for column in range(samples.shape[1]):
+            offset = x[column] - samples[row, column]
+            squared += offset * offset
+        if squared < best:
+            nearest, best = row, squared
+    shrink = min(1.0, reach / max(np.sqrt(best), np.finfo(np.float64).tiny))
+    for column in range(samples.shape[1]):
+        out[column] = samples[nearest, column] + shrink * (x[column] - samples[nearest, column])
+    return nearest
 """
 """The callbacks around a one-point ``evaluate(x, h_out, J_out, floats, ints)`` (with ``load``,
 which evaluates unless x is the cached point; the Newton projection is
-:func:`~learned_constraints.newton.point.project_point`), written once and compiled in each
-generated kernel module (:func:`_kernel_module_source`), which defines ``evaluate``."""
+:func:`~learned_constraints.newton.point.project_point`), and the per-state checks of a learned
+constraint's projection (``within_bounds``, ``pull_toward_nearest_sample``), written once and
+compiled in each generated kernel module (:func:`_kernel_module_source`), which defines ``evaluate``."""
 
 _KERNEL_CONSTANTS = {
     "CACHE": True, "MAX_HALVINGS": MAX_HALVINGS, "RIDGE": RIDGE, "OK": OK, "NOT_CONVERGED": NOT_CONVERGED,
@@ -355,19 +330,40 @@ _KERNEL_CONSTANTS = {
 }  # fmt: skip
 """The constants a kernel module defines for :data:`_KERNELS_SOURCE`, written into its source."""
 
+_STATE_IN = 'Array(float64, 1, "A", readonly=True)'
+_CACHE_BUFFERS = 'Array(float64, 1, "C"), Array(float64, 1, "C"), Array(float64, 2, "C")'
+_PACKED = 'Array(float64, 1, "C", readonly=True), Array(int64, 1, "C", readonly=True)'
+KERNEL_SIGNATURES = {
+    "function": f'int64({_STATE_IN}, Array(float64, 1, "A"), {_CACHE_BUFFERS}, {_PACKED})',
+    "jacobian": f'int64({_STATE_IN}, Array(float64, 2, "A"), {_CACHE_BUFFERS}, {_PACKED})',
+    "project": f'int64(Array(float64, 1, "A"), float64, int64, {_CACHE_BUFFERS}, {_PACKED})',
+    "evaluate_many": (
+        f'int64(Array(float64, 2, "C", readonly=True), Array(float64, 2, "C"), Array(float64, 3, "C"), {_PACKED})'
+    ),
+    "within_bounds": f"int64({_STATE_IN}, {_STATE_IN}, {_STATE_IN})",
+    "pull_toward_nearest_sample": (
+        f'int64({_STATE_IN}, Array(float64, 2, "C", readonly=True), float64, Array(float64, 1, "A"))'
+    ),
+}
+"""The one numba signature each kernel of :class:`ConstraintKernels` is compiled for: a state (or an
+output) may be any float64 view OMPL or numpy hands over; the cache buffers and packed arrays are
+C-contiguous."""
+
 KERNEL_CACHE_VARIABLE = "LEARNED_CONSTRAINTS_CACHE"
 """Environment variable naming the folder of compiled kernels (default: ``~/.cache/learned-constraints``)."""
 
 
 def kernel_cache_folder() -> Path:
-    """Where generated kernel modules and numba's compiled code are kept (``$LEARNED_CONSTRAINTS_CACHE``)."""
+    """Where generated kernel modules and their compiled code are kept (``$LEARNED_CONSTRAINTS_CACHE``)."""
     configured = os.environ.get(KERNEL_CACHE_VARIABLE)
     return Path(configured) if configured else Path.home() / ".cache" / "learned-constraints"
 
 
-def _module_source(module_name: str) -> bytes:
-    """The source file of an imported module, as bytes."""
-    return Path(inspect.getsourcefile(sys.modules[module_name])).read_bytes()
+def _source_digest(module_name: str) -> str:
+    """SHA-256 of a module's source file, found without importing the module."""
+    module = sys.modules.get(module_name)
+    path = inspect.getsourcefile(module) if module is not None else importlib.util.find_spec(module_name).origin
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _global_names(code: CodeType) -> set[str]:
@@ -379,7 +375,7 @@ def _global_names(code: CodeType) -> set[str]:
     return names
 
 
-def jitted_source_digests(functions: Iterable[Dispatcher]) -> dict[str, str]:
+def jitted_source_digests(functions: Iterable) -> dict[str, str]:
     """SHA-256 of the source of every module whose jitted code ``functions`` run, by module name.
 
     Follows the jitted functions that each function calls by a global name, transitively. numba's
@@ -392,6 +388,8 @@ def jitted_source_digests(functions: Iterable[Dispatcher]) -> dict[str, str]:
     Returns:
         ``{module name: hex digest}``, sorted by module name.
     """
+    from numba.core.dispatcher import Dispatcher  # the functions are jitted: numba is imported already
+
     digests: dict[str, str] = {}
     pending, seen = list(functions), set()
     while pending:
@@ -399,36 +397,52 @@ def jitted_source_digests(functions: Iterable[Dispatcher]) -> dict[str, str]:
         if function in seen:
             continue
         seen.add(function)
-        if function.__module__ not in digests:
-            digests[function.__module__] = hashlib.sha256(_module_source(function.__module__)).hexdigest()
+        digests.setdefault(function.__module__, _source_digest(function.__module__))
         called = (function.__globals__.get(name) for name in _global_names(function.__code__))
         pending += [value for value in called if isinstance(value, Dispatcher)]
     return dict(sorted(digests.items()))
 
 
-def _module_header(callees: list[Dispatcher]) -> list[str]:
+def _code_digests(callees: Sequence[JittedFunction]) -> dict[str, str]:
+    """The digests of the source of the callees' modules and of what they depend on
+    (:data:`JITTED_CODE_DEPENDENCIES`), by module name; a module outside the table (a model's own
+    ``evaluate``) by :func:`jitted_source_digests`."""
+    digests: dict[str, str] = {}
+    for callee in callees:
+        if callee.module in JITTED_CODE_DEPENDENCIES:
+            for module in (callee.module, *JITTED_CODE_DEPENDENCIES[callee.module]):
+                digests.setdefault(module, _source_digest(module))
+        else:
+            digests |= jitted_source_digests([getattr(sys.modules[callee.module], callee.name)])
+    return dict(sorted(digests.items()))
+
+
+def _module_header(callees: Sequence[JittedFunction]) -> list[str]:
     """The first lines of a generated kernel module: its imports, and the digests of the code it calls.
 
     The module imports the jitted functions it calls from other modules and holds the digests of
-    their source (:func:`jitted_source_digests`), so that a change to that code gives a new module
-    (and numba compiles it afresh) instead of a stale cached kernel.
+    their source (:func:`_code_digests`), so that a change to that code gives a new module (and a
+    new compile) instead of a stale cached kernel.
     """
-    callees = [project_point, *callees]
+    callees = [PROJECT_POINT, *callees]
     return [
         '"""Generated by learned_constraints.constraint.compiled_mlp: one kind of OMPL kernels. Safe to delete."""',
         "import numba",
         "import numpy as np",
         "",
-        *(f"from {callee.py_func.__module__} import {callee.py_func.__name__}" for callee in callees),
+        *(f"from {callee.module} import {callee.name}" for callee in callees),
         "# numba's cache of this module does not notice changes to the code it calls; these digests do.",
-        *(f"# {module}: {digest}" for module, digest in jitted_source_digests(callees).items()),
+        *(f"# {module}: {digest}" for module, digest in _code_digests(callees).items()),
         "",
         *(f"{name} = {value!r}" for name, value in _KERNEL_CONSTANTS.items()),
     ]
 
 
-def _check_top_level(function: Dispatcher, what: str) -> None:
-    """A generated module imports ``function`` by its module and name: both must lead back to it."""
+def _top_level(function, what: str) -> JittedFunction:
+    """``function``, a jitted function, by its module and name; both must lead back to it, since a
+    generated module imports it from there."""
+    from numba.core.dispatcher import Dispatcher  # a jitted function was given: numba is imported already
+
     if not isinstance(function, Dispatcher):
         raise InvalidOption(f"The {what} must be a numba-jitted function (numba.njit), got {function!r}.")
     module, name = function.py_func.__module__, function.py_func.__name__
@@ -437,6 +451,7 @@ def _check_top_level(function: Dispatcher, what: str) -> None:
             f"The {what} {module}.{name} is not defined at the top level of an importable module: the "
             "compiled kernels import it from there. Define it at module level (not in a function or __main__)."
         )
+    return JittedFunction(module, name)
 
 
 _VIEW_CALLS = {
@@ -446,8 +461,7 @@ _VIEW_CALLS = {
     ("i", 1): "int_vector(ints, {slot})",
     ("i", 2): "int_matrix(ints, {slot})",
 }
-"""How generated code reads a slot, by dtype kind and dimensions (:mod:`.packed_arrays`)."""
-_VIEWS = [float_vector, float_matrix, float_cube, int_vector, int_matrix]
+"""How generated code reads a slot, by dtype kind and dimensions (:mod:`.packed_views`)."""
 
 
 def _view_call(array: np.ndarray, slot: int) -> str:
@@ -485,17 +499,17 @@ def _feature_evaluate_source(features, outer_call: str) -> list[str]:
     ]
 
 
-def _kernel_module_source(evaluate_lines: list[str], callees: list[Dispatcher]) -> str:
+def _kernel_module_source(evaluate_lines: list[str], callees: Sequence[JittedFunction]) -> str:
     """A self-contained module: the imports of ``callees``, ``evaluate`` and :data:`_KERNELS_SOURCE`."""
     return "\n".join(_module_header(callees) + ["", ""] + evaluate_lines) + "\n" + _KERNELS_SOURCE
 
 
-_loaded_kernels: dict[str, tuple[Callable, ConstraintKernels]] = {}
-"""The kernel modules of this process, by source: ``(evaluate, kernels)``."""
+_loaded_kernels: dict[str, ConstraintKernels] = {}
+"""The kernels of this process, by the source of their module."""
 
 
-def _kernels_of_source(source: str) -> tuple[Callable, ConstraintKernels]:
-    """``(evaluate, kernels)`` of a generated kernel module, compiled or loaded once per process."""
+def _kernels_of_source(source: str) -> ConstraintKernels:
+    """The kernels of a generated kernel module, built or imported once per process."""
     if source not in _loaded_kernels:
         _loaded_kernels[source] = _cached_kernels(source)
     return _loaded_kernels[source]
@@ -504,13 +518,18 @@ def _kernels_of_source(source: str) -> tuple[Callable, ConstraintKernels]:
 def _jitted_kernels(namespace: dict, cache: bool) -> ConstraintKernels:
     """The kernels of a generated module's namespace compiled by numba just in time, each for its one
     signature (:data:`KERNEL_SIGNATURES`), with numba's disk cache or without."""
+    import numba
+
     jitted = {name: numba.njit([signature], cache=cache)(namespace[name].py_func) for name, signature in _SIGNATURES}
     return ConstraintKernels(**jitted)
 
 
-def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
-    """``(evaluate, kernels)`` of a generated kernel module in the cache folder, the kernels from its
-    extension module (:mod:`.ahead_of_time`), writing and building them first where missing.
+_SIGNATURES = KERNEL_SIGNATURES.items()
+
+
+def _cached_kernels(source: str) -> ConstraintKernels:
+    """The kernels of a generated kernel module in the cache folder, from its extension module
+    (:mod:`.ahead_of_time`), writing the module and building the extension first where missing.
 
     Only the first process that meets a kind of constraint on a machine builds it; a process that
     meets it while another builds it waits for that one (a file lock) and imports the result. Where
@@ -527,6 +546,10 @@ def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
     except OSError:
         return _kernels_in_memory(source)
     try:
+        extension_name = f"{name}_aot"
+        extension = _built_extension(extension_name, folder)
+        if extension is not None:
+            return _extension_kernels(extension)
         try:
             if not path.is_file() or path.read_text() != source:
                 with atomic_write(path, "w") as handle:
@@ -534,23 +557,9 @@ def _cached_kernels(source: str) -> tuple[Callable, ConstraintKernels]:
         except OSError:
             return _kernels_in_memory(source)
         module = _imported(name, path)  # cheap: its functions are compiled on first call only
-        return module.evaluate, _extension_kernels(f"{name}_aot", folder, module)
-    finally:
-        lock.release()
-
-
-def _extension_kernels(name: str, folder: Path, module) -> ConstraintKernels:
-    """The kernels of ``module`` from its extension module ``name`` in ``folder``, built if missing
-    (or unreadable); numba's just-in-time kernels, with a warning, where it cannot be built."""
-    path = extension_path(folder, name)
-    try:
-        extension = import_extension(name, path) if path.is_file() else None
-    except ImportError:  # a truncated or foreign file: build it again
-        extension = None
-    if extension is None:
         exports = {kernel: (getattr(module, kernel).py_func, signature) for kernel, signature in _SIGNATURES}
         try:
-            build_extension(name, folder, module, exports)
+            build_extension(extension_name, folder, module, exports)
         except Exception as error:  # noqa: BLE001 - numba, distutils and the C compiler raise many kinds
             warnings.warn(
                 f"Could not compile the constraint kernels ahead of time ({type(error).__name__}: {error}); "
@@ -560,7 +569,24 @@ def _extension_kernels(name: str, folder: Path, module) -> ConstraintKernels:
                 stacklevel=2,
             )
             return _jitted_kernels(vars(module), cache=True)
-        extension = import_extension(name, path)
+        return _extension_kernels(import_extension(extension_name, extension_path(folder, extension_name)))
+    finally:
+        lock.release()
+
+
+def _built_extension(name: str, folder: Path):
+    """The extension module ``name`` in ``folder``, imported, or ``None`` where it is missing or
+    cannot be imported (a truncated or foreign file, built again)."""
+    path = extension_path(folder, name)
+    if not path.is_file():
+        return None
+    try:
+        return import_extension(name, path)
+    except ImportError:
+        return None
+
+
+def _extension_kernels(extension) -> ConstraintKernels:
     return ConstraintKernels(**{kernel: getattr(extension, kernel) for kernel in KERNEL_SIGNATURES})
 
 
@@ -580,20 +606,20 @@ def _imported(name: str, path: Path):
     return module
 
 
-def _kernels_in_memory(source: str) -> tuple[Callable, ConstraintKernels]:
+def _kernels_in_memory(source: str) -> ConstraintKernels:
     """The kernels of a generated module compiled in this process only (nothing cached)."""
     namespace: dict = {}
     exec(compile(source.replace("cache=True", "cache=False").replace("CACHE = True", "CACHE = False"),
                  "<constraint kernels>", "exec"), namespace)  # fmt: skip
-    return namespace["evaluate"], _jitted_kernels(namespace, cache=False)
+    return _jitted_kernels(namespace, cache=False)
 
 
-def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    """Compiled evaluator and kernels of a tanh MLP.
+def mlp_kernels(layers: Layers, features=None) -> tuple[PackedModel, ConstraintKernels]:
+    """The packed model and the kernels of a tanh MLP.
 
     The kernels are those of every tanh MLP (of every robot's features, with ``features``):
     compiled on a machine's first use, then imported from :func:`kernel_cache_folder`; the weights
-    are the evaluator's ``floats`` and ``ints``.
+    are the packed model's ``floats`` and ``ints``.
 
     Args:
         layers: The MLP (see :data:`Layers`).
@@ -608,54 +634,50 @@ def mlp_kernels(layers: Layers, features=None) -> tuple[CompiledEvaluator, Const
     n_inputs, codim = network[0].shape[1], network[-1].shape[0]
     if features is not None and n_inputs != features.n_features:
         raise DimensionMismatch(f"The MLP takes {n_inputs} inputs, but there are {features.n_features} features.")
-    evaluate, kernels = _kernels_of_source(_mlp_module_source(features))
+    kernels = _kernels_of_source(_mlp_module_source(features))
     arrays = network if features is None else [*features.chain_arrays().values(), *network]
     ambient_dim = n_inputs if features is None else features.ambient_dim
-    floats, ints = pack_arrays(arrays)
-    return CompiledEvaluator(ambient_dim, codim, evaluate, floats, ints), kernels
+    return PackedModel(ambient_dim, codim, *pack_arrays(arrays)), kernels
 
 
 def _mlp_module_source(features=None) -> str:
     """The kernel module of every tanh MLP of x, or with ``features`` of every MLP of phi(q)."""
     if features is None:
-        return _kernel_module_source(["evaluate = mlp_evaluate"], [mlp_evaluate])
+        return _kernel_module_source([f"evaluate = {MLP_EVALUATE.name}"], [MLP_EVALUATE])
     first_slot = len(features.chain_arrays())
-    outer_call = f"mlp_layers_evaluate(phi, h_out, outer_jacobian, floats, ints, {first_slot})"
-    return _feature_module_source(features, outer_call, mlp_layers_evaluate)
+    outer_call = f"{MLP_LAYERS_EVALUATE.name}(phi, h_out, outer_jacobian, floats, ints, {first_slot})"
+    return _feature_module_source(features, outer_call, MLP_LAYERS_EVALUATE)
 
 
 def feature_function_kernels(
-    function: Dispatcher, parameters: np.ndarray, features, codim: int
-) -> tuple[CompiledEvaluator, ConstraintKernels]:
-    """Compiled evaluator and kernels of h(q) = function(phi(q), parameters), a constraint known in
-    closed form on kinematic features (e.g. an end effector on a plane): the same one-callback
+    function: JittedFunction, parameters: np.ndarray, features, codim: int
+) -> tuple[PackedModel, ConstraintKernels]:
+    """The packed model and the kernels of h(q) = function(phi(q), parameters), a constraint known
+    in closed form on kinematic features (e.g. an end effector on a plane): the same one-callback
     kernels as a learned network's, compiled once per ``function`` (see :func:`mlp_kernels`).
 
     Args:
-        function: A numba-jitted function defined at the top level of a module, called as
+        function: A numba function defined at the top level of a module, by name, called as
             ``function(phi (n,), parameters (p,), h_out (l,), dh_dphi_out (l, n))``; it writes h and
-            dh/dphi in place.
+            dh/dphi in place. Its module is imported only to compile the kernels, and should be
+            listed in :data:`JITTED_CODE_DEPENDENCIES` (or it is imported to find its digests).
         parameters: Its constants, shape (p,).
         features: The :class:`~learned_constraints.kinematic_features.KinematicFeatures` phi.
         codim: l, the number of constraints.
-
-    Raises:
-        InvalidOption: ``function`` is not a jitted function at the top level of a module.
     """
-    _check_top_level(function, "feature function")
     parameters = np.ascontiguousarray(parameters, dtype=np.float64).reshape(-1)
     slot = len(features.chain_arrays())
-    outer_call = f"{function.py_func.__name__}(phi, float_vector(floats, ints, {slot}), h_out, outer_jacobian)"
-    evaluate, kernels = _kernels_of_source(_feature_module_source(features, outer_call, function))
-    floats, ints = pack_arrays([*features.chain_arrays().values(), parameters])
-    return CompiledEvaluator(features.ambient_dim, int(codim), evaluate, floats, ints), kernels
+    outer_call = f"{function.name}(phi, float_vector(floats, ints, {slot}), h_out, outer_jacobian)"
+    if function.module not in JITTED_CODE_DEPENDENCIES:
+        importlib.import_module(function.module)
+    kernels = _kernels_of_source(_feature_module_source(features, outer_call, function))
+    packed = pack_arrays([*features.chain_arrays().values(), parameters])
+    return PackedModel(features.ambient_dim, int(codim), *packed), kernels
 
 
-def _feature_module_source(features, outer_call: str, outer: Dispatcher) -> str:
+def _feature_module_source(features, outer_call: str, outer: JittedFunction) -> str:
     """The kernel module of ``outer_call`` (which calls ``outer`` on the slots after the chains) of phi(q)."""
-    from ..kinematic_features import evaluate_point  # features given: the module is loaded already
-
-    return _kernel_module_source(_feature_evaluate_source(features, outer_call), [evaluate_point, outer, *_VIEWS])
+    return _kernel_module_source(_feature_evaluate_source(features, outer_call), [EVALUATE_POINT, outer, *_VIEWS])
 
 
 def evaluator_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
@@ -664,6 +686,5 @@ def evaluator_kernels(evaluator: CompiledEvaluator) -> ConstraintKernels:
     Raises:
         InvalidOption: ``evaluator.evaluate`` is not a jitted function at the top level of a module.
     """
-    _check_top_level(evaluator.evaluate, "evaluate function")
-    name = evaluator.evaluate.py_func.__name__
-    return _kernels_of_source(_kernel_module_source([f"evaluate = {name}"], [evaluator.evaluate]))[1]
+    evaluate = _top_level(evaluator.evaluate, "evaluate function")
+    return _kernels_of_source(_kernel_module_source([f"evaluate = {evaluate.name}"], [evaluate]))

@@ -16,7 +16,8 @@ import numba
 import numpy as np
 
 from .compiled_mlp import CompiledEvaluator
-from .packed_arrays import float_matrix, float_vector, int_matrix, int_vector, pack_arrays
+from .packed_arrays import pack_arrays
+from .packed_views import float_matrix, float_vector, int_matrix, int_vector
 
 Layers = Sequence[tuple[np.ndarray, np.ndarray]]
 
@@ -310,7 +311,7 @@ def build_vae_evaluator(
     arrays = [encoder_params, encoder_table, decoder_params, decoder_table, mean, scale, reference, counts, constants]
     floats, ints = pack_arrays(arrays)
     d = len(mean)
-    return CompiledEvaluator(d, d - int(latent_dim), vae_evaluate, floats, ints)
+    return CompiledEvaluator(d, d - int(latent_dim), floats, ints, evaluate=vae_evaluate)
 
 
 @numba.njit(cache=True, nogil=True)

@@ -79,6 +79,10 @@ class _AutogradKernels:
         cache_J[:, :] = jacobians[0]
         return OK
 
+    @staticmethod
+    def within_bounds(x, lower, upper) -> int:
+        return int((lower <= x).all() and (x <= upper).all())
+
     def function(self, x, out, cache_x, cache_h, cache_J, floats, ints) -> int:
         if out.shape != (self.codim,):
             return WRONG_SHAPE
@@ -247,7 +251,7 @@ class LearnedConstraint(ob.Constraint):
 
     @staticmethod
     def _compiled_kernels(model, ambient_dim: int, codim: int):
-        """``(evaluator, kernels)`` of the model, or ``None`` where it offers nothing to compile."""
+        """``(packed model, kernels)`` of the model, or ``None`` where it offers nothing to compile."""
         if isinstance(model, TanhMLPModel):
             evaluator, kernels = compiled_mlp.mlp_kernels(model.mlp_layers(), mlp_features(model))
             source = f"{type(model).__name__}.mlp_layers()"
@@ -325,7 +329,7 @@ class LearnedConstraint(ob.Constraint):
         return status
 
     def _inside(self, x: np.ndarray) -> bool:
-        return bool((self._lower <= x).all() and (x <= self._upper).all())
+        return bool(self._kernels.within_bounds(x, self._lower, self._upper))
 
     def _raise(self, status: int, x, out) -> None:
         values = np.asarray(x, dtype=np.float64).ravel().tolist()

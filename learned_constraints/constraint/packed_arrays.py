@@ -9,18 +9,19 @@ of a dozen arrays would cost more than the network it describes.
 Layout: ``ints`` starts with the slot count n, then 4 entries per slot (offset, and the shape padded
 with 1 to three dimensions), then the data of the integer slots; ``floats`` holds the data of the
 float slots. A slot's offset is into ``floats`` or ``ints`` by its dtype, which the reader knows.
+Jitted code reads the slots with :mod:`.packed_views`; this module needs numpy only, so that planning
+can pack a model without importing numba.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numba
 import numpy as np
 
 from ..exceptions import InvalidData
 
-_HEADER = 4
+SLOT_HEADER = 4
 """Entries per slot in the header: offset, three sizes."""
 
 
@@ -36,7 +37,7 @@ def pack_arrays(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     arrays = [np.asarray(array) for array in arrays]
     header = [len(arrays)]
     float_chunks, int_chunks = [], []
-    float_size, int_size = 0, 1 + _HEADER * len(arrays)
+    float_size, int_size = 0, 1 + SLOT_HEADER * len(arrays)
     for index, array in enumerate(arrays):
         if array.ndim > 3:
             raise InvalidData(f"Slot {index}: arrays of at most 3 dimensions can be packed, got shape {array.shape}.")
@@ -58,54 +59,4 @@ def pack_arrays(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return floats, ints
 
 
-@numba.njit(cache=True)
-def slot_count(ints):
-    """The number of slots."""
-    return ints[0]
-
-
-@numba.njit(cache=True)
-def slot_shape(ints, slot):
-    """``(n0, n1, n2)``: the slot's shape padded with 1 to three dimensions."""
-    start = 1 + _HEADER * slot
-    return ints[start + 1], ints[start + 2], ints[start + 3]
-
-
-@numba.njit(cache=True)
-def float_vector(floats, ints, slot):
-    """A 1-D float slot, as a view (n0,)."""
-    start = 1 + _HEADER * slot
-    offset = ints[start]
-    return floats[offset : offset + ints[start + 1]]
-
-
-@numba.njit(cache=True)
-def float_matrix(floats, ints, slot):
-    """A 2-D float slot, as a view (n0, n1)."""
-    start = 1 + _HEADER * slot
-    offset, rows, columns = ints[start], ints[start + 1], ints[start + 2]
-    return floats[offset : offset + rows * columns].reshape((rows, columns))
-
-
-@numba.njit(cache=True)
-def float_cube(floats, ints, slot):
-    """A 3-D float slot, as a view (n0, n1, n2)."""
-    start = 1 + _HEADER * slot
-    offset, n0, n1, n2 = ints[start], ints[start + 1], ints[start + 2], ints[start + 3]
-    return floats[offset : offset + n0 * n1 * n2].reshape((n0, n1, n2))
-
-
-@numba.njit(cache=True)
-def int_vector(ints, slot):
-    """A 1-D integer slot, as a view (n0,)."""
-    start = 1 + _HEADER * slot
-    offset = ints[start]
-    return ints[offset : offset + ints[start + 1]]
-
-
-@numba.njit(cache=True)
-def int_matrix(ints, slot):
-    """A 2-D integer slot, as a view (n0, n1)."""
-    start = 1 + _HEADER * slot
-    offset, rows, columns = ints[start], ints[start + 1], ints[start + 2]
-    return ints[offset : offset + rows * columns].reshape((rows, columns))
+__all__ = ["SLOT_HEADER", "pack_arrays"]

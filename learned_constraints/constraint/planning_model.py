@@ -35,6 +35,7 @@ from ..fitted_state import FittedState, Layers
 from ..model_states import ECOMANN_STATE, VAE_STATE
 from ..newton import project_with_options
 from ..validation import check_samples
+from .compiled_mlp import ConstraintKernels, mlp_kernels
 
 RETRY_REACH_SHARE = 0.5
 """A projection that lands farther than this share of ECoMaNN's augmentation reach (its
@@ -172,6 +173,8 @@ class PlanningECoMaNN(_PlanningModel):
 
     state = ECOMANN_STATE
     coverage: DataCoverage | None = field(init=False, default=None)
+    _kernels: ConstraintKernels | None = field(init=False, default=None)
+    """The compiled kernels of the network's kind, for the per-state retry (built on first use)."""
 
     def __post_init__(self) -> None:
         if self.samples_ is not None:
@@ -252,8 +255,15 @@ class PlanningECoMaNN(_PlanningModel):
         return projected, converged
 
     def retry_start(self, x: np.ndarray) -> np.ndarray:
-        """:meth:`retry_starts` of one start x (d,), shape (d,)."""
-        return self.retry_starts(np.asarray(x)[None])[0]
+        """:meth:`retry_starts` of one start x, a float64 array of shape (d,), unchecked (for OMPL's
+        per-state callbacks), by one scan of the samples in the compiled kernels, shape (d,)."""
+        if self.coverage is None:
+            return x.copy()
+        if self._kernels is None:
+            object.__setattr__(self, "_kernels", mlp_kernels(self.mlp_layers(), self.features_)[1])
+        out = np.empty_like(x)
+        self._kernels.pull_toward_nearest_sample(x, self.samples_, RETRY_REACH_SHARE * self.output_scale_, out)
+        return out
 
     def retry_starts(self, X: npt.ArrayLike) -> np.ndarray:
         """Where to project again from when a projection from X (N, d) failed or landed far from the data:

@@ -1,5 +1,6 @@
 """The numba kernels: value and Jacobian equal torch autograd, the cache and its key, Newton, status codes."""
 
+import importlib
 import os
 import subprocess
 import sys
@@ -7,10 +8,13 @@ import sys
 import numpy as np
 import pytest
 import torch
+from numba.core.dispatcher import Dispatcher
 
 from learned_constraints import DimensionMismatch, InvalidData
+from learned_constraints.compiled_kinematics import evaluate_point
 from learned_constraints.constraint import compiled_mlp
 from learned_constraints.constraint.compiled_mlp import (
+    JITTED_CODE_DEPENDENCIES,
     KERNEL_CACHE_VARIABLE,
     NONFINITE_INPUT,
     NOT_CONVERGED,
@@ -21,7 +25,7 @@ from learned_constraints.constraint.compiled_mlp import (
     jitted_source_digests,
     mlp_kernels,
 )
-from learned_constraints.kinematic_features import HINGE, KinematicFeatures, evaluate_point
+from learned_constraints.kinematic_features import HINGE, KinematicFeatures
 from learned_constraints.newton.point import project_point
 
 
@@ -66,13 +70,14 @@ def network(request):
     return layers, evaluator, kernels
 
 
-def test_evaluate_equals_torch_autograd(network):
-    layers, evaluator, _ = network
+def test_kernels_equal_torch_autograd(network):
+    layers, evaluator, kernels = network
     rng = np.random.default_rng(1)
     d, l = evaluator.ambient_dim, evaluator.codim
     for x in 3.0 * rng.standard_normal((20, d)):
         h, J = np.empty(l), np.empty((l, d))
-        evaluator.evaluate(x, h, J, evaluator.floats, evaluator.ints)
+        assert kernels.function(x, h, *buffers(evaluator)) == OK
+        assert kernels.jacobian(x, J, *buffers(evaluator)) == OK
         h_ref, J_ref = torch_value_and_jacobian(layers, x)
         np.testing.assert_allclose(h, h_ref, rtol=0, atol=1e-12)
         np.testing.assert_allclose(J, J_ref, rtol=0, atol=1e-12)
@@ -263,7 +268,17 @@ def one_hinge_features():
 
 def test_the_jitted_code_a_kernel_calls_is_found_across_modules():
     assert set(jitted_source_digests([project_point])) == {"learned_constraints.newton.point"}
-    assert set(jitted_source_digests([evaluate_point])) == {"learned_constraints.kinematic_features"}
+    assert set(jitted_source_digests([evaluate_point])) == {"learned_constraints.compiled_kinematics"}
+
+
+@pytest.mark.parametrize("module", sorted(JITTED_CODE_DEPENDENCIES))
+def test_the_dependency_table_lists_every_module_whose_jitted_code_a_kernel_module_calls(module):
+    """Every jitted function of the module's calls into jitted code of the modules the table lists."""
+    imported = importlib.import_module(module)
+    jitted = [value for value in vars(imported).values() if isinstance(value, Dispatcher)]
+    jitted = [function for function in jitted if function.py_func.__module__ == module]
+    assert jitted
+    assert set(jitted_source_digests(jitted)) <= {module, *JITTED_CODE_DEPENDENCIES[module]}
 
 
 @pytest.mark.parametrize("edited", ["learned_constraints.newton.point", "learned_constraints.kinematic_features"])
@@ -273,10 +288,8 @@ def test_a_kernel_module_changes_with_the_source_of_the_code_it_calls(
 ):
     features = one_hinge_features if with_features else None
     before = _mlp_module_source(features)
-    read_source = compiled_mlp._module_source
-    monkeypatch.setattr(
-        compiled_mlp, "_module_source", lambda name: read_source(name) + b"\n# edited" * (name == edited)
-    )
+    read_digest = compiled_mlp._source_digest
+    monkeypatch.setattr(compiled_mlp, "_source_digest", lambda name: read_digest(name) + "edited" * (name == edited))
     changed = _mlp_module_source(features) != before
     # The module's file name and numba's cache are keyed by its source: a new source is compiled afresh.
     assert changed == (with_features or edited == "learned_constraints.newton.point")

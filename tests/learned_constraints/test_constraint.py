@@ -12,8 +12,10 @@ import torch
 import learned_constraints as lc
 import learned_constraints.constraint.learned_constraint as constraint_module
 from learned_constraints.batched_constraint import BatchedConstraint, DataSupport
-from learned_constraints.constraint.compiled_mlp import mlp_kernels
+from learned_constraints.constraint.compiled_mlp import CompiledEvaluator, mlp_arrays
 from learned_constraints.constraint.fitted_model import EvaluatorModel, TanhMLPModel, TrainingDataModel
+from learned_constraints.constraint.mlp_evaluation import mlp_evaluate
+from learned_constraints.constraint.packed_arrays import pack_arrays
 from learned_constraints.networks import TanhMLP
 from planners.constraint_stack import StackedConstraint
 from problems.analytic import Plane
@@ -55,7 +57,9 @@ class EvaluatorSphere(TorchSphere):
     """Brings its own jitted evaluator, as the VAE does."""
 
     def compiled_evaluator(self):
-        return mlp_kernels(self.network_.numpy_weights())[0]
+        layers = self.network_.numpy_weights()
+        floats, ints = pack_arrays(mlp_arrays(layers))
+        return CompiledEvaluator(layers[0][0].shape[1], layers[-1][0].shape[0], floats, ints, evaluate=mlp_evaluate)
 
 
 def as_model(cls, fitted):

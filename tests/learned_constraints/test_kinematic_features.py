@@ -8,6 +8,7 @@ import pytest
 import torch
 
 from learned_constraints import DimensionMismatch, InvalidData, InvalidOption, UnknownName
+from learned_constraints.compiled_kinematics import evaluate_point
 from learned_constraints.kinematic_features import FIXED, HINGE, SLIDE, KinematicFeatures
 from problems.robots import load_model
 
@@ -154,11 +155,9 @@ def test_numpy_torch_and_numba_agree(arm_features):
     assert torch_values.dtype == torch.float64
     np.testing.assert_allclose(torch_values.numpy(), values, rtol=0, atol=1e-12)
     np.testing.assert_allclose(torch_jacobians.numpy(), jacobians, rtol=0, atol=1e-12)
-    evaluate = arm_features.compiled()
-    assert arm_features.compiled() is evaluate
     f_out, J_out = np.empty(24), np.full((24, 7), np.nan)
     for q, value, jacobian in zip(Q, values, jacobians):
-        evaluate(q, f_out, J_out)
+        evaluate_point(q, f_out, J_out, *arm_features.chain_arrays().values())
         np.testing.assert_allclose(f_out, value, rtol=0, atol=1e-12)
         np.testing.assert_allclose(J_out, jacobian, rtol=0, atol=1e-12)
 
@@ -194,7 +193,7 @@ def test_checkpoint_round_trip_needs_no_model(arm_features):
         np.testing.assert_array_equal(original, restored)
     buffers = [(np.empty(24), np.empty((24, 7))) for _ in range(2)]
     for features, (f_out, J_out) in zip((arm_features, loaded), buffers):
-        features.compiled()(Q[0], f_out, J_out)
+        evaluate_point(Q[0], f_out, J_out, *features.chain_arrays().values())
     np.testing.assert_array_equal(buffers[0][0], buffers[1][0])
     np.testing.assert_array_equal(buffers[0][1], buffers[1][1])
 
@@ -304,11 +303,11 @@ def test_torch_needs_a_floating_tensor(arm_features):
 
 
 def test_compiled_kernel_checks_buffer_shapes(arm_features):
-    evaluate = arm_features.compiled()
+    chain = arm_features.chain_arrays().values()
     with pytest.raises(ValueError, match="shapes"):
-        evaluate(np.zeros(7), np.empty(12), np.empty((24, 7)))
+        evaluate_point(np.zeros(7), np.empty(12), np.empty((24, 7)), *chain)
     with pytest.raises(ValueError, match="shapes"):
-        evaluate(np.zeros(6), np.empty(24), np.empty((24, 7)))
+        evaluate_point(np.zeros(6), np.empty(24), np.empty((24, 7)), *chain)
 
 
 def test_from_mjcf_reads_the_file_and_records_its_path(tmp_path, arm_features):

@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 from learned_constraints import InvalidData
-from learned_constraints.constraint.packed_arrays import (
+from learned_constraints.constraint.packed_arrays import pack_arrays
+from learned_constraints.constraint.packed_views import (
     float_cube,
     float_matrix,
     float_vector,
     int_matrix,
     int_vector,
-    pack_arrays,
     slot_count,
     slot_shape,
 )
