@@ -132,12 +132,12 @@ from planners import SequentialManifoldPlanner, SMPOptions, plan
 from problems import load_task
 
 result = plan(load_task(sys.argv[1]), SMPOptions(seed=1, project_endpoints=True))
-# numba imports its implementation library when it compiles or loads its cached code
-print(result.solved, "torch" in sys.modules, "sklearn" in sys.modules, "numba.np.arraymath" in sys.modules)
+# the kernels come from the kernel cache's extension modules: numba is needed only to build them
+print(result.solved, "torch" in sys.modules, "sklearn" in sys.modules, "numba" in sys.modules)
 """
 
 
-def test_a_task_file_plans_without_torch_or_sklearn_or_starting_numba(folder):
+def test_a_task_file_plans_without_torch_sklearn_or_numba(folder):
     task = write_task(folder)
     load_task(task)  # its kernels into the kernel cache, if this machine has not built them yet
     done = subprocess.run([sys.executable, "-c", _PLAN_WITHOUT_TORCH, str(task)], capture_output=True, text=True)
