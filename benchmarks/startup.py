@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
                 label = f"({', '.join(str(size) for size in sizes)})"
                 print(f"kernels of hidden widths {label:14s} cold {cold:6.2f} s   warm {warm:6.2f} s   new network "
                       f"{new:6.2f} s", flush=True)  # fmt: skip
-                kernel_rows.append(f"| {label} | {cold:.2f} s | {warm:.2f} s | {new:.2f} s |")
+                kernel_rows.append(f"| {label} | {cold:.2f} s | {warm * 1e3:.1f} ms | {new * 1e3:.1f} ms |")
     if args.write:
         body = f"## Start-up\n\nFresh interpreters, median of {args.repeats}; the model: {MODEL_NOTE}.\n\n"
         body += "\n".join(rows)
