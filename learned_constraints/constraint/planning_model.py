@@ -35,7 +35,7 @@ from ..fitted_state import FittedState, Layers
 from ..model_states import ECOMANN_STATE, VAE_STATE
 from ..newton import project_with_options
 from ..validation import check_samples
-from .compiled_mlp import ConstraintKernels, mlp_kernels
+from .compiled_mlp import ConstraintKernels, evaluator_kernels, mlp_kernels
 
 RETRY_REACH_SHARE = 0.5
 """A projection that lands farther than this share of ECoMaNN's augmentation reach (its
@@ -355,13 +355,13 @@ class PlanningVAE(_PlanningModel):
         return self._evaluator
 
     def value_and_jacobian(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-        """h and dh/dq by the compiled evaluator, point by point. X: (N, d) -> ((N, l), (N, l, d))."""
+        """h and dh/dq by the compiled kernels of the evaluator (NaN from a row where h is not
+        finite on). X: (N, d) -> ((N, l), (N, l, d))."""
         X = np.ascontiguousarray(self._points(X))
         evaluator = self.compiled_evaluator()
-        values = np.empty((len(X), self.codim))
-        jacobians = np.empty((len(X), self.codim, self.ambient_dim))
-        for row in range(len(X)):
-            evaluator.evaluate(X[row], values[row], jacobians[row], evaluator.floats, evaluator.ints)
+        values = np.full((len(X), self.codim), np.nan)
+        jacobians = np.full((len(X), self.codim, self.ambient_dim), np.nan)
+        evaluator_kernels(evaluator).evaluate_many(X, values, jacobians, evaluator.floats, evaluator.ints)
         return values, jacobians
 
     def retry_start(self, x: np.ndarray) -> np.ndarray:
