@@ -19,30 +19,26 @@ EXTRAPOLATION_GAPS = 1.0
 
 
 class DataCoverage:
-    """Distances to a model's training samples.
+    """Distances to a model's training samples, by a KD-tree built when it is made (so that a
+    planner's first query, timed with the plan, does not pay for importing ``scipy.spatial``).
 
     Args:
         samples: The training samples, shape (N, d), N >= 2 [joint units].
     """
 
     def __init__(self, samples: npt.ArrayLike) -> None:
+        from scipy.spatial import cKDTree  # here: only planning with a learned model needs it
+
         self.samples = np.ascontiguousarray(samples, dtype=np.float64)
         if self.samples.ndim != 2 or len(self.samples) < 2:
             raise ValueError(f"DataCoverage needs samples of shape (N >= 2, d), got {self.samples.shape}.")
-        self._tree = None
+        self._tree = cKDTree(self.samples)
         self._median_spacing: float | None = None
         self._widest_gap: float | None = None
 
-    def _kd_tree(self):
-        if self._tree is None:
-            from scipy.spatial import cKDTree  # here: only planning with a learned model needs it
-
-            self._tree = cKDTree(self.samples)
-        return self._tree
-
     def nearest(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Distance to the nearest sample (N,) and its index (N,), for points X (N, d)."""
-        distance, index = self._kd_tree().query(np.asarray(X, dtype=np.float64), k=1)
+        distance, index = self._tree.query(np.asarray(X, dtype=np.float64), k=1)
         return distance, index
 
     def distance(self, X: npt.ArrayLike) -> np.ndarray:
@@ -53,7 +49,7 @@ class DataCoverage:
     def median_spacing(self) -> float:
         """The median distance of a sample to its nearest other sample."""
         if self._median_spacing is None:
-            self._median_spacing = float(np.median(self._kd_tree().query(self.samples, k=2)[0][:, 1]))
+            self._median_spacing = float(np.median(self._tree.query(self.samples, k=2)[0][:, 1]))
         return self._median_spacing
 
     @property
