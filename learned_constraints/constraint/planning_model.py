@@ -83,14 +83,21 @@ class _PlanningModel:
             of this view (``view.domain_``, ``view.ambient_dim_``, ...). Not to be changed.
         params: The model's constructor arguments.
         path: The model file, or ``None`` for the view of an estimator in memory.
+        coverage: Distances to ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`),
+            or ``None`` for a model saved without them.
     """
 
     fitted: Mapping[str, Any]
     params: Mapping[str, Any]
     path: Path | None = None
+    coverage: DataCoverage | None = field(init=False, default=None)
 
     state: ClassVar[FittedState]
     """The declaration this view reads its part of: its model's."""
+
+    def __post_init__(self) -> None:
+        if self.samples_ is not None:
+            object.__setattr__(self, "coverage", DataCoverage(self.samples_))
 
     @classmethod
     def from_checkpoint(cls, meta: dict, arrays: dict[str, np.ndarray], path: Path | None = None) -> _PlanningModel:
@@ -152,6 +159,14 @@ class _PlanningModel:
         """
         return project_with_options(self.value_and_jacobian, self._points(X), tol, max_iter, bounds, self.domain_)
 
+    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
+        """Whether each point of X (N, d) lies within :data:`NEAR_DATA_SPACINGS` median sample spacings
+        of a training sample, shape (N,) bool; all ``True`` for a model saved without its samples."""
+        points = self._points(X)
+        if self.coverage is None:
+            return np.ones(len(points), dtype=bool)
+        return self.coverage.distance(points) <= NEAR_DATA_SPACINGS * self.coverage.median_spacing
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}(d={self.ambient_dim}, l={self.codim}, path={str(self.path)!r})"
 
@@ -172,13 +187,8 @@ class PlanningECoMaNN(_PlanningModel):
     """
 
     state = ECOMANN_STATE
-    coverage: DataCoverage | None = field(init=False, default=None)
     _kernels: ConstraintKernels | None = field(init=False, default=None)
     """The compiled kernels of the network's kind, for the per-state retry (built on first use)."""
-
-    def __post_init__(self) -> None:
-        if self.samples_ is not None:
-            object.__setattr__(self, "coverage", DataCoverage(self.samples_))
 
     def mlp_layers(self) -> Layers:
         """The network with the normalisation folded in, as ``ECoMaNN.mlp_layers`` (float64 copies)."""
@@ -285,11 +295,8 @@ class PlanningECoMaNN(_PlanningModel):
 
         Far from the data h is an extrapolation and may have spurious zeros, so a planner should not
         pick goals there (SMP's transition points keep to this)."""
-        points = self._points(X)
-        if self.coverage is None:
-            return np.ones(len(points), dtype=bool)
-        near = self.coverage.distance(points) <= NEAR_DATA_SPACINGS * self.coverage.median_spacing
-        return near & ~self.leaves_constants(points)
+        near = super().near_data(X)
+        return near if self.coverage is None else near & ~self.leaves_constants(X)
 
     def leaves_constants(self, X: npt.ArrayLike) -> np.ndarray:
         """Whether each point of X (N, d) leaves a direction the demonstrations keep constant, where an
@@ -312,6 +319,10 @@ class PlanningVAE(_PlanningModel):
         ambient_dim, codim, path: As :class:`PlanningECoMaNN`'s.
         fitted: The planning entries of :data:`~learned_constraints.model_states.VAE_STATE` (``encoder_``,
             ``decoder_`` as layers, ``mean_``, ``scale_``, ``samples_``, ...), each also an attribute.
+        coverage: As :class:`PlanningECoMaNN`'s. ``near_data(X)`` says which points of X (N, d) lie
+            within :data:`NEAR_DATA_SPACINGS` median sample spacings of a sample (all, for a model
+            saved without its samples): farther, the encoder's guess, and with it h, is an
+            extrapolation that may vanish off the decoded manifold.
     """
 
     state = VAE_STATE
@@ -323,13 +334,7 @@ class PlanningVAE(_PlanningModel):
                 "manifold, so it has no equality constraint to plan on. Refit with latent_dim < d."
             )
         object.__setattr__(self, "_evaluator", None)
-        object.__setattr__(self, "_coverage", None if self.samples_ is None else DataCoverage(self.samples_))
-
-    @property
-    def coverage(self) -> DataCoverage | None:
-        """Distances to ``samples_`` (:class:`~learned_constraints.data_coverage.DataCoverage`), or ``None``
-        for a model saved without them."""
-        return self._coverage
+        super().__post_init__()
 
     @property
     def evaluator_arguments(self) -> dict:
@@ -379,16 +384,6 @@ class PlanningVAE(_PlanningModel):
         reconstructions D(E(q)), points of the decoded manifold where the encoder puts each q, shape (N, d)."""
         X = np.ascontiguousarray(self._points(X))
         return np.array([self.retry_start(x) for x in X]).reshape(X.shape)
-
-    def near_data(self, X: npt.ArrayLike) -> np.ndarray:
-        """Whether each point of X (N, d) lies within :data:`NEAR_DATA_SPACINGS` median sample spacings
-        of a training sample, shape (N,) bool, as :meth:`PlanningECoMaNN.near_data`; all ``True`` for a
-        model saved without its samples. Far from the data the encoder's guess, and with it h, is an
-        extrapolation that may vanish off the decoded manifold."""
-        points = self._points(X)
-        if self.coverage is None:
-            return np.ones(len(points), dtype=bool)
-        return self.coverage.distance(points) <= NEAR_DATA_SPACINGS * self.coverage.median_spacing
 
 
 __all__ = ["PlanningECoMaNN", "PlanningVAE", "load_for_planning"]

@@ -641,7 +641,7 @@ class VAE(LearnedManifold):
         return self._planning_view().retry_starts(self._points(X))
 
     def near_data(self, X: npt.ArrayLike) -> np.ndarray:
-        """:meth:`PlanningVAE.near_data <learned_constraints.constraint.planning_model.PlanningVAE.near_data>`:
+        """``PlanningVAE.near_data`` (:class:`~learned_constraints.constraint.planning_model.PlanningVAE`):
         whether each point of X (N, d) lies near the training samples, shape (N,) bool."""
         return self._planning_view().near_data(self._points(X))
 
